@@ -1,0 +1,36 @@
+# shipekf: build infrastructure. `make book` is the one command a reader needs.
+PYTHON ?= python3
+VENV   := .venv
+STAMP  := $(VENV)/.installed
+
+.PHONY: venv book test test-fast bench clean
+
+# The venv is rebuilt whenever the pins or the package metadata change.
+# Kernel "python3" = this venv's python. MPLBACKEND=Agg (set by `make book` and the
+# tests) would be inherited by the kernel and suppress every inline figure, so the
+# kernelspec pins the (Agg-based, GUI-free) inline backend for notebooks.
+$(STAMP): environment.txt pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(VENV)/bin/pip install --quiet --upgrade pip
+	$(VENV)/bin/pip install -r environment.txt
+	$(VENV)/bin/pip install --no-deps -e .
+	$(VENV)/bin/python -m ipykernel install --sys-prefix --name python3 \
+		--env MPLBACKEND module://matplotlib_inline.backend_inline
+	touch $@
+
+venv: $(STAMP)
+
+book: venv
+	MPLBACKEND=Agg PYTHONHASHSEED=0 VENV=$(VENV) bash scripts/build_book.sh
+
+test: venv
+	MPLBACKEND=Agg $(VENV)/bin/python -m pytest -q
+
+test-fast: venv
+	MPLBACKEND=Agg $(VENV)/bin/python -m pytest -q -m "not book and not slow"
+
+bench: venv
+	$(VENV)/bin/python -m shipekf.bench
+
+clean:
+	rm -rf _build

@@ -1,0 +1,65 @@
+# Jupyter Book 1.x configuration (jupyter-book>=1.0.4,<2; 2.x ignores this file).
+# The book root is the repository root: `make book` runs scripts/build_book.sh,
+# which calls `jupyter-book build . --all -W -n --keep-going`; HTML lands in _build/html.
+title: "shipekf: an executable EKF ship-attitude paper"
+author: shipekf developers
+copyright: ""
+only_build_toc_files: true
+exclude_patterns:
+  - _build
+  - .venv
+  - .git
+  - .ci
+  - .pytest_cache
+  - "*.egg-info"
+  - "**.ipynb_checkpoints"
+  - README.md
+  - tests
+  - scripts
+  - shipekf
+
+execute:
+  execute_notebooks: force   # always re-run: the cache key ignores changes to shipekf/
+  timeout: 600               # seconds per cell (the default 30 is too short for sweeps)
+  allow_errors: false
+  run_in_temp: false         # cwd = the notebook's folder
+  stderr_output: show        # library warnings on stderr stay visible and do not fail -W
+
+bibtex_bibfiles:
+  - book/references.bib
+
+parse:
+  myst_enable_extensions:
+    - amsmath
+    - dollarmath
+    - colon_fence
+    - substitution
+    - deflist
+
+html:
+  use_repository_button: false
+  use_issues_button: false
+  use_edit_page_button: false
+  comments:
+    hypothesis: false
+    utterances: false
+
+launch_buttons:
+  notebook_interface: classic
+  binderhub_url: ""
+  jupyterhub_url: ""
+  colab_url: ""
+  deepnote_url: ""
+  thebe: false
+
+sphinx:
+  extra_extensions:
+    - sphinx-mathjax-offline   # bundles MathJax 3 into _static/mathjax (no CDN)
+  config:
+    nb_execution_raise_on_error: true   # a failing cell fails the build
+    nb_execution_show_tb: true          # put the traceback in the build log
+    nb_merge_streams: true
+    bibtex_reference_style: author_year
+    html_show_copyright: false
+    numfig: true
+    math_numfig: true

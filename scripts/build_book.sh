@@ -1,0 +1,41 @@
+#!/usr/bin/env bash
+# Build the Jupyter Book (1.x) whose root is the repository root.
+#   VENV       virtualenv holding jupyter-book (default: .venv, made by `make venv`)
+#   BUILD_DIR  directory that receives html/, .doctrees/, jupyter_execute/
+#              (default: _build). jupyter-book always writes to <path-output>/_build,
+#              so BUILD_DIR must be named `_build`; its parent is passed as --path-output.
+# Every notebook is executed from scratch; any cell error or Sphinx warning
+# (-W, with -n nitpicky references) makes the build, and this script, fail.
+set -euo pipefail
+cd "$(dirname "${BASH_SOURCE[0]}")/.."
+
+VENV="${VENV:-.venv}"
+BUILD_DIR="${BUILD_DIR:-_build}"
+JB="$VENV/bin/jupyter-book"
+
+if [[ ! -x "$JB" ]]; then
+    echo "error: $JB not found; run 'make venv' first (or set VENV)" >&2
+    exit 2
+fi
+if [[ "$(basename "$BUILD_DIR")" != "_build" ]]; then
+    echo "error: BUILD_DIR must end in '_build' (jupyter-book appends _build itself), got '$BUILD_DIR'" >&2
+    exit 2
+fi
+PATH_OUTPUT="$(dirname "$BUILD_DIR")"
+
+export MPLBACKEND="${MPLBACKEND:-Agg}"
+export PYTHONHASHSEED="${PYTHONHASHSEED:-0}"
+export PATH="$VENV/bin:$PATH"
+
+rm -rf "$BUILD_DIR/html" "$BUILD_DIR/.doctrees" "$BUILD_DIR/jupyter_execute"
+
+start=$(date +%s)
+status=0
+"$JB" build . --path-output "$PATH_OUTPUT" --all -W -n --keep-going || status=$?
+elapsed=$(( $(date +%s) - start ))
+
+if [[ $status -ne 0 ]]; then
+    echo "book build FAILED (exit $status) after ${elapsed} s; see the log above (notebook tracebacks, if any, also in $BUILD_DIR/html/reports/)" >&2
+    exit "$status"
+fi
+echo "book built in ${elapsed} s"

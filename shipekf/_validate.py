@@ -1,0 +1,53 @@
+"""Small helpers that turn bad values into one-line ``ValueError`` messages."""
+from __future__ import annotations
+
+import math
+from typing import Any, Iterable
+
+
+def check_range(name: str, value: Any, lo: float | None = None, hi: float | None = None,
+                *, lo_open: bool = False, hi_open: bool = False) -> float:
+    """Return ``float(value)`` or raise ``ValueError`` naming the field, value and range."""
+    rng = _describe(lo, hi, lo_open, hi_open)
+    if isinstance(value, bool):
+        raise ValueError(f"{name} = {value!r} is not a number; allowed: {rng}")
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} = {value!r} is not a number; allowed: {rng}") from None
+    bad = not math.isfinite(v)
+    if lo is not None:
+        bad |= v <= lo if lo_open else v < lo
+    if hi is not None:
+        bad |= v >= hi if hi_open else v > hi
+    if bad:
+        raise ValueError(f"{name} = {value!r} is out of range; allowed: {rng}")
+    return v
+
+
+def check_choice(name: str, value: Any, choices: Iterable[str]) -> str:
+    choices = tuple(choices)
+    if value not in choices:
+        raise ValueError(f"{name} = {value!r} is not allowed; choose one of {', '.join(map(repr, choices))}")
+    return value
+
+
+def check_vector(name: str, value: Any, length: int, lo: float | None = None,
+                 hi: float | None = None, *, lo_open: bool = False) -> tuple[float, ...]:
+    try:
+        items = tuple(value)
+    except TypeError:
+        raise ValueError(f"{name} = {value!r} must be a sequence of {length} numbers") from None
+    if len(items) != length:
+        raise ValueError(f"{name} = {value!r} must have {length} elements, not {len(items)}")
+    return tuple(check_range(f"{name}[{i}]", v, lo, hi, lo_open=lo_open) for i, v in enumerate(items))
+
+
+def _describe(lo, hi, lo_open, hi_open) -> str:
+    if lo is None and hi is None:
+        return "any finite number"
+    if hi is None:
+        return f"{'>' if lo_open else '>='} {lo:g}"
+    if lo is None:
+        return f"{'<' if hi_open else '<='} {hi:g}"
+    return f"{'(' if lo_open else '['}{lo:g}, {hi:g}{')' if hi_open else ']'}"

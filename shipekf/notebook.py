@@ -1,0 +1,81 @@
+"""Glue between the book's notebooks and :mod:`shipekf`: parameter resolution and ``glue``.
+
+Every chapter starts with a papermill ``parameters`` cell (``scenario_file``, ``beaufort``,
+``seed``, all ``None`` by default) followed by ``scenario, seed = setup(scenario_file,
+beaufort, seed)``.
+"""
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+from .scenario import Scenario
+from .waves import BEAUFORT_U10
+
+ENV_SCENARIO = "SHIPEKF_SCENARIO"
+ENV_BEAUFORT = "SHIPEKF_BEAUFORT"
+ENV_SEED = "SHIPEKF_SEED"
+
+
+def _int(name: str, value, lo: int, hi: int | None = None) -> int:
+    try:
+        v = int(str(value).strip()) if isinstance(value, str) else value
+    except ValueError:
+        v = None
+    if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < lo or (hi is not None and v > hi):
+        allowed = f"integers {lo} to {hi}" if hi is not None else f"integers >= {lo}"
+        raise ValueError(f"{name} = {value!r} is out of range; allowed: {allowed}")
+    return int(v)
+
+
+def setup(scenario_file=None, beaufort=None, seed=None) -> tuple[Scenario, int]:
+    """Resolve a chapter's parameters and apply the plot style.
+
+    Each argument, when ``None``, falls back to an environment variable: ``SHIPEKF_SCENARIO``
+    (path of a scenario TOML file), ``SHIPEKF_BEAUFORT`` (0-12) and ``SHIPEKF_SEED``
+    (a non-negative integer); then to :meth:`Scenario.paper` and seed 0.  A Beaufort number
+    replaces the wind speed of the scenario's sea by the top of that Beaufort band.
+
+    Returns
+    -------
+    scenario : Scenario
+    seed : int
+    """
+    from . import plots  # the only matplotlib import, kept out of the numerics' import path
+
+    scenario_file = scenario_file if scenario_file is not None else os.environ.get(ENV_SCENARIO) or None
+    beaufort = beaufort if beaufort is not None else os.environ.get(ENV_BEAUFORT) or None
+    seed = seed if seed is not None else os.environ.get(ENV_SEED) or None
+
+    if scenario_file is not None:
+        scenario = Scenario.load(scenario_file)
+        if beaufort is not None:
+            n = _int("beaufort", beaufort, 0, 12)
+            scenario = scenario.replace(**{"sea.u10": BEAUFORT_U10[n]})
+    elif beaufort is not None:
+        scenario = Scenario.from_beaufort(_int("beaufort", beaufort, 0, 12))
+    else:
+        scenario = Scenario.paper()
+    seed = 0 if seed is None else _int("seed", seed, 0)
+    plots.set_style()
+    return scenario, seed
+
+
+def glue(name: str, value, fmt: str | None = None):
+    """``myst_nb.glue(name, value, display=False)`` for numbers that print cleanly.
+
+    NumPy scalars become Python ``float``/``int``/``bool`` (NumPy 2 would print
+    ``np.float64(...)`` and break ``{glue:text}`key:.2f```); with ``fmt`` the formatted string
+    ``format(value, fmt)`` is glued instead.  MyST-NB re-reads a glued string that looks like a
+    number (``"5.20"`` shows as ``5.2``), so for fixed decimals prefer gluing the float and
+    putting the format in the role.  Returns what was glued.
+    """
+    from myst_nb import glue as _glue
+
+    if isinstance(value, np.generic):
+        value = value.item()
+    if fmt is not None:
+        value = format(value, fmt)
+    _glue(name, value, display=False)
+    return value

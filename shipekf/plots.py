@@ -1,0 +1,296 @@
+"""Figures of the book: the only module of :mod:`shipekf` that imports matplotlib.
+
+Every function takes simulation results in SI units (rad, rad/s, m/s^2), converts to degrees
+only for display, and returns a :class:`matplotlib.figure.Figure` made with
+:func:`matplotlib.pyplot.subplots` at a fixed size and resolution.  Call :func:`set_style`
+once (``shipekf.notebook.setup`` does) for the book's look.  Nothing here draws random
+numbers or reads the clock, so a figure depends only on its inputs.
+"""
+from __future__ import annotations
+
+import matplotlib as mpl
+import matplotlib.pyplot as plt
+import numpy as np
+from scipy import signal
+
+from . import ship as shipmod
+from . import waves
+
+DPI = 110
+WIDTH = 7.5  # inches: the text width of the book's theme at DPI
+COLORS = {"truth": "#1f4e79", "measured": "#d1495b", "model": "#1f4e79", "alt": "#edae49",
+          "data": "#00798c", "long": "#8a8a8a", "band1": "#d1495b", "band2": "#30638e",
+          "heave": "#66a182"}
+
+_STYLE = {
+    "figure.dpi": DPI,
+    "savefig.dpi": DPI,
+    "figure.figsize": (WIDTH, 4.0),
+    "font.size": 9.5,
+    "axes.titlesize": 10,
+    "axes.labelsize": 9.5,
+    "legend.fontsize": 8.5,
+    "xtick.labelsize": 8.5,
+    "ytick.labelsize": 8.5,
+    "axes.grid": True,
+    "grid.alpha": 0.3,
+    "grid.linewidth": 0.6,
+    "axes.spines.top": False,
+    "axes.spines.right": False,
+    "lines.linewidth": 1.2,
+    "legend.frameon": False,
+    "axes.prop_cycle": mpl.cycler(color=["#1f4e79", "#d1495b", "#edae49", "#00798c", "#66a182"]),
+    "svg.hashsalt": "shipekf",
+}
+
+
+def set_style() -> None:
+    """Apply the book's matplotlib style (rcParams) and NumPy print options."""
+    mpl.rcParams.update(_STYLE)
+    np.set_printoptions(precision=4, suppress=True)
+
+
+def _subplots(nrows: int, ncols: int = 1, height: float = 4.0, **kw):
+    return plt.subplots(nrows, ncols, figsize=(WIDTH, height), dpi=DPI, **kw)
+
+
+def welch_psd(x: np.ndarray, fs: float, nperseg: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """One-sided Welch PSD of ``x`` (unit^2/Hz) at frequencies (Hz); Hann window, 50 % overlap.
+
+    ``nperseg`` defaults to half the record, so a short record still gives three segments.
+    """
+    x = np.asarray(x, dtype=float)
+    if nperseg is None:
+        nperseg = max(16, x.size // 2)
+    return signal.welch(x, fs=fs, window="hann", nperseg=min(nperseg, x.size), detrend="constant")
+
+
+def wave_figure(sim, sea=None, long_sim=None, dnv_gamma: float | None = None,
+                fmax: float = 0.4):
+    """The paper's Figure 2: wave elevation record and its JONSWAP spectrum.
+
+    Parameters
+    ----------
+    sim : shipekf.Simulation
+        Supplies the record ``eta`` (m) and its sampling rate.
+    sea : shipekf.SeaState, optional
+        The sea whose spectrum is drawn (default: the simulation's).
+    long_sim : shipekf.Simulation, optional
+        A longer record of the same sea; its Welch estimate is drawn too.
+    dnv_gamma : float, optional
+        Peak factor of the overlaid DNV-RP-C205 form (default: ``sea.gamma``); the DNV form
+        takes the eq. (37) spectrum's Hs and Tp.
+    fmax : float
+        Upper frequency limit of the spectrum panel (Hz).
+    """
+    sea = sim.scenario.sea if sea is None else sea
+    fs = sim.scenario.fs
+    fig, (ax1, ax2) = _subplots(2, 1, height=5.6, gridspec_kw={"height_ratios": [1, 1.25]})
+    hs, fp = sea.Hs, sea.fp
+
+    ax1.plot(sim.t, sim.eta, color=COLORS["model"], lw=1.0)
+    for s in (-1, 1):
+        ax1.axhline(s * hs / 2, color=COLORS["band1"], ls="--", lw=0.9)
+    ax1.text(sim.t[-1], hs / 2, r"$\pm H_s/2$", color=COLORS["band1"], ha="right", va="bottom",
+             fontsize=8.5)
+    ax1.set_xlim(sim.t[0], sim.t[-1])
+    ax1.set_xlabel("time (s)")
+    ax1.set_ylabel(r"elevation $\eta$ (m)")
+    ax1.set_title(f"Wave elevation, U10 = {sea.u10:.1f} m/s "
+                  f"(record: 4 std = {4 * np.std(sim.eta):.2f} m)")
+
+    f = np.linspace(0.0, fmax, 2001)
+    S = waves.spectrum(sea, f)
+    ax2.plot(f, S, color=COLORS["model"], lw=1.8,
+             label=f"{'eq. (37)' if sea.form == 'eq37' else 'DNV'}, $\\gamma$ = {sea.gamma:g}")
+    hs_d, tp_d = waves.dnv_parameters(sea.replace(form="dnv"))
+    g_d = sea.gamma if dnv_gamma is None else dnv_gamma
+    ax2.plot(f, waves.jonswap_dnv(f, hs_d, tp_d, g_d), color=COLORS["alt"], ls="--", lw=1.4,
+             label=f"DNV-RP-C205, same $H_s$, $T_p$; $\\gamma$ = {g_d:.2f}")
+    fw, Pw = welch_psd(sim.eta, fs)
+    keep = fw <= fmax
+    ax2.plot(fw[keep], Pw[keep], color=COLORS["data"], marker="o", ms=3.5, lw=1.0,
+             label=f"Welch, this {sim.t[-1] - sim.t[0] + 1 / fs:.0f} s record")
+    if long_sim is not None:
+        fl, Pl = welch_psd(long_sim.eta, long_sim.scenario.fs,
+                           nperseg=int(round(200.0 * long_sim.scenario.fs)))
+        keep = fl <= fmax
+        dur = long_sim.t[-1] - long_sim.t[0] + 1 / long_sim.scenario.fs
+        ax2.plot(fl[keep], Pl[keep], color=COLORS["long"], lw=1.0,
+                 label=f"Welch, a {dur / 60:.0f} min record")
+    ax2.axvline(fp, color=COLORS["band1"], ls=":", lw=1.0)
+    smax = float(S.max())
+    ax2.annotate(f"$f_p$ = {fp:.3f} Hz ($T_p$ = {1 / fp:.1f} s)\n$H_s = 4\\sqrt{{m_0}}$ = {hs:.2f} m",
+                 xy=(fp, smax), xytext=(fp + 0.06, 0.8 * smax), fontsize=8.5,
+                 arrowprops={"arrowstyle": "->", "lw": 0.8, "color": "0.3"})
+    ax2.set_xlim(0.0, fmax)
+    ax2.set_ylim(0.0, 1.25 * max(smax, float(Pw[fw <= fmax].max())))
+    ax2.set_xlabel("frequency f (Hz)")
+    ax2.set_ylabel(r"S(f) (m$^2$/Hz)")
+    ax2.set_title("JONSWAP spectrum")
+    ax2.legend(loc="upper right", bbox_to_anchor=(1.0, 0.62))
+    fig.tight_layout()
+    return fig
+
+
+def _angle_panels(axes, t, angles_deg, text_amp, fig3_amp, color, label):
+    names = ("roll", "pitch", "yaw")
+    for i, ax in enumerate(axes):
+        ax.plot(t, angles_deg[:, i], color=color, lw=1.0, label=label)
+        if text_amp is not None:
+            a = text_amp[i]
+            ax.axhspan(-a, a, color=COLORS["band1"], alpha=0.07, lw=0)
+            for s in (-1, 1):
+                ax.axhline(s * a, color=COLORS["band1"], ls="--", lw=0.9)
+        if fig3_amp is not None:
+            for s in (-1, 1):
+                ax.axhline(s * fig3_amp[i], color=COLORS["band2"], ls=":", lw=1.1)
+        lim = max(np.abs(angles_deg[:, i]).max(), text_amp[i] if text_amp is not None else 0.0)
+        ax.set_ylim(-1.25 * lim, 1.25 * lim)
+        sym = (r"$\phi$", r"$\theta$", r"$\psi-\bar\psi$")[i]
+        ax.set_ylabel(f"{names[i]} {sym} (deg)")
+    axes[-1].set_xlabel("time (s)")
+    axes[0].set_xlim(t[0], t[-1])
+
+
+def motion_figure(sim, text_amplitudes_deg=shipmod.PAPER_AMPLITUDES_DEG,
+                  figure3_amplitudes_deg=shipmod.FIGURE3_AMPLITUDES_DEG, title: str | None = None):
+    """The paper's Figure 3: roll, pitch and yaw (deg) against time, three panels.
+
+    The shaded band with dashed edges is +- the text's amplitudes (8/5/2 deg), the dotted lines
+    +- the amplitudes read off the paper's Figure 3 (5/2/1 deg).  Yaw is drawn about its mean
+    ``ship.mean_yaw_deg``.
+    """
+    fig, axes = _subplots(3, 1, height=5.8, sharex=True)
+    ang = np.degrees(sim.euler)
+    ang[:, 2] -= sim.scenario.ship.mean_yaw_deg
+    _angle_panels(axes, sim.t, ang, text_amplitudes_deg, figure3_amplitudes_deg,
+                  COLORS["truth"], "simulated")
+    handles = [mpl.lines.Line2D([], [], color=COLORS["truth"], lw=1.0, label="simulated"),
+               mpl.lines.Line2D([], [], color=COLORS["band1"], ls="--", lw=0.9,
+                                label="± text amplitudes (8/5/2 deg)"),
+               mpl.lines.Line2D([], [], color=COLORS["band2"], ls=":", lw=1.1,
+                                label="± Figure 3 amplitudes (5/2/1 deg)")]
+    axes[0].legend(handles=handles, loc="lower left", bbox_to_anchor=(0.0, 1.0), ncol=3,
+                   borderaxespad=0.2)
+    model = sim.scenario.ship.model
+    if title is None:
+        title = f"ship model: {'eq. (38)' if model == 'eq38' else 'RAO'}"
+    axes[0].set_title(title, loc="right", fontsize=9, pad=4)
+    fig.tight_layout()
+    return fig
+
+
+def rao_figure(ship, sea, speed: float = 5.0, headings_deg=(0.0, 45.0, 90.0, 135.0, 180.0),
+               fmax: float = 0.4):
+    """RAO magnitudes over the wave spectrum (left) and the encounter frequency (right).
+
+    Parameters
+    ----------
+    ship : shipekf.ShipResponse
+        Drawn at its own speed and heading; roll and pitch in deg per metre of wave
+        amplitude, heave in m/m.
+    sea : shipekf.SeaState
+        The spectrum drawn behind the RAOs.
+    speed : float
+        Ship speed (m/s) of the encounter-frequency panel.
+    headings_deg : sequence of float
+        Wave headings of the encounter-frequency panel (deg; 180 = head seas).
+    """
+    fig, (ax1, ax2) = _subplots(1, 2, height=3.6, gridspec_kw={"width_ratios": [1.5, 1]})
+    f = np.linspace(1e-4, fmax, 2001)
+    H = shipmod.transfer(ship, f)
+    ax1.plot(f, np.degrees(np.abs(H[0])), color=COLORS["truth"], label="|roll| (deg/m)")
+    ax1.plot(f, np.degrees(np.abs(H[1])), color=COLORS["measured"], label="|pitch| (deg/m)")
+    ax1.plot(f, np.abs(H[5]), color=COLORS["heave"], label="|heave| (m/m)")
+    ax1.set_xlabel("wave frequency f (Hz)")
+    ax1.set_ylabel("|H(f)|")
+    ax1.set_xlim(0.0, fmax)
+    ax1.set_ylim(bottom=0.0)
+    ax1.set_title(f"RAOs at U = {ship.speed:g} m/s, heading {ship.heading_deg:g} deg")
+    axs = ax1.twinx()
+    axs.fill_between(f, waves.spectrum(sea, f), color=COLORS["long"], alpha=0.25, lw=0,
+                     label="S(f)")
+    axs.set_ylim(bottom=0.0)
+    axs.set_ylabel(r"S(f) (m$^2$/Hz)", color="0.4")
+    axs.grid(False)
+    axs.spines["right"].set_visible(True)
+    ax1.set_zorder(axs.get_zorder() + 1)
+    ax1.patch.set_visible(False)
+    h1, l1 = ax1.get_legend_handles_labels()
+    h2, l2 = axs.get_legend_handles_labels()
+    ax1.legend(h1 + h2, l1 + l2, loc="upper right")
+
+    for i, b in enumerate(headings_deg):
+        fe = shipmod.encounter_frequency(f, speed, b)
+        ax2.plot(f, fe, lw=1.1, color=plt.cm.viridis(i / max(1, len(headings_deg) - 1)),
+                 label=f"{b:g} deg")
+    ax2.axvline(sea.fp, color=COLORS["band1"], ls=":", lw=1.0)
+    ax2.set_xlim(0.0, fmax)
+    ax2.set_xlabel("wave frequency f (Hz)")
+    ax2.set_ylabel(r"encounter frequency $f_e$ (Hz)")
+    ax2.set_title(f"encounter frequency, U = {speed:g} m/s")
+    ax2.legend(title="heading", loc="upper left", fontsize=7.5, title_fontsize=7.5)
+    fig.tight_layout()
+    return fig
+
+
+def rates_figure(sim):
+    """The paper's Figure 4: true and measured body rates p, q, r (deg/s), three rows.
+
+    Left: the rates; right: measured minus true, with the true gyro bias.
+    """
+    fig, axes = _subplots(3, 2, height=6.0, sharex=True, gridspec_kw={"width_ratios": [1.6, 1]})
+    true = np.degrees(sim.omega)
+    meas = np.degrees(sim.imu.gyro)
+    bias = np.degrees(sim.gyro_bias)
+    for i, name in enumerate("pqr"):
+        a, b = axes[i]
+        a.plot(sim.t, meas[:, i], color=COLORS["measured"], lw=0.8, label="measured (gyro)")
+        a.plot(sim.t, true[:, i], color=COLORS["truth"], lw=1.1, label="true")
+        a.set_ylabel(f"{name} (deg/s)")
+        b.plot(sim.t, meas[:, i] - true[:, i], color=COLORS["measured"], lw=0.5,
+               label="measured - true")
+        b.plot(sim.t, bias[:, i], color="k", lw=1.3, label="true bias")
+        b.set_ylabel(f"error in {name} (deg/s)")
+    axes[0, 0].legend(loc="lower left", bbox_to_anchor=(0.0, 1.0), ncol=2, borderaxespad=0.2)
+    axes[0, 1].legend(loc="lower left", bbox_to_anchor=(0.0, 1.0), ncol=2, borderaxespad=0.2,
+                      fontsize=7.5)
+    for ax in axes[-1]:
+        ax.set_xlabel("time (s)")
+    axes[0, 0].set_xlim(sim.t[0], sim.t[-1])
+    fig.tight_layout()
+    return fig
+
+
+def tilt_figure(sim, force=None, label: str = "accelerometer tilt"):
+    """Roll and pitch from the accelerometer against the truth (deg), two rows.
+
+    ``force`` (N, 3) m/s^2 defaults to the simulated accelerometer readings; the tilt is
+    :math:`\\phi = \\operatorname{atan2}(f_y, f_z)`,
+    :math:`\\theta = \\operatorname{atan2}(-f_x, \\sqrt{f_y^2+f_z^2})`.
+    """
+    fb = sim.imu.accel if force is None else np.asarray(force)
+    tilt = np.degrees(np.stack([np.arctan2(fb[:, 1], fb[:, 2]),
+                                np.arctan2(-fb[:, 0], np.hypot(fb[:, 1], fb[:, 2]))], axis=-1))
+    true = np.degrees(sim.euler[:, :2])
+    fig, axes = _subplots(2, 1, height=4.4, sharex=True)
+    for i, name in enumerate(("roll", "pitch")):
+        ax = axes[i]
+        ax.plot(sim.t, tilt[:, i], color=COLORS["measured"], lw=0.9, label=label)
+        ax.plot(sim.t, true[:, i], color=COLORS["truth"], lw=1.2, label="true")
+        ax.set_ylabel(f"{name} (deg)")
+    axes[0].legend(loc="lower left", bbox_to_anchor=(0.0, 1.0), ncol=2, borderaxespad=0.2)
+    axes[-1].set_xlabel("time (s)")
+    axes[0].set_xlim(sim.t[0], sim.t[-1])
+    fig.tight_layout()
+    return fig
+
+
+def close_all() -> None:
+    """Close every open figure (for scripts that make many)."""
+    plt.close("all")
+
+
+__all__ = ["set_style", "welch_psd", "wave_figure", "motion_figure", "rao_figure",
+           "rates_figure", "tilt_figure", "close_all", "DPI", "WIDTH"]

@@ -1,0 +1,172 @@
+"""`Scenario`: everything one study needs, immutable, saved and loaded as TOML."""
+from __future__ import annotations
+
+import dataclasses
+import os
+import tempfile
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import tomli_w
+
+from ._validate import check_range
+from .sensor import SensorSpec
+from .ship import ShipResponse
+from .tuning import CfConfig, EkfConfig
+from .waves import SeaState
+
+PAPER_FS = 50.0
+PAPER_DURATION = 90.0
+_SECTIONS = {"sea": SeaState, "ship": ShipResponse, "sensor": SensorSpec, "ekf": EkfConfig, "cf": CfConfig}
+
+
+def _paper_ekf() -> EkfConfig:
+    return EkfConfig.paper(SensorSpec().gyro_bias_walk)
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One study: sea, ship, sensor, filter settings, sampling rate and duration.
+
+    Parameters
+    ----------
+    sea : SeaState
+    ship : ShipResponse
+    sensor : SensorSpec
+    ekf : EkfConfig
+    cf : CfConfig
+    fs : float
+        Sampling rate (Hz), in (0, 10000].
+    duration : float
+        Record length (s), in (0, 86400].
+    name : str
+        A label used for output folders.
+    """
+
+    sea: SeaState = field(default_factory=SeaState)
+    ship: ShipResponse = field(default_factory=ShipResponse)
+    sensor: SensorSpec = field(default_factory=SensorSpec)
+    ekf: EkfConfig = field(default_factory=_paper_ekf)
+    cf: CfConfig = field(default_factory=CfConfig)
+    fs: float = PAPER_FS
+    duration: float = PAPER_DURATION
+    name: str = "paper"
+
+    def __post_init__(self):
+        for key, cls in _SECTIONS.items():
+            if not isinstance(getattr(self, key), cls):
+                raise ValueError(f"scenario.{key} must be a {cls.__name__}, got {type(getattr(self, key)).__name__}")
+        object.__setattr__(self, "fs", check_range("fs", self.fs, 0.0, 1e4, lo_open=True))
+        object.__setattr__(self, "duration", check_range("duration", self.duration, 0.0, 86400.0, lo_open=True))
+        if self.n_samples < 2:
+            raise ValueError(f"duration * fs = {self.duration * self.fs:g} gives fewer than 2 samples")
+        if not isinstance(self.name, str) or not self.name or any(c in self.name for c in "/\\\0"):
+            raise ValueError(f"name = {self.name!r} must be a non-empty string without path separators")
+
+    # ------------------------------------------------------------------ construction
+    @classmethod
+    def paper(cls) -> "Scenario":
+        """Exactly the paper's settings: Beaufort 6 (U10 = 13.8 m/s), 50 Hz, 90 s."""
+        return cls()
+
+    @classmethod
+    def from_beaufort(cls, n: int) -> "Scenario":
+        """The paper's scenario in a Beaufort ``n`` sea (0-12)."""
+        return cls(sea=SeaState.from_beaufort(n), name=f"beaufort{int(n)}")
+
+    def replace(self, **changes) -> "Scenario":
+        """A modified copy.  Nested fields may be given as ``"sea.u10"`` or ``sea__u10``."""
+        top, nested = {}, {}
+        for key, value in changes.items():
+            parts = key.replace("__", ".").split(".")
+            if len(parts) == 1:
+                top[key] = value
+            elif len(parts) == 2 and parts[0] in _SECTIONS:
+                nested.setdefault(parts[0], {})[parts[1]] = value
+            else:
+                raise ValueError(f"unknown scenario field {key!r}")
+        for section, kw in nested.items():
+            base = top.get(section, getattr(self, section))
+            top[section] = _replace_checked(base, section, kw)
+        names = {f.name for f in dataclasses.fields(self)}
+        unknown = set(top) - names
+        if unknown:
+            raise ValueError(f"unknown scenario field {sorted(unknown)[0]!r}; known: {', '.join(sorted(names))}")
+        return dataclasses.replace(self, **top)
+
+    @property
+    def n_samples(self) -> int:
+        return int(round(self.duration * self.fs))
+
+    # ------------------------------------------------------------------ TOML
+    def to_dict(self) -> dict:
+        """Plain nested dict (TOML-ready)."""
+        out = {"name": self.name, "fs": self.fs, "duration": self.duration}
+        for key in _SECTIONS:
+            section = {}
+            for f in dataclasses.fields(getattr(self, key)):
+                v = getattr(getattr(self, key), f.name)
+                if v is None:
+                    continue
+                section[f.name] = list(v) if isinstance(v, tuple) else v
+            out[key] = section
+        return out
+
+    @classmethod
+    def from_dict(cls, data: dict) -> "Scenario":
+        if not isinstance(data, dict):
+            raise ValueError("a scenario must be a table of fields")
+        kw = {}
+        known = {f.name for f in dataclasses.fields(cls)}
+        for key, value in data.items():
+            if key not in known:
+                raise ValueError(f"unknown scenario field {key!r}; known: {', '.join(sorted(known))}")
+            if key in _SECTIONS:
+                if not isinstance(value, dict):
+                    raise ValueError(f"scenario.{key} must be a table, got {value!r}")
+                kw[key] = _replace_checked(_SECTIONS[key](), key, value) if key != "ekf" \
+                    else _replace_checked(_paper_ekf(), key, value)
+            else:
+                kw[key] = value
+        return cls(**kw)
+
+    def save(self, path) -> Path:
+        """Write the scenario as TOML (atomically: a temporary file, then a rename)."""
+        path = Path(path)
+        text = tomli_w.dumps(self.to_dict())
+        fd, tmp = tempfile.mkstemp(dir=path.parent if str(path.parent) else ".", prefix=f".{path.name}.",
+                                   suffix=".tmp")
+        try:
+            with os.fdopen(fd, "w") as fh:
+                fh.write(text)
+            os.replace(tmp, path)
+        except BaseException:
+            Path(tmp).unlink(missing_ok=True)
+            raise
+        return path
+
+    @classmethod
+    def load(cls, path) -> "Scenario":
+        """Read a scenario from TOML; every bad value raises ``ValueError`` naming it."""
+        path = Path(path)
+        try:
+            raw = path.read_bytes()
+        except OSError as exc:
+            raise ValueError(f"cannot read scenario file {str(path)!r}: {exc.strerror or exc}") from None
+        try:
+            data = tomllib.loads(raw.decode("utf-8"))
+        except (UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
+            raise ValueError(f"scenario file {str(path)!r} is not valid TOML: {exc}") from None
+        return cls.from_dict(data)
+
+
+def _replace_checked(obj, section: str, changes: dict):
+    names = {f.name for f in dataclasses.fields(obj)}
+    for k in changes:
+        if k not in names:
+            raise ValueError(f"unknown field {section}.{k}; known: {', '.join(sorted(names))}")
+    try:
+        return dataclasses.replace(obj, **{k: tuple(v) if isinstance(v, list) else v for k, v in changes.items()})
+    except TypeError as exc:
+        raise ValueError(f"bad value in [{section}]: {exc}") from None

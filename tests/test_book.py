@@ -1,0 +1,180 @@
+"""End-to-end test: build the whole Jupyter Book once, then inspect _build/html.
+
+The build runs ``scripts/build_book.sh`` (every notebook executed, ``-W -n``), so
+any notebook error or Sphinx warning fails ``test_build_succeeds``.  The log goes to
+``_build/book-build.log``; execution tracebacks to ``_build/html/reports/``.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import subprocess
+import sys
+from html.parser import HTMLParser
+from pathlib import Path
+from urllib.parse import unquote, urlsplit
+
+import pytest
+
+pytestmark = pytest.mark.book
+
+NOTEBOOKS = [
+    "01-wave-spectrum",
+    "02-ship-motion",
+    "03-imu-sensor-model",
+    "04-jacobians",
+    "05-ekf",
+    "06-comparison",
+]
+
+# Page -> the paper's figure its captions must name.
+PAPER_FIGURES = {
+    "01-wave-spectrum": "Figure 2",
+    "02-ship-motion": "Figure 3",
+    "03-imu-sensor-model": "Figure 4",
+}
+
+ERROR_MARKERS = [
+    'class="output error"',
+    "output traceback",
+    "Traceback (most recent call last)",
+    "ansi-red",
+]
+
+
+class _PageParser(HTMLParser):
+    """Collect <img src>, script/link URLs and <figcaption> texts of one page."""
+
+    def __init__(self) -> None:
+        super().__init__(convert_charrefs=True)
+        self.img_srcs: list[str] = []
+        self.urls: list[str] = []
+        self.captions: list[str] = []
+        self._caption_depth = 0
+        self._caption_text: list[str] = []
+
+    def handle_starttag(self, tag, attrs):
+        attrs = dict(attrs)
+        if tag == "img" and attrs.get("src"):
+            self.img_srcs.append(attrs["src"])
+        for key in ("src", "href"):
+            if attrs.get(key):
+                self.urls.append(attrs[key])
+        if tag == "figcaption":
+            self._caption_depth += 1
+            if self._caption_depth == 1:
+                self._caption_text = []
+
+    def handle_endtag(self, tag):
+        if tag == "figcaption" and self._caption_depth:
+            self._caption_depth -= 1
+            if self._caption_depth == 0:
+                self.captions.append(" ".join("".join(self._caption_text).split()))
+
+    def handle_data(self, data):
+        if self._caption_depth:
+            self._caption_text.append(data)
+
+
+def _parse(page: Path) -> _PageParser:
+    parser = _PageParser()
+    parser.feed(page.read_text(encoding="utf-8"))
+    return parser
+
+
+def _build_dir(repo_root: Path) -> Path:
+    build_dir = Path(os.environ.get("BUILD_DIR", "_build"))
+    return build_dir if build_dir.is_absolute() else repo_root / build_dir
+
+
+@pytest.fixture(scope="session")
+def book_html(repo_root: Path) -> Path:
+    """Build the book once per session; return the path of its HTML output."""
+    env = dict(os.environ, MPLBACKEND="Agg")
+    venv_bin = Path(sys.executable).parent
+    if (venv_bin / "jupyter-book").exists():
+        env["VENV"] = str(venv_bin.parent)
+    build_dir = _build_dir(repo_root)
+    proc = subprocess.run(
+        ["bash", "scripts/build_book.sh"],
+        cwd=repo_root,
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        stdin=subprocess.DEVNULL,
+    )
+    build_dir.mkdir(parents=True, exist_ok=True)
+    log = build_dir / "book-build.log"
+    log.write_text(proc.stdout, encoding="utf-8")
+    tail = "\n".join(proc.stdout.splitlines()[-60:])
+    assert proc.returncode == 0, (
+        f"book build failed with exit status {proc.returncode}; full log in {log}\n{tail}"
+    )
+    return build_dir / "html"
+
+
+def _pages(html: Path) -> list[Path]:
+    return sorted(p for p in html.rglob("*.html") if "_static" not in p.parts)
+
+
+def test_build_succeeds(book_html: Path):
+    assert book_html.is_dir()
+
+
+def test_index_exists(book_html: Path):
+    assert (book_html / "index.html").is_file()
+
+
+@pytest.mark.parametrize("name", NOTEBOOKS)
+def test_notebook_page_has_no_error_output(book_html: Path, name: str):
+    page = book_html / "notebooks" / f"{name}.html"
+    assert page.is_file(), f"{page} was not built"
+    text = page.read_text(encoding="utf-8")
+    found = [m for m in ERROR_MARKERS if m in text]
+    assert not found, f"{page.name} shows error output: {found}"
+
+
+def test_mathjax_is_not_loaded_from_a_cdn(book_html: Path):
+    cdn = re.compile(r"cdn\.jsdelivr|cdnjs", re.IGNORECASE)
+    offenders = []
+    for page in _pages(book_html):
+        for url in _parse(page).urls:
+            if cdn.search(url) and "mathjax" in url.lower():
+                offenders.append(f"{page.relative_to(book_html)}: {url}")
+    assert not offenders, "MathJax loaded from a CDN:\n" + "\n".join(offenders)
+
+
+def test_mathjax_is_bundled(book_html: Path):
+    assert (book_html / "_static" / "mathjax" / "tex-chtml.js").is_file()
+    # Sphinx adds the MathJax <script> only to pages that contain math.
+    math_pages = [p for p in _pages(book_html) if 'class="math' in p.read_text(encoding="utf-8")]
+    assert math_pages, "no page of the book contains math"
+    for page in math_pages:
+        urls = _parse(page).urls
+        assert any(u.endswith("_static/mathjax/tex-chtml.js") for u in urls), (
+            f"{page.relative_to(book_html)} has math but does not load the bundled MathJax"
+        )
+
+
+def test_relative_images_exist(book_html: Path):
+    missing = []
+    for page in _pages(book_html):
+        for src in _parse(page).img_srcs:
+            parts = urlsplit(src)
+            if parts.scheme or parts.netloc or src.startswith("data:"):
+                continue
+            target = (page.parent / unquote(parts.path)).resolve()
+            if not target.is_file():
+                missing.append(f"{page.relative_to(book_html)}: {src}")
+    assert not missing, "broken <img> references:\n" + "\n".join(missing)
+
+
+@pytest.mark.parametrize("name,figure", sorted(PAPER_FIGURES.items()))
+def test_figure_captions_name_the_paper_figure(book_html: Path, name: str, figure: str):
+    page = book_html / "notebooks" / f"{name}.html"
+    captions = _parse(page).captions
+    assert any(figure in c for c in captions), (
+        f"no figure caption on {name} mentions {figure!r}; captions: {captions}"
+    )

@@ -1,0 +1,84 @@
+import dataclasses
+
+import pytest
+
+import shipekf
+from shipekf import Scenario
+
+
+def test_paper_settings():
+    s = Scenario.paper()
+    assert s.fs == 50.0 and s.duration == 90.0 and s.n_samples == 4500
+    assert s.sea.u10 == 13.8 and s.sea.gamma == 3.3
+    assert s.ship.model == "eq38" and s.ship.amplitudes_deg == (8.0, 5.0, 2.0)
+    assert s.sensor.accel_model == "gravity"
+    assert s.ekf.lowpass_hz == 5.0 and s.ekf.lowpass_order == 4
+    assert Scenario.from_beaufort(6).sea == s.sea
+
+
+def test_from_beaufort_wind_speed_and_rest_as_paper():
+    s = Scenario.from_beaufort(8)
+    assert s.sea.u10 == 20.7
+    assert dataclasses.replace(s, sea=Scenario.paper().sea, name="paper") == Scenario.paper()
+
+
+def test_frozen():
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        Scenario.paper().fs = 100.0
+
+
+def test_replace_top_and_nested():
+    s = Scenario.paper().replace(fs=100.0, **{"sea.u10": 20.0}, ship__model="rao")
+    assert s.fs == 100.0 and s.sea.u10 == 20.0 and s.ship.model == "rao"
+    assert Scenario.paper().fs == 50.0
+
+
+@pytest.mark.parametrize("changes, match", [
+    ({"fs": 0.0}, "fs"), ({"fs": -5}, "fs"), ({"duration": 0}, "duration"),
+    ({"duration": float("inf")}, "duration"), ({"sea.u10": -1}, r"sea\.u10"),
+    ({"bogus": 1}, "bogus"), ({"sea.bogus": 1}, r"sea\.bogus"), ({"ekf.r_std": (1, 2)}, r"ekf\.r_std"),
+    ({"cf.tau": 0.0}, r"cf\.tau"), ({"name": ""}, "name"), ({"fs": "fast"}, "fs"),
+    ({"duration": 0.01}, "fewer than 2 samples"),
+])
+def test_bad_values_raise_naming_the_field(changes, match):
+    with pytest.raises(ValueError, match=match):
+        Scenario.paper().replace(**changes)
+
+
+def test_toml_round_trip(tmp_path):
+    s = Scenario.from_beaufort(3).replace(duration=30.0, **{"ship.model": "rao", "sensor.lever_arm": (1.0, 0.0, 5.0)})
+    p = s.save(tmp_path / "s.toml")
+    assert Scenario.load(p) == s
+    assert list(tmp_path.iterdir()) == [p]  # no temporary file left behind
+
+
+def test_partial_toml_fills_defaults(tmp_path):
+    p = tmp_path / "s.toml"
+    p.write_text('duration = 30.0\n[sea]\nu10 = 20.7\n')
+    s = Scenario.load(p)
+    assert s.duration == 30.0 and s.sea.u10 == 20.7 and s.ship == Scenario.paper().ship
+
+
+@pytest.mark.parametrize("text, match", [
+    ("fs = -1\n", "fs"), ("[sea]\nu10 = 'x'\n", r"sea\.u10"), ("speed = 3\n", "speed"),
+    ("[sea\n", "not valid TOML"), ("sea = 3\n", r"scenario\.sea must be a table"),
+    ("[ship]\nwings = 2\n", r"ship\.wings"), ("", None),
+])
+def test_bad_toml(tmp_path, text, match):
+    p = tmp_path / "bad.toml"
+    p.write_text(text)
+    if match is None:
+        assert Scenario.load(p) == Scenario.paper()
+        return
+    with pytest.raises(ValueError, match=match):
+        Scenario.load(p)
+
+
+def test_missing_file(tmp_path):
+    with pytest.raises(ValueError, match="cannot read scenario file"):
+        Scenario.load(tmp_path / "nope.toml")
+
+
+def test_public_api_names():
+    for name in ("Scenario", "ImuData", "simulate", "Simulation", "SeaState", "EkfConfig", "CfConfig"):
+        assert hasattr(shipekf, name)

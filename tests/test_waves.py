@@ -1,0 +1,99 @@
+import math
+
+import numpy as np
+import pytest
+
+from shipekf import waves
+from shipekf.waves import SeaState
+
+
+def test_paper_sea_reproduces_reported_hs_and_fp():
+    sea = SeaState()  # Beaufort 6, U10 = 13.8 m/s
+    assert sea.u10 == 13.8
+    assert sea.Hs == pytest.approx(5.2, abs=0.15)   # paper: Hs ~ 5.2 m
+    assert sea.fp == pytest.approx(0.09, abs=0.01)  # paper: fp ~ 0.09 Hz
+
+
+def test_hs_is_four_sqrt_m0_and_matches_trapezoid():
+    sea = SeaState()
+    f = np.linspace(1e-3, 5.0, 200001)
+    m0 = np.trapezoid(waves.spectrum(sea, f), f)
+    assert sea.Hs == pytest.approx(4 * math.sqrt(m0), rel=1e-4)
+
+
+def test_spectrum_peaks_at_fp():
+    for u in (5.0, 13.8, 25.0):
+        sea = SeaState(u10=u)
+        f = np.linspace(sea.fp * 0.3, sea.fp * 3, 30001)
+        assert f[np.argmax(waves.spectrum(sea, f))] == pytest.approx(sea.fp, rel=1e-3)
+
+
+def test_spectrum_zero_at_nonpositive_frequency():
+    assert np.all(waves.spectrum(SeaState(), np.array([-1.0, 0.0])) == 0.0)
+
+
+def test_hs_grows_with_beaufort():
+    hs = [SeaState.from_beaufort(n).Hs for n in range(13)]
+    assert all(b > a for a, b in zip(hs, hs[1:]))
+
+
+def test_dnv_form_integrates_close_to_its_hs():
+    sea = SeaState(form="dnv", hs=4.0, tp=10.0, gamma=3.3)
+    assert sea.Hs == pytest.approx(4.0, rel=0.03)
+    assert sea.fp == pytest.approx(0.1)
+
+
+def test_dnv_form_defaults_to_eq37_hs_tp():
+    eq37, dnv = SeaState(), SeaState(form="dnv")
+    assert dnv.fp == eq37.fp
+    assert dnv.Hs == pytest.approx(eq37.Hs, rel=0.03)
+
+
+def test_long_record_std_matches_spectrum():
+    sea = SeaState()
+    fs, n = 10.0, 36000  # one hour
+    comp = waves.wave_components(sea, n, fs, np.random.default_rng(3))
+    eta = waves.synthesize(comp, np.ones((1, comp.f.size)), n, fs)[0, 0]
+    assert 4 * eta.std() == pytest.approx(sea.Hs, rel=0.02)
+
+
+def test_record_does_not_repeat_within_duration():
+    sea = SeaState()
+    fs, n = 50.0, 4500
+    comp = waves.wave_components(sea, n, fs, np.random.default_rng(0))
+    assert comp.period >= n / fs
+    eta = waves.synthesize(comp, np.ones((1, comp.f.size)), n, fs)[0, 0]
+    # no shifted copy of the first 20 s appears later in the record
+    head = eta[:1000]
+    for lag in range(250, n - 1000, 50):
+        assert np.abs(eta[lag:lag + 1000] - head).max() > 0.1
+
+
+def test_ifft_and_direct_sum_agree_with_derivatives():
+    sea = SeaState()
+    fs, n = 20.0, 400
+    comp = waves.wave_components(sea, n, fs, np.random.default_rng(1))
+    H = np.vstack([np.ones(comp.f.size), 0.5j * np.ones(comp.f.size)])
+    a = waves.synthesize(comp, H, n, fs, derivatives=2)
+    b = waves.synthesize(comp, H, n, fs, freq_e=comp.f, derivatives=2)
+    np.testing.assert_allclose(a, b, atol=1e-9 * np.abs(a).max())
+    # the derivative agrees with finite differences of a band-limited series
+    low = waves.synthesize(comp, (comp.f < 0.5).astype(float), n, fs, derivatives=1)
+    d_fd = np.gradient(low[0, 0], 1 / fs)
+    np.testing.assert_allclose(d_fd[5:-5], low[1, 0, 5:-5], atol=0.01 * np.abs(low[1, 0]).max())
+
+
+@pytest.mark.parametrize("kw, field", [
+    ({"u10": -1.0}, "sea.u10"), ({"u10": 0.0}, "sea.u10"), ({"u10": float("nan")}, "sea.u10"),
+    ({"gamma": 0.5}, "sea.gamma"), ({"form": "pm"}, "sea.form"), ({"alpha": 0.0}, "sea.alpha"),
+    ({"hs": -2.0}, "sea.hs"), ({"tp": 0.0}, "sea.tp"), ({"u10": "fast"}, "sea.u10"),
+])
+def test_bad_sea_values(kw, field):
+    with pytest.raises(ValueError, match=field.replace(".", r"\.")):
+        SeaState(**kw)
+
+
+@pytest.mark.parametrize("n", [-1, 13, 6.5, "6", True])
+def test_bad_beaufort(n):
+    with pytest.raises(ValueError, match="beaufort"):
+        SeaState.from_beaufort(n)
