@@ -21,7 +21,8 @@ $(STAMP): environment.txt pyproject.toml
 venv: $(STAMP)
 
 book: venv
-	MPLBACKEND=Agg PYTHONHASHSEED=0 VENV=$(VENV) bash scripts/build_book.sh
+	MPLBACKEND=Agg PYTHONHASHSEED=0 VENV=$(VENV) SCENARIO="$(SCENARIO)" BEAUFORT="$(BEAUFORT)" \
+		bash scripts/build_book.sh
 
 test: venv
 	MPLBACKEND=Agg $(VENV)/bin/python -m pytest -q

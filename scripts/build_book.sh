@@ -1,6 +1,9 @@
 #!/usr/bin/env bash
 # Build the Jupyter Book (1.x) whose root is the repository root.
 #   VENV       virtualenv holding jupyter-book (default: .venv, made by `make venv`)
+#   SCENARIO   a TOML scenario file: build the whole book under it into _build/<stem>/html
+#   BEAUFORT   a Beaufort number 0-12: build the paper's scenario in that sea into
+#              _build/beaufort<N>/html (with SCENARIO: that scenario in that sea)
 #   BUILD_DIR  directory that receives html/, .doctrees/, jupyter_execute/
 #              (default: _build). jupyter-book always writes to <path-output>/_build,
 #              so BUILD_DIR must be named `_build`; its parent is passed as --path-output.
@@ -16,6 +19,17 @@ JB="$VENV/bin/jupyter-book"
 if [[ ! -x "$JB" ]]; then
     echo "error: $JB not found; run 'make venv' first (or set VENV)" >&2
     exit 2
+fi
+SCENARIO="${SCENARIO:-}"
+BEAUFORT="${BEAUFORT:-}"
+NAME=""
+if [[ -n "$SCENARIO" || -n "$BEAUFORT" ]]; then
+    # validate first, with the package's own messages (exit 2 on bad input)
+    NAME=$("$VENV/bin/python" -m shipekf.book_variant "$SCENARIO" "$BEAUFORT") || exit 2
+    if [[ -n "$SCENARIO" ]]; then export SHIPEKF_SCENARIO="$(cd "$(dirname "$SCENARIO")" && pwd)/$(basename "$SCENARIO")"; fi
+    if [[ -n "$BEAUFORT" ]]; then export SHIPEKF_BEAUFORT="$BEAUFORT"; fi
+    BUILD_DIR="_build/$NAME/work/_build"
+    echo "building the book for scenario '$NAME' into _build/$NAME/html"
 fi
 if [[ "$(basename "$BUILD_DIR")" != "_build" ]]; then
     echo "error: BUILD_DIR must end in '_build' (jupyter-book appends _build itself), got '$BUILD_DIR'" >&2
@@ -38,4 +52,10 @@ if [[ $status -ne 0 ]]; then
     echo "book build FAILED (exit $status) after ${elapsed} s; see the log above (notebook tracebacks, if any, also in $BUILD_DIR/html/reports/)" >&2
     exit "$status"
 fi
-echo "book built in ${elapsed} s"
+if [[ -n "$NAME" ]]; then
+    rm -rf "_build/$NAME/html"
+    mv "$BUILD_DIR/html" "_build/$NAME/html"
+    echo "book for '$NAME' built in ${elapsed} s: _build/$NAME/html/index.html"
+else
+    echo "book built in ${elapsed} s"
+fi

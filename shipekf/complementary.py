@@ -105,7 +105,8 @@ def tune_cf_tau(scenario, seeds, taus) -> pd.DataFrame:
     """
     from .simulate import simulate  # simulate imports scenario, which imports tuning
 
-    taus = np.array([check_range("tau", t, 0.0, 1e4, lo_open=True) for t in np.atleast_1d(taus)])
+    taus = np.array([check_range("tau", t, 0.0, 1e4, lo_open=True)
+                     for t in np.atleast_1d(taus).tolist()])
     cf = scenario.cf
     rows = []
     for seed in seeds:

@@ -29,10 +29,22 @@ def _int(name: str, value, lo: int, hi: int | None = None) -> int:
     return int(v)
 
 
+def _inline_figures() -> None:
+    """In IPython, show figures inline whatever MPLBACKEND says (``make book`` sets Agg)."""
+    try:
+        from IPython import get_ipython
+    except ImportError:
+        return
+    ip = get_ipython()
+    if ip is not None:
+        ip.run_line_magic("matplotlib", "inline")
+
+
 def setup(scenario_file=None, beaufort=None, seed=None) -> tuple[Scenario, int]:
     """Resolve a chapter's parameters and apply the plot style.
 
-    Each argument, when ``None``, falls back to an environment variable: ``SHIPEKF_SCENARIO``
+    In IPython it also switches matplotlib to the inline backend, so a plotting cell shows its
+    figure once.  Each argument, when ``None``, falls back to an environment variable: ``SHIPEKF_SCENARIO``
     (path of a scenario TOML file), ``SHIPEKF_BEAUFORT`` (0-12) and ``SHIPEKF_SEED``
     (a non-negative integer); then to :meth:`Scenario.paper` and seed 0.  A Beaufort number
     replaces the wind speed of the scenario's sea by the top of that Beaufort band.
@@ -42,6 +54,7 @@ def setup(scenario_file=None, beaufort=None, seed=None) -> tuple[Scenario, int]:
     scenario : Scenario
     seed : int
     """
+    _inline_figures()
     from . import plots  # the only matplotlib import, kept out of the numerics' import path
 
     scenario_file = scenario_file if scenario_file is not None else os.environ.get(ENV_SCENARIO) or None
@@ -69,7 +82,7 @@ def glue(name: str, value, fmt: str | None = None):
     ``np.float64(...)`` and break ``{glue:text}`key:.2f```); with ``fmt`` the formatted string
     ``format(value, fmt)`` is glued instead.  MyST-NB re-reads a glued string that looks like a
     number (``"5.20"`` shows as ``5.2``), so for fixed decimals prefer gluing the float and
-    putting the format in the role.  Returns what was glued.
+    putting the format in the role.  Returns ``None``, so a glue call never prints.
     """
     from myst_nb import glue as _glue
 
@@ -78,4 +91,3 @@ def glue(name: str, value, fmt: str | None = None):
     if fmt is not None:
         value = format(value, fmt)
     _glue(name, value, display=False)
-    return value

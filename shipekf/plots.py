@@ -153,30 +153,34 @@ def _angle_panels(axes, t, angles_deg, text_amp, fig3_amp, color, label):
     axes[0].set_xlim(t[0], t[-1])
 
 
+def _slash(values) -> str:
+    return "/".join(f"{v:g}" for v in values)
+
+
 def motion_figure(sim, text_amplitudes_deg=shipmod.PAPER_AMPLITUDES_DEG,
-                  figure3_amplitudes_deg=shipmod.FIGURE3_AMPLITUDES_DEG, title: str | None = None):
+                  figure3_amplitudes_deg=shipmod.FIGURE3_AMPLITUDES_DEG, label: str | None = None):
     """The paper's Figure 3: roll, pitch and yaw (deg) against time, three panels.
 
     The shaded band with dashed edges is +- the text's amplitudes (8/5/2 deg), the dotted lines
     +- the amplitudes read off the paper's Figure 3 (5/2/1 deg).  Yaw is drawn about its mean
-    ``ship.mean_yaw_deg``.
+    ``ship.mean_yaw_deg``.  ``label`` names the curve (default: the ship model).
     """
     fig, axes = _subplots(3, 1, height=5.8, sharex=True)
     ang = np.degrees(sim.euler)
     ang[:, 2] -= sim.scenario.ship.mean_yaw_deg
+    if label is None:
+        label = "simulated, " + ("eq. (38)" if sim.scenario.ship.model == "eq38" else "RAO model")
     _angle_panels(axes, sim.t, ang, text_amplitudes_deg, figure3_amplitudes_deg,
-                  COLORS["truth"], "simulated")
-    handles = [mpl.lines.Line2D([], [], color=COLORS["truth"], lw=1.0, label="simulated"),
-               mpl.lines.Line2D([], [], color=COLORS["band1"], ls="--", lw=0.9,
-                                label="± text amplitudes (8/5/2 deg)"),
-               mpl.lines.Line2D([], [], color=COLORS["band2"], ls=":", lw=1.1,
-                                label="± Figure 3 amplitudes (5/2/1 deg)")]
+                  COLORS["truth"], label)
+    handles = [mpl.lines.Line2D([], [], color=COLORS["truth"], lw=1.0, label=label)]
+    if text_amplitudes_deg is not None:
+        handles.append(mpl.lines.Line2D([], [], color=COLORS["band1"], ls="--", lw=0.9,
+                                        label=f"± text amplitudes ({_slash(text_amplitudes_deg)} deg)"))
+    if figure3_amplitudes_deg is not None:
+        handles.append(mpl.lines.Line2D([], [], color=COLORS["band2"], ls=":", lw=1.1,
+                                        label=f"± Figure 3 amplitudes ({_slash(figure3_amplitudes_deg)} deg)"))
     axes[0].legend(handles=handles, loc="lower left", bbox_to_anchor=(0.0, 1.0), ncol=3,
                    borderaxespad=0.2)
-    model = sim.scenario.ship.model
-    if title is None:
-        title = f"ship model: {'eq. (38)' if model == 'eq38' else 'RAO'}"
-    axes[0].set_title(title, loc="right", fontsize=9, pad=4)
     fig.tight_layout()
     return fig
 

@@ -13,7 +13,7 @@ import tomli_w
 from ._validate import check_range
 from .sensor import SensorSpec
 from .ship import ShipResponse
-from .tuning import CfConfig, EkfConfig
+from .tuning import CfConfig, EkfConfig, ekf_config_for
 from .waves import SeaState
 
 PAPER_FS = 50.0
@@ -34,7 +34,10 @@ class Scenario:
     sea : SeaState
     ship : ShipResponse
     sensor : SensorSpec
-    ekf : EkfConfig
+    ekf : EkfConfig or None
+        ``None`` (the default): the paper's P0 and Q with R derived from this scenario's sensor
+        and motion (:func:`shipekf.tuning.ekf_config_for`).  A derived R follows the scenario
+        through :meth:`replace` (a new sea gets its own R); an R set by hand stays.
     cf : CfConfig
     fs : float
         Sampling rate (Hz), in (0, 10000].
@@ -47,13 +50,22 @@ class Scenario:
     sea: SeaState = field(default_factory=SeaState)
     ship: ShipResponse = field(default_factory=ShipResponse)
     sensor: SensorSpec = field(default_factory=SensorSpec)
-    ekf: EkfConfig = field(default_factory=_paper_ekf)
+    ekf: EkfConfig | None = None
     cf: CfConfig = field(default_factory=CfConfig)
     fs: float = PAPER_FS
     duration: float = PAPER_DURATION
     name: str = "paper"
 
     def __post_init__(self):
+        fs = check_range("fs", self.fs, 0.0, 1e4, lo_open=True)
+        for key in ("ekf", "cf"):
+            cfg = getattr(self, key)
+            if cfg is not None and hasattr(cfg, "lowpass_hz") and cfg.lowpass_hz >= fs / 2.0:
+                raise ValueError(f"{key}.lowpass_hz = {cfg.lowpass_hz:g} must be below fs/2 = {fs / 2.0:g} Hz "
+                                 f"(0 disables the low-pass)")
+        if self.ekf is None:
+            object.__setattr__(self, "ekf", _paper_ekf())
+            object.__setattr__(self, "ekf", ekf_config_for(self))
         for key, cls in _SECTIONS.items():
             if not isinstance(getattr(self, key), cls):
                 raise ValueError(f"scenario.{key} must be a {cls.__name__}, got {type(getattr(self, key)).__name__}")
@@ -72,7 +84,7 @@ class Scenario:
 
     @classmethod
     def from_beaufort(cls, n: int) -> "Scenario":
-        """The paper's scenario in a Beaufort ``n`` sea (0-12)."""
+        """The paper's scenario in a Beaufort ``n`` sea (0-12), with R derived for that sea."""
         return cls(sea=SeaState.from_beaufort(n), name=f"beaufort{int(n)}")
 
     def replace(self, **changes) -> "Scenario":
@@ -93,7 +105,16 @@ class Scenario:
         unknown = set(top) - names
         if unknown:
             raise ValueError(f"unknown scenario field {sorted(unknown)[0]!r}; known: {', '.join(sorted(names))}")
-        return dataclasses.replace(self, **top)
+        new = dataclasses.replace(self, **top)
+        if self.r_is_derived and "r_std" not in nested.get("ekf", {}) and \
+                not ("ekf" in top and "ekf" not in nested):
+            new = dataclasses.replace(new, ekf=ekf_config_for(new))
+        return new
+
+    @property
+    def r_is_derived(self) -> bool:
+        """True when ``ekf.r_std`` is the value derived from this scenario."""
+        return self.ekf.r_std == ekf_config_for(self).r_std
 
     @property
     def n_samples(self) -> int:
@@ -118,6 +139,7 @@ class Scenario:
         if not isinstance(data, dict):
             raise ValueError("a scenario must be a table of fields")
         kw = {}
+        derive_r = "ekf" not in data
         known = {f.name for f in dataclasses.fields(cls)}
         for key, value in data.items():
             if key not in known:
@@ -125,11 +147,13 @@ class Scenario:
             if key in _SECTIONS:
                 if not isinstance(value, dict):
                     raise ValueError(f"scenario.{key} must be a table, got {value!r}")
-                kw[key] = _replace_checked(_SECTIONS[key](), key, value) if key != "ekf" \
-                    else _replace_checked(_paper_ekf(), key, value)
+                if key == "ekf" and "r_std" not in value:
+                    derive_r = True
+                kw[key] = _replace_checked(_SECTIONS[key]() if key != "ekf" else _paper_ekf(), key, value)
             else:
                 kw[key] = value
-        return cls(**kw)
+        s = cls(**kw)
+        return dataclasses.replace(s, ekf=ekf_config_for(s)) if derive_r else s
 
     def save(self, path) -> Path:
         """Write the scenario as TOML (atomically: a temporary file, then a rename)."""

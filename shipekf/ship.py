@@ -12,24 +12,39 @@ r"""Ship response to waves: the paper's eq. (38) and a frequency-dependent RAO m
 ``model="rao"``
     Linear second-order responses in the encounter frequency
     :math:`\omega_e = \omega - \omega^2 U\cos\beta/g` (wave heading :math:`\beta`, ship speed
-    :math:`U`; conventions in :mod:`shipekf.conventions`):
+    :math:`U`; conventions in :mod:`shipekf.conventions`).  A deep-water wave travelling at
+    :math:`\beta` from the bow, :math:`\eta = a\cos(\omega t - k(x\cos\beta + y\sin\beta))`,
+    has surface slopes and horizontal particle displacement a quarter period behind the
+    elevation at the origin; a hull that follows the surface exactly therefore has
 
     .. math::
-        H_\phi &= G_\phi \sin\beta\; k\; D(\omega_e; T_\phi, \zeta_\phi), \qquad
-        H_\theta = G_\theta \cos\beta\; k\; D(\omega_e; T_\theta, \zeta_\theta),\\
-        H_\psi &= G_\psi \sin 2\beta\; k\; D(\omega_e; T_\psi, \zeta_\psi), \qquad
-        H_z = D(\omega_e; T_z, \zeta_z),\\
-        H_y &= \sin\beta\, D(\omega_e; T_z, \zeta_z), \qquad
-        H_x = \cos\beta\, D(\omega_e; T_z, \zeta_z),\\
-        D(\omega_e; T, \zeta) &= \frac{\omega_n^2}{\omega_n^2 - \omega_e^2 + 2i\zeta\omega_n\omega_e},
-        \quad \omega_n = 2\pi/T,
+        \phi = -i\,k\sin\beta\;\eta, \qquad \theta = +i\,k\cos\beta\;\eta,\qquad
+        (x, y) = -i(\cos\beta, \sin\beta)\;\eta, \qquad z = \eta,
 
-    where :math:`k = \omega^2/g` is the deep-water wavenumber, so the angular excitation is the
-    wave slope.  At low frequency the hull follows the surface (heave 1 m/m, slope-following
-    roll and pitch); near :math:`T_\phi` the roll resonates.  The angle gains
-    :math:`G` are calibrated like eq. (38)'s, once, on the paper's sea at the default heading
-    and speed, to the same 8/5/2 deg significant amplitudes; heave, sway and surge
-    (earth-frame translations, m) are used only by the rigid-body accelerometer model.
+    (roll is the slope towards port, pitch is bow *down*, :math:`k=\omega^2/g`).  A real hull
+    filters this: each angle gets a second-order dynamic factor and the translations the heave
+    one,
+
+    .. math::
+        H_\phi &= -i\,G_\phi\, k\sin\beta\; E\; D(\omega_e; T_\phi, \zeta_\phi),\qquad
+        H_\theta = +i\,G_\theta\, k\cos\beta\; E\; D(\omega_e; T_\theta, \zeta_\theta),\\
+        H_\psi &= -i\,G_\psi\, k\sin 2\beta\; E\; D(\omega_e; T_\psi, \zeta_\psi),\qquad
+        H_z = E\,D(\omega_e; T_z, \zeta_z),\\
+        H_x &= -i\cos\beta\; E\,D(\omega_e; T_z, \zeta_z),\qquad
+        H_y = -i\sin\beta\; E\,D(\omega_e; T_z, \zeta_z),\\
+        D(\omega_e; T, \zeta) &= \frac{\omega_n^2}{\omega_n^2 - \omega_e^2 + 2i\zeta\omega_n\omega_e},
+        \quad \omega_n = \frac{2\pi}{T},\qquad E = e^{-k d},
+
+    where :math:`E` is the Smith factor: the wave pressure decays with depth, so a hull of
+    draught :math:`d` averages out waves much shorter than itself and the response falls off
+    at high frequency.  At low frequency the hull follows the surface (heave 1 m/m,
+    slope-following roll and pitch); near :math:`T_\phi` the roll resonates.  For such a
+    surface follower the specific force is normal to the surface, so an accelerometer's tilt
+    reads *zero*: with the rigid-body accelerometer the gravity direction is unobservable
+    exactly where the hull follows the waves.  The angle gains :math:`G` are calibrated like
+    eq. (38)'s, once, on the paper's sea at heading 135 deg and zero speed, to the same 8/5/2
+    deg significant amplitudes; heave, sway and surge (earth-frame translations, m) are used
+    only by the rigid-body accelerometer model.
 """
 from __future__ import annotations
 
@@ -74,6 +89,8 @@ class ShipResponse:
         Natural periods (s), each in [1, 60] (``rao`` only).
     roll_damping, pitch_damping, yaw_damping, heave_damping : float
         Damping ratios, each in (0, 2] (``rao`` only).
+    draught : float
+        Draught d of the Smith factor exp(-k d) (m), in [0, 30] (``rao`` only).
     """
 
     model: str = "eq38"
@@ -89,6 +106,7 @@ class ShipResponse:
     yaw_damping: float = 0.7
     heave_period: float = 7.0
     heave_damping: float = 0.35
+    draught: float = 6.0
 
     def __post_init__(self):
         check_choice("ship.model", self.model, SHIP_MODELS)
@@ -99,6 +117,7 @@ class ShipResponse:
                            check_range("ship.heading_deg", self.heading_deg, 0.0, 360.0, hi_open=True))
         object.__setattr__(self, "mean_yaw_deg",
                            check_range("ship.mean_yaw_deg", self.mean_yaw_deg, -180.0, 180.0))
+        object.__setattr__(self, "draught", check_range("ship.draught", self.draught, 0.0, 30.0))
         for axis in ("roll", "pitch", "yaw", "heave"):
             object.__setattr__(self, f"{axis}_period",
                                check_range(f"ship.{axis}_period", getattr(self, f"{axis}_period"), 1.0, 60.0))
@@ -136,12 +155,13 @@ def unit_transfer(ship: ShipResponse, f) -> np.ndarray:
     we = 2.0 * np.pi * encounter_frequency(f, ship.speed, ship.heading_deg)
     k = w**2 / G
     b = math.radians(ship.heading_deg)
-    D_heave = _second_order(we, ship.heave_period, ship.heave_damping)
-    H[0] = math.sin(b) * k * _second_order(we, ship.roll_period, ship.roll_damping)
-    H[1] = math.cos(b) * k * _second_order(we, ship.pitch_period, ship.pitch_damping)
-    H[2] = math.sin(2 * b) * k * _second_order(we, ship.yaw_period, ship.yaw_damping)
-    H[3] = math.cos(b) * D_heave
-    H[4] = math.sin(b) * D_heave
+    E = np.exp(-k * ship.draught)
+    D_heave = E * _second_order(we, ship.heave_period, ship.heave_damping)
+    H[0] = -1j * math.sin(b) * k * E * _second_order(we, ship.roll_period, ship.roll_damping)
+    H[1] = 1j * math.cos(b) * k * E * _second_order(we, ship.pitch_period, ship.pitch_damping)
+    H[2] = -1j * math.sin(2 * b) * k * E * _second_order(we, ship.yaw_period, ship.yaw_damping)
+    H[3] = -1j * math.cos(b) * D_heave
+    H[4] = -1j * math.sin(b) * D_heave
     H[5] = D_heave
     return H
 

@@ -19,7 +19,22 @@ def test_paper_settings():
 def test_from_beaufort_wind_speed_and_rest_as_paper():
     s = Scenario.from_beaufort(8)
     assert s.sea.u10 == 20.7
-    assert dataclasses.replace(s, sea=Scenario.paper().sea, name="paper") == Scenario.paper()
+    p = Scenario.paper()
+    assert dataclasses.replace(s, sea=p.sea, name="paper", ekf=p.ekf) == p
+    assert s.ekf.replace(r_std=p.ekf.r_std) == p.ekf  # only R differs: derived for the rougher sea
+    assert s.ekf.r_std[0] > p.ekf.r_std[0]
+
+
+def test_r_follows_the_scenario_unless_set():
+    from shipekf import tuning
+    p = Scenario.paper()
+    assert p.r_is_derived
+    # the rounded default in tuning.py is the derived value of the paper scenario
+    assert tuning.EkfConfig().r_std[:2] == pytest.approx(tuning.accel_angle_r_std(p), rel=2e-3)
+    rough = p.replace(**{"sea.u10": 20.7})
+    assert rough.ekf.r_std == tuning.ekf_config_for(rough).r_std != p.ekf.r_std
+    fixed = p.replace(**{"ekf.r_std": (0.01, 0.01, 0.02)}).replace(**{"sea.u10": 20.7})
+    assert fixed.ekf.r_std == (0.01, 0.01, 0.02)
 
 
 def test_frozen():
@@ -38,7 +53,7 @@ def test_replace_top_and_nested():
     ({"duration": float("inf")}, "duration"), ({"sea.u10": -1}, r"sea\.u10"),
     ({"bogus": 1}, "bogus"), ({"sea.bogus": 1}, r"sea\.bogus"), ({"ekf.r_std": (1, 2)}, r"ekf\.r_std"),
     ({"cf.tau": 0.0}, r"cf\.tau"), ({"name": ""}, "name"), ({"fs": "fast"}, "fs"),
-    ({"duration": 0.01}, "fewer than 2 samples"),
+    ({"duration": 0.01}, "fewer than 2 samples"), ({"fs": 8.0}, r"ekf\.lowpass_hz = 5 must be below fs/2 = 4"),
 ])
 def test_bad_values_raise_naming_the_field(changes, match):
     with pytest.raises(ValueError, match=match):

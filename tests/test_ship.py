@@ -42,7 +42,7 @@ def test_rao_limits():
     # heave follows the surface at low frequency; roll resonates at its natural period
     assert abs(H[5, 0]) == pytest.approx(1.0, abs=1e-6)
     k = (2 * np.pi * f[1]) ** 2 / 9.80665
-    assert abs(H[0, 1]) == pytest.approx(k / (2 * ship.roll_damping), rel=1e-9)
+    assert abs(H[0, 1]) == pytest.approx(k * np.exp(-k * ship.draught) / (2 * ship.roll_damping), rel=1e-9)
     assert abs(H[0, 2]) < abs(H[0, 1])
     # beam seas: no pitch, no surge
     assert abs(H[1]).max() < 1e-12 and abs(H[3]).max() < 1e-12
@@ -66,3 +66,19 @@ def test_encounter_frequency():
 def test_bad_ship_values(kw, field):
     with pytest.raises(ValueError, match=field):
         ShipResponse(**kw)
+
+
+def test_surface_follower_feels_no_tilt():
+    """A hull that follows the surface (long waves, no Smith factor, unit gains) feels the
+    specific force normal to the surface, so its accelerometer tilt is zero to first order:
+    f_x = a_x - g theta = 0 and f_y = a_y + g phi = 0.  This checks the RAO phases."""
+    for beta in (0.0, 30.0, 90.0, 135.0, 200.0):
+        ship = ShipResponse(model="rao", heading_deg=beta, draught=0.0)
+        f = np.array([1e-5])  # far below every natural frequency: D ~ 1
+        H = shipmod.unit_transfer(ship, f)[:, 0]
+        w2 = (2 * np.pi * f[0]) ** 2
+        g = 9.80665
+        scale = w2 * max(abs(H[3]), abs(H[4]))
+        assert abs(-w2 * H[3] - g * H[1]) < 1e-3 * scale
+        assert abs(-w2 * H[4] + g * H[0]) < 1e-3 * scale
+        assert abs(H[5]) == pytest.approx(1.0, abs=1e-4)

@@ -1,0 +1,197 @@
+"""The ``shipekf`` command line: re-run the study with other seas, seeds and sensors.
+
+Every sub-command takes the same scenario flags (``--scenario``, ``--beaufort``, ``--seed``,
+``--duration``, ``--fs``).  Bad input exits with status 2 and one line on stderr naming the
+problem; outputs are written to a temporary name and renamed, so nothing half-written is left.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from .scenario import Scenario
+
+EXIT_USAGE = 2
+
+
+class UsageError(Exception):
+    """A problem with the command line or its inputs (exit status 2)."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line, no usage dump
+        raise UsageError(message)
+
+
+def _beaufort(text: str):
+    """``N`` or an inclusive range ``A-B`` of Beaufort numbers (0-12)."""
+    parts = text.split("-")
+    try:
+        nums = [int(p) for p in parts]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--beaufort {text!r} must be an integer 0-12 or a range A-B") from None
+    if len(nums) not in (1, 2) or any(not 0 <= n <= 12 for n in nums):
+        raise argparse.ArgumentTypeError(f"--beaufort {text!r} is out of range; allowed: 0-12 or A-B within 0-12")
+    if len(nums) == 2 and nums[0] > nums[1]:
+        raise argparse.ArgumentTypeError(f"--beaufort {text!r} is an inverted range; write {nums[1]}-{nums[0]}")
+    return list(range(nums[0], nums[-1] + 1))
+
+
+def _positive(kind):
+    def conv(text):
+        try:
+            v = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not a {kind.__name__}") from None
+        if not v > 0 or v != v or v == float("inf"):
+            raise argparse.ArgumentTypeError(f"{text!r} must be positive and finite")
+        return v
+    return conv
+
+
+def _nonneg_int(text):
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"{text!r} must be >= 0")
+    return v
+
+
+def _add_scenario_flags(p: argparse.ArgumentParser, multi_beaufort: bool = False) -> None:
+    g = p.add_argument_group("scenario (defaults: the paper's, Beaufort 6, 50 Hz, 90 s)")
+    g.add_argument("--scenario", metavar="FILE", help="a TOML scenario file (see `Scenario.save`)")
+    g.add_argument("--beaufort", metavar="N" + ("|A-B" if multi_beaufort else ""), type=_beaufort,
+                   help="sea state as a Beaufort number 0-12" + (" or an inclusive range" if multi_beaufort else ""))
+    g.add_argument("--duration", metavar="T", type=_positive(float), help="record length in seconds")
+    g.add_argument("--fs", metavar="F", type=_positive(float), help="sampling rate in Hz")
+    if not multi_beaufort:
+        g.add_argument("--seed", metavar="S", type=_nonneg_int, default=0, help="random seed (default 0)")
+
+
+def scenario_from_args(args, beaufort: int | None = None) -> Scenario:
+    """The scenario the flags describe: the file (or the paper's), then the overrides."""
+    s = Scenario.load(args.scenario) if args.scenario else Scenario.paper()
+    if beaufort is None and args.beaufort is not None:
+        if len(args.beaufort) != 1:
+            raise UsageError(f"--beaufort takes one number here, got a range of {len(args.beaufort)}")
+        beaufort = args.beaufort[0]
+    if beaufort is not None:
+        s = s.replace(sea=Scenario.from_beaufort(beaufort).sea, name=f"beaufort{beaufort}")
+    changes = {k: getattr(args, k) for k in ("duration", "fs") if getattr(args, k) is not None}
+    return s.replace(**changes) if changes else s
+
+
+def _cmd_simulate(args) -> int:
+    from .io_utils import atomic_path
+    from .simulate import simulate
+    sim = simulate(scenario_from_args(args), args.seed)
+    with atomic_path(args.output) as tmp:
+        sim.to_frame().to_csv(tmp, index=False, float_format="%.10g")
+    print(f"wrote {len(sim.t)} samples to {args.output}")
+    return 0
+
+
+def _cmd_run(args) -> int:
+    from .runner import run_notebook
+    nb = Path(args.notebook)
+    if not nb.is_file():
+        raise UsageError(f"notebook {str(nb)!r} does not exist")
+    scenario = scenario_from_args(args)
+    out = run_notebook(nb, args.output, scenario, seed=args.seed)
+    print(f"executed {nb} -> {out}")
+    return 0
+
+
+def _cmd_sweep(args) -> int:
+    from .sweep import run_sweep
+    beauforts = args.beaufort if args.beaufort is not None else [6]
+    base = Scenario.load(args.scenario) if args.scenario else Scenario.paper()
+    changes = {k: getattr(args, k) for k in ("duration", "fs") if getattr(args, k) is not None}
+    base = base.replace(**changes) if changes else base
+    table = run_sweep(base, beauforts, n_seeds=args.seeds, first_seed=args.first_seed,
+                      workers=args.workers, dask_address=args.dask, progress=not args.quiet)
+    from .io_utils import atomic_path
+    with atomic_path(args.output) as tmp:
+        table.to_csv(tmp, index=False, float_format="%.8g")
+    print(f"wrote {len(table)} rows to {args.output}")
+    return 0
+
+
+def _cmd_filter(args) -> int:
+    from .recorded import filter_log
+    filter_log(args.log, args.output, plot=args.plot)
+    print(f"wrote estimates to {args.output}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="shipekf", description=__doc__.split("\n\n")[0],
+                formatter_class=argparse.RawDescriptionHelpFormatter,
+                epilog="Run `shipekf COMMAND --help` for the flags of a command.")
+    sub = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    sub.required = True
+
+    s = sub.add_parser("simulate", help="simulate one run and write the IMU readings and truth as CSV",
+                       description="Simulate one run (waves, ship, IMU) and write a CSV with unit-suffixed "
+                                   "columns: truth (roll_rad, p_rad_s, bias_p_rad_s, ...) and readings "
+                                   "(gyro_x_rad_s, acc_x_m_s2, ...).")
+    _add_scenario_flags(s)
+    s.add_argument("-o", "--output", required=True, metavar="OUT.csv", help="output CSV file")
+    s.set_defaults(func=_cmd_simulate)
+
+    r = sub.add_parser("run", help="execute one notebook of the book under another scenario",
+                       description="Execute NOTEBOOK with the scenario the flags describe (papermill's "
+                                   "`parameters` cell convention). The scenario is written beside the "
+                                   "output as OUT.scenario.toml and passed by path; no value is pasted "
+                                   "into code.")
+    r.add_argument("notebook", metavar="NOTEBOOK", help="a notebook of the book, e.g. notebooks/05-ekf.ipynb")
+    _add_scenario_flags(r)
+    r.add_argument("-o", "--output", required=True, metavar="OUT.ipynb", help="the executed notebook")
+    r.set_defaults(func=_cmd_run)
+
+    w = sub.add_parser("sweep", help="Monte Carlo study over sea states and seeds",
+                       description="Run the EKF, the complementary filter and the accelerometer angles on "
+                                   "SEEDS seeds per Beaufort number and write a tidy CSV (one row per run "
+                                   "and estimator).")
+    _add_scenario_flags(w, multi_beaufort=True)
+    w.add_argument("--seeds", type=_positive(int), default=20, metavar="N", help="seeds per sea state (default 20)")
+    w.add_argument("--first-seed", type=_nonneg_int, default=0, metavar="S", help="first seed (default 0)")
+    w.add_argument("--workers", type=_positive(int), default=None, metavar="K",
+                   help="local worker processes (default: the number of cores)")
+    w.add_argument("--dask", metavar="ADDRESS", help="send the chunks to this Dask scheduler instead")
+    w.add_argument("--quiet", action="store_true", help="no progress bar")
+    w.add_argument("-o", "--output", default="results.csv", metavar="OUT.csv", help="default results.csv")
+    w.set_defaults(func=_cmd_sweep)
+
+    f = sub.add_parser("filter", help="run the EKF on a recorded IMU log (BROAD .mat or Xsens .txt)",
+                       description="Run the EKF on a recorded log and write roll/pitch/yaw and the gyro "
+                                   "biases with their standard deviations as CSV.")
+    f.add_argument("log", metavar="LOG", help="a BROAD trial (.mat/.hdf5) or an Xsens MT Manager export (.txt)")
+    f.add_argument("-o", "--output", default="estimates.csv", metavar="OUT.csv")
+    f.add_argument("--plot", metavar="OUT.png", help="also save a plot of the estimates")
+    f.set_defaults(func=_cmd_filter)
+    return p
+
+
+def main(argv=None) -> int:
+    try:
+        args = build_parser().parse_args(argv)
+        return args.func(args)
+    except SystemExit as exc:  # --help
+        return int(exc.code or 0)
+    except (UsageError, ValueError, argparse.ArgumentTypeError) as exc:
+        print(f"shipekf: error: {str(exc).splitlines()[0] if str(exc) else type(exc).__name__}", file=sys.stderr)
+        return EXIT_USAGE
+    except OSError as exc:
+        print(f"shipekf: error: {exc.strerror or exc}: {exc.filename or ''}".rstrip(": "), file=sys.stderr)
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        print("shipekf: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,100 @@
+"""The command line: good runs, and a table of bad input (exit 2, one line, nothing written)."""
+import subprocess
+import sys
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from shipekf import Scenario, simulate
+from shipekf.cli import main
+
+
+def run(args, capsys):
+    code = main(args)
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+def test_simulate_writes_csv_equal_to_api(tmp_path, capsys):
+    out = tmp_path / "sim.csv"
+    code, _, err = run(["simulate", "--beaufort", "8", "--seed", "3", "--duration", "20", "-o", str(out)], capsys)
+    assert code == 0, err
+    df = pd.read_csv(out)
+    sim = simulate(Scenario.from_beaufort(8).replace(duration=20.0), 3)
+    assert len(df) == 1000
+    np.testing.assert_allclose(df["roll_rad"], sim.euler[:, 0], rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(df["gyro_z_rad_s"], sim.imu.gyro[:, 2], rtol=1e-9, atol=1e-12)
+
+
+def test_simulate_with_scenario_file(tmp_path, capsys):
+    sc = tmp_path / "s.toml"
+    Scenario.paper().replace(duration=10.0, fs=20.0).save(sc)
+    out = tmp_path / "sim.csv"
+    assert run(["simulate", "--scenario", str(sc), "-o", str(out)], capsys)[0] == 0
+    assert len(pd.read_csv(out)) == 200
+
+
+def test_help_explains_flags(capsys):
+    for cmd in (["--help"], ["simulate", "--help"], ["run", "--help"], ["sweep", "--help"]):
+        code, out, _ = run(cmd, capsys)
+        assert code == 0 and "usage" in out
+    _, out, _ = run(["simulate", "--help"], capsys)
+    for flag in ("--beaufort", "--seed", "--duration", "--fs", "--scenario"):
+        assert flag in out
+
+
+BAD = [
+    (["frobnicate"], "invalid choice"),
+    ([], "required"),
+    (["simulate", "--beaufort", "13"], "out of range"),
+    (["simulate", "--beaufort", "-1"], "--beaufort"),
+    (["simulate", "--beaufort", "x"], "must be an integer"),
+    (["simulate", "--beaufort", "2-5"], "one number"),
+    (["simulate", "--duration", "0"], "positive"),
+    (["simulate", "--duration", "-5"], "--duration"),
+    (["simulate", "--duration", "nan"], "positive"),
+    (["simulate", "--fs", "0"], "positive"),
+    (["simulate", "--fs", "abc"], "not a float"),
+    (["simulate", "--seed", "-2"], ">= 0"),
+    (["simulate", "--scenario", "MISSING.toml"], "cannot read scenario file"),
+    (["simulate", "--scenario", "BAD.toml"], "not valid TOML"),
+    (["simulate", "--scenario", "INVALID.toml"], r"sea\.u10"),
+    (["simulate", "--scenario", "EMPTYDIR"], "cannot read scenario file"),
+    (["simulate", "--duration", "0.001"], "fewer than 2 samples"),
+    (["sweep", "--beaufort", "9-2"], "inverted range"),
+    (["sweep", "--beaufort", "2-13"], "out of range"),
+    (["sweep", "--seeds", "0"], "positive"),
+    (["run", "NO_SUCH.ipynb"], "does not exist"),
+    (["simulate", "-o", "NODIR/out.csv"], "does not exist"),
+]
+
+
+@pytest.mark.parametrize("args, message", BAD)
+def test_bad_input_exits_2_with_one_line(tmp_path, capsys, args, message):
+    (tmp_path / "BAD.toml").write_text("[sea\n")
+    (tmp_path / "INVALID.toml").write_text("[sea]\nu10 = -3.0\n")
+    (tmp_path / "EMPTYDIR").mkdir()
+    args = [a.replace("MISSING", str(tmp_path / "MISSING")).replace("BAD.toml", str(tmp_path / "BAD.toml"))
+            .replace("INVALID.toml", str(tmp_path / "INVALID.toml")).replace("EMPTYDIR", str(tmp_path / "EMPTYDIR"))
+            .replace("NODIR", str(tmp_path / "NODIR")) for a in args]
+    needs_output = args and args[0] in ("simulate", "run") and "-o" not in args
+    out_file = tmp_path / "out.csv"
+    if needs_output:
+        args = args + ["-o", str(out_file)]
+    before = sorted(p.name for p in tmp_path.iterdir())
+    code, out, err = run(args, capsys)
+    assert code == 2
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    assert lines[0].startswith("shipekf: error:")
+    assert __import__("re").search(message, lines[0]), lines[0]
+    assert "Traceback" not in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == before  # nothing written
+
+
+def test_console_script_exit_status(tmp_path):
+    # the installed entry point, as a user runs it
+    r = subprocess.run([sys.executable, "-m", "shipekf.cli", "simulate", "--fs", "-3", "-o", str(tmp_path / "x.csv")],
+                       capture_output=True, text=True)
+    assert r.returncode == 2 and r.stderr.count("\n") == 1 and "Traceback" not in r.stderr
