@@ -49,6 +49,8 @@ from .conventions import wrap_angle
 from .estimate import Estimate
 from .imu_data import ImuData
 from .kinematics import euler_rates, jacobian
+
+_jacobian = jacobian  # the default of AttitudeEKF's ``jacobian`` argument, which shadows the name
 from .measurements import accel_angles, gyro_integrated_yaw
 from .tuning import PAPER_LOWPASS_HZ, EkfConfig
 
@@ -62,6 +64,11 @@ class AttitudeEKF(ExtendedKalmanFilter):
         P0, q, R and the yaw source; default ``EkfConfig()``.
     x0 : array_like, shape (6,), optional
         Initial state [roll, pitch, yaw] (rad), [b_p, b_q, b_r] (rad/s); default zeros.
+    jacobian : callable, optional
+        ``jacobian(x, u) -> F`` (x shape (6,), u shape (3,), F shape (6, 6), 1/s) used for
+        the covariance prediction (eq. 21).  Default: the corrected
+        :func:`shipekf.kinematics.jacobian`; pass :func:`shipekf.kinematics.paper_jacobian`
+        to run the filter with the matrix as printed in eqs. (9)-(20).
 
     Attributes
     ----------
@@ -82,7 +89,7 @@ class AttitudeEKF(ExtendedKalmanFilter):
     >>> ekf.update_angles(np.zeros(3))
     """
 
-    def __init__(self, config: EkfConfig | None = None, x0=None):
+    def __init__(self, config: EkfConfig | None = None, x0=None, jacobian=None):
         cfg = EkfConfig() if config is None else config
         if not isinstance(cfg, EkfConfig):
             raise ValueError(f"config must be an EkfConfig, got {type(cfg).__name__}")
@@ -99,6 +106,9 @@ class AttitudeEKF(ExtendedKalmanFilter):
             self.x = x0.reshape(6, 1).copy()
         self._H = np.eye(dim_z, 6)
         self._dt = 0.0
+        if jacobian is not None and not callable(jacobian):
+            raise ValueError(f"jacobian must be callable, got {type(jacobian).__name__}")
+        self.jacobian_fn = _jacobian if jacobian is None else jacobian
 
     def predict_x(self, u=0):
         """Eqs. (26)-(28): ``x <- x + dt f(x, u)`` with the ``dt`` given to :meth:`predict`."""
@@ -107,14 +117,14 @@ class AttitudeEKF(ExtendedKalmanFilter):
     def predict(self, u=0, dt=None):
         """Predict over ``dt`` (s, > 0) with gyro reading ``u`` (rad/s, shape (3,)).
 
-        Sets ``F = I + dt * jacobian(x, u)`` (eq. 21) and ``Q = diag(q_psd) * dt`` at the
+        Sets ``F = I + dt * jacobian_fn(x, u)`` (eq. 21) and ``Q = diag(q_psd) * dt`` at the
         current (posterior) state, then runs filterpy's ``predict``, which calls
         :meth:`predict_x` and ``P = F P F^T + Q``.
         """
         dt = check_range("dt", dt, 0.0, None, lo_open=True)
         u = np.asarray(u, dtype=float)
         self._dt = dt
-        self.F = self._I + dt * jacobian(self.x[:, 0], u)
+        self.F = self._I + dt * self.jacobian_fn(self.x[:, 0], u)
         self.Q = np.diag(self.q_psd * dt)
         super().predict(u)
 
@@ -156,7 +166,8 @@ def measurements(imu: ImuData, lowpass_hz: float, lowpass_order: int, yaw: bool 
     return np.column_stack([rp, gyro_integrated_yaw(imu, rp)])
 
 
-def run_ekf(imu: ImuData, config: EkfConfig | None = None, name: str = "ekf") -> Estimate:
+def run_ekf(imu: ImuData, config: EkfConfig | None = None, name: str = "ekf",
+            jacobian=None) -> Estimate:
     """Run :class:`AttitudeEKF` over a record.
 
     Parameters
@@ -168,6 +179,8 @@ def run_ekf(imu: ImuData, config: EkfConfig | None = None, name: str = "ekf") ->
         can carry).
     name : str
         Label of the returned estimate.
+    jacobian : callable, optional
+        Passed to :class:`AttitudeEKF` (default: the corrected Jacobian).
 
     Returns
     -------
@@ -180,7 +193,7 @@ def run_ekf(imu: ImuData, config: EkfConfig | None = None, name: str = "ekf") ->
     if not isinstance(imu, ImuData):
         raise ValueError(f"imu must be an ImuData, got {type(imu).__name__}")
     cfg = default_config(imu) if config is None else config
-    ekf = AttitudeEKF(cfg)
+    ekf = AttitudeEKF(cfg, jacobian=jacobian)
     z = measurements(imu, cfg.lowpass_hz, cfg.lowpass_order, yaw=ekf.dim_z == 3)
     n, m = len(imu), ekf.dim_z
     x0 = np.zeros(6)

@@ -15,6 +15,7 @@ from scipy import signal
 
 from . import ship as shipmod
 from . import waves
+from .conventions import wrap_angle
 
 DPI = 110
 WIDTH = 7.5  # inches: the text width of the book's theme at DPI
@@ -291,10 +292,227 @@ def tilt_figure(sim, force=None, label: str = "accelerometer tilt"):
     return fig
 
 
+# ------------------------------------------------------------------ estimation chapters
+EKF_COLOR = "#2a9134"
+"""Colour of EKF estimates (the paper draws them green)."""
+
+
+def _time_axis(axes, t):
+    axes[-1].set_xlabel("time (s)")
+    axes[0].set_xlim(t[0], t[-1])
+
+
+def bias_figure(sim, est, nsigma: float = 1.0, skip_s: float = 2.0):
+    """The paper's Figure 5: true gyro bias and the EKF estimate (deg/s), three rows.
+
+    Parameters
+    ----------
+    sim : shipekf.Simulation
+        Supplies the true bias ``gyro_bias`` (N, 3) rad/s.
+    est : shipekf.Estimate
+        EKF estimate with ``P``; the shaded band is ``nsigma`` posterior standard deviations.
+    nsigma : float
+        Width of the band in standard deviations.
+    skip_s : float
+        The y-range is fitted to the curves after ``skip_s`` seconds, so the start-up band
+        (P0 = 1 deg/s) does not flatten them; the band is clipped to that range.
+    """
+    fig, axes = _subplots(3, 1, height=5.8, sharex=True)
+    true = np.degrees(sim.gyro_bias)
+    b = np.degrees(est.gyro_bias)
+    s = nsigma * np.degrees(est.std[:, 3:])
+    late = est.t >= est.t[0] + skip_s
+    for i, name in enumerate("pqr"):
+        ax = axes[i]
+        ax.fill_between(est.t, b[:, i] - s[:, i], b[:, i] + s[:, i], color=EKF_COLOR, alpha=0.18,
+                        lw=0, label=f"EKF ±{nsigma:g}σ")
+        ax.plot(sim.t, true[:, i], color=COLORS["truth"], lw=1.8, label="true bias")
+        ax.plot(est.t, b[:, i], color=EKF_COLOR, lw=1.1, label="EKF estimate")
+        ax.axhline(0.0, color="0.5", lw=0.6)
+        vals = np.concatenate([true[late, i], b[late, i] - s[late, i], b[late, i] + s[late, i], [0.0]])
+        lo, hi = vals.min(), vals.max()
+        pad = 0.15 * max(hi - lo, 0.02)
+        ax.set_ylim(lo - pad, hi + pad)
+        ax.set_ylabel(f"$b_{name}$ (deg/s)")
+    axes[0].legend(loc="lower left", bbox_to_anchor=(0.0, 1.0), ncol=3, borderaxespad=0.2)
+    _time_axis(axes, est.t)
+    fig.tight_layout()
+    return fig
+
+
+def angle_estimate_figure(sim, est, acc, axis: int, acc_label: str = "accelerometer",
+                          claim_deg: float | None = None, claim_label: str | None = None):
+    """The paper's Figures 6 (roll, ``axis=0``) and 7 (pitch, ``axis=1``).
+
+    Top: true angle, accelerometer angle and EKF estimate (deg).  Bottom: the errors of the
+    accelerometer angle and of the EKF (deg), with dashed lines at ``±claim_deg`` if given.
+
+    Parameters
+    ----------
+    sim : shipekf.Simulation
+    est : shipekf.Estimate
+    acc : array_like, shape (N, 2)
+        Accelerometer roll and pitch (rad), e.g. the EKF's (low-passed) measurements.
+    axis : {0, 1}
+    acc_label : str
+        Legend text of the accelerometer curve.
+    claim_deg : float, optional
+        A claimed error bound to draw in the error panel (deg).
+    claim_label : str, optional
+        Its legend text.
+    """
+    name = ("roll", "pitch")[axis]
+    sym = (r"$\phi$", r"$\theta$")[axis]
+    fig, (ax1, ax2) = _subplots(2, 1, height=5.4, sharex=True, gridspec_kw={"height_ratios": [1.3, 1]})
+    true = np.degrees(sim.euler[:, axis])
+    a = np.degrees(np.asarray(acc)[:, axis])
+    e = np.degrees(est.euler[:, axis])
+    ax1.plot(sim.t, true, color=COLORS["truth"], lw=2.0, label="true")
+    ax1.plot(sim.t, a, color=COLORS["measured"], lw=1.0, ls="--", label=acc_label)
+    ax1.plot(est.t, e, color=EKF_COLOR, lw=1.0, label="EKF")
+    ax1.set_ylabel(f"{name} {sym} (deg)")
+    ax1.legend(loc="lower left", bbox_to_anchor=(0.0, 1.0), ncol=3, borderaxespad=0.2)
+    ax2.plot(sim.t, a - true, color=COLORS["measured"], lw=0.8, label=f"{acc_label} − true")
+    ax2.plot(est.t, e - true, color=EKF_COLOR, lw=1.0, label="EKF − true")
+    if claim_deg is not None:
+        for sgn in (-1, 1):
+            ax2.axhline(sgn * claim_deg, color="k", ls=":", lw=1.0,
+                        label=claim_label if sgn > 0 else None)
+    ax2.axhline(0.0, color="0.5", lw=0.6)
+    ax2.set_ylabel(f"error in {name} (deg)")
+    ax2.legend(loc="upper right", ncol=3, fontsize=7.5)
+    lim = max(np.abs(a - true).max(), np.abs(e - true).max(), claim_deg or 0.0)
+    ax2.set_ylim(-1.35 * lim, 1.35 * lim)
+    _time_axis((ax1, ax2), sim.t)
+    fig.tight_layout()
+    return fig
+
+
+def yaw_figure(sim, estimates: dict, nsigma: float = 3.0):
+    """Yaw error and yaw-rate-bias error of EKF variants, with their ``±nsigma`` bands.
+
+    One column per estimate (``estimates``: column title -> `Estimate` with ``P``); top row
+    the yaw error (deg, wrapped), bottom row the :math:`b_r` error (deg/s).  Each band is the
+    filter's own ``nsigma`` standard deviation about zero: where the error leaves it, the
+    filter is overconfident.
+    """
+    n = len(estimates)
+    fig, axes = _subplots(2, n, height=5.0, sharex=True, squeeze=False)
+    for j, (title, est) in enumerate(estimates.items()):
+        err = np.degrees(wrap_angle(est.euler[:, 2] - sim.euler[:, 2]))
+        berr = np.degrees(est.gyro_bias[:, 2] - sim.gyro_bias[:, 2])
+        sd = np.degrees(est.std)
+        for i, (e, s, lab) in enumerate(((err, sd[:, 2], "yaw error (deg)"),
+                                         (berr, sd[:, 5], r"$b_r$ error (deg/s)"))):
+            ax = axes[i, j]
+            ax.fill_between(est.t, -nsigma * s, nsigma * s, color=EKF_COLOR, alpha=0.2, lw=0,
+                            label=f"filter's ±{nsigma:g}σ")
+            ax.plot(est.t, e, color=COLORS["measured"], lw=1.2, label="actual error")
+            ax.axhline(0.0, color="0.5", lw=0.6)
+            late = est.t >= est.t[0] + 2.0
+            lim = max(np.abs(e).max(), nsigma * s[late].max())
+            ax.set_ylim(-1.15 * lim, 1.15 * lim)
+            ax.set_ylabel(lab)
+        axes[0, j].set_title(title)
+        axes[1, j].set_xlabel("time (s)")
+        axes[0, j].set_xlim(est.t[0], est.t[-1])
+    axes[0, 0].legend(loc="lower left", fontsize=7.5)
+    fig.tight_layout()
+    return fig
+
+
+def cf_tuning_figure(grids: dict, ekf_rmse: dict | None = None):
+    """Complementary-filter RMSE against its time constant, roll and pitch panels.
+
+    Parameters
+    ----------
+    grids : dict of str -> pandas.DataFrame
+        Label -> output of :func:`shipekf.complementary.tune_cf_tau`; the curve is the mean
+        over seeds (deg), the marker its minimum (on ``rmse_sum_rad``).
+    ekf_rmse : dict of str -> (float, float), optional
+        Label (as in ``grids``) -> EKF roll and pitch RMSE (rad), drawn as dashed lines.
+    """
+    fig, axes = _subplots(1, 2, height=3.4, sharey=False)
+    colors = [COLORS["truth"], COLORS["measured"], COLORS["alt"], COLORS["data"]]
+    for k, (label, grid) in enumerate(grids.items()):
+        c = colors[k % len(colors)]
+        m = grid.groupby("tau_s")[["rmse_roll_rad", "rmse_pitch_rad", "rmse_sum_rad"]].mean()
+        best = m["rmse_sum_rad"].idxmin()
+        for i, col in enumerate(("rmse_roll_rad", "rmse_pitch_rad")):
+            ax = axes[i]
+            ax.plot(m.index, np.degrees(m[col]), color=c, marker="o", ms=3.0, lw=1.2,
+                    label=f"CF, {label}")
+            ax.plot([best], [np.degrees(m.loc[best, col])], marker="*", ms=11, color=c,
+                    mec="k", mew=0.6, ls="none")
+            if ekf_rmse is not None and label in ekf_rmse:
+                ax.axhline(np.degrees(ekf_rmse[label][i]), color=c, ls="--", lw=1.0,
+                           label=f"EKF, {label}")
+    for i, name in enumerate(("roll", "pitch")):
+        ax = axes[i]
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlabel(r"CF time constant $\tau$ (s)")
+        ax.set_ylabel(f"{name} RMSE (deg)")
+        ax.set_title(f"{name} (mean over tuning seeds; ★ = tuned τ)")
+    axes[0].legend(loc="upper left", fontsize=7.5)
+    fig.tight_layout()
+    return fig
+
+
+def error_psd_figure(f, P, band, slopes, floor=None, labels=("roll", "pitch", "yaw")):
+    """The paper's Figure 8: PSD of the attitude errors (dB re 1 deg²/Hz) against frequency.
+
+    Parameters
+    ----------
+    f : array_like, shape (F,)
+        Frequencies (Hz); f = 0 is not drawn.
+    P : array_like, shape (F, k)
+        One-sided PSDs of the k errors (rad²/Hz).
+    band : (float, float)
+        Fit band (Hz), shaded; the least-squares line of each curve is drawn over it.
+    slopes : sequence of float
+        The fitted slopes (dB/decade) printed in the legend.
+    floor : (array_like, array_like), optional
+        A reference PSD (f, rad²/Hz) drawn dashed, e.g. integrated gyro noise.
+    """
+    f = np.asarray(f, dtype=float)
+    P = np.asarray(P, dtype=float) * np.degrees(1.0) ** 2
+    keep = f > 0
+    fig, ax = _subplots(1, 1, height=4.2)
+    colors = [COLORS["truth"], COLORS["measured"], COLORS["alt"]]
+    inb = (f >= band[0]) & (f <= band[1])
+    for i, lab in enumerate(labels):
+        db = 10 * np.log10(P[:, i])
+        ax.plot(f[keep], db[keep], color=colors[i], lw=1.1, label=f"{lab} ({slopes[i]:.1f} dB/decade)")
+        k, b = np.polyfit(np.log10(f[inb]), db[inb], 1)
+        ax.plot(f[inb], b + k * np.log10(f[inb]), color=colors[i], lw=2.2, alpha=0.5, ls="-")
+    if floor is not None:
+        ff, pf = floor
+        ff = np.asarray(ff, dtype=float)
+        pf = np.asarray(pf, dtype=float) * np.degrees(1.0) ** 2
+        k2 = ff > 0
+        ax.plot(ff[k2], 10 * np.log10(pf[k2]), color="k", ls="--", lw=1.0, label="integrated gyro noise")
+    # -20 dB/decade reference through the roll curve at the band's lower edge
+    i0 = np.argmin(np.abs(f - band[0]))
+    fr = np.array([band[0], band[1]])
+    ref0 = 10 * np.log10(P[i0, 0]) + 6.0
+    ax.plot(fr, ref0 - 20.0 * np.log10(fr / band[0]), color="0.4", ls=":", lw=1.3,
+            label="−20 dB/decade reference")
+    ax.axvspan(band[0], band[1], color="0.85", alpha=0.35, lw=0)
+    ax.set_xscale("log")
+    ax.set_xlim(f[keep][0], f[-1])
+    ax.set_xlabel("frequency (Hz)")
+    ax.set_ylabel("error PSD (dB re 1 deg²/Hz)")
+    ax.legend(loc="lower left", fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
 def close_all() -> None:
     """Close every open figure (for scripts that make many)."""
     plt.close("all")
 
 
 __all__ = ["set_style", "welch_psd", "wave_figure", "motion_figure", "rao_figure",
-           "rates_figure", "tilt_figure", "close_all", "DPI", "WIDTH"]
+           "rates_figure", "tilt_figure", "bias_figure", "angle_estimate_figure", "yaw_figure",
+           "cf_tuning_figure", "error_psd_figure", "close_all", "DPI", "WIDTH", "EKF_COLOR"]

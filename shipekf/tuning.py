@@ -79,6 +79,8 @@ MTI600_GYRO_BIAS_WALK = si("gyro_bias_stability") / math.sqrt(3600.0)
 the same as ``SensorSpec().gyro_bias_walk``."""
 PAPER_ACCEL_R_STD_DEG = (3.44, 2.15)
 """Roll, pitch measurement std (deg): :func:`accel_angle_r_std` of the paper scenario, rounded."""
+MIN_R_STD = 1e-6
+"""Floor of a derived R standard deviation (rad), for noise-free sensors on a still ship."""
 YAW_R_STD_DEG = 1.0
 """Gyro-integrated yaw measurement std (deg); see the module docstring."""
 
@@ -214,7 +216,8 @@ def statistical_bandwidth(f, S) -> np.ndarray:
     spaced one-sided spectra ``S`` (shape (..., F)) at frequencies ``f`` (shape (F,))."""
     df = f[1] - f[0]
     S = np.asarray(S, dtype=float)
-    return (S.sum(axis=-1) * df) ** 2 / ((S**2).sum(axis=-1) * df)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return (S.sum(axis=-1) * df) ** 2 / ((S**2).sum(axis=-1) * df)
 
 
 def _accel_angle_parts(scenario):
@@ -256,7 +259,9 @@ def accel_angle_r_std(scenario) -> np.ndarray:
     :math:`\\sqrt{\\sigma_n^2 + \\sigma_{lag}^2 f_s / (2 B_s)}` (module docstring).
     """
     sigma_n, _, lag, bs = _accel_angle_parts(scenario)
-    return np.sqrt(sigma_n**2 + lag**2 * scenario.fs / (2.0 * bs))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        lag_term = np.where(lag > 0.0, lag**2 * scenario.fs / (2.0 * bs), 0.0)  # no motion: no lag error
+    return np.maximum(np.sqrt(sigma_n**2 + lag_term), MIN_R_STD)
 
 
 def ekf_config_for(scenario) -> EkfConfig:

@@ -97,3 +97,10 @@ def test_missing_file(tmp_path):
 def test_public_api_names():
     for name in ("Scenario", "ImuData", "simulate", "Simulation", "SeaState", "EkfConfig", "CfConfig"):
         assert hasattr(shipekf, name)
+
+
+def test_derived_r_for_a_still_ship_and_a_perfect_sensor():
+    still = Scenario.paper().replace(**{"ship.amplitudes_deg": (0.0, 0.0, 0.0)})
+    assert all(r > 0 for r in still.ekf.r_std)
+    perfect = still.replace(**{"sensor.accel_noise_density": 0.0})
+    assert all(r > 0 for r in perfect.ekf.r_std)
