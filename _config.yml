@@ -55,6 +55,8 @@ launch_buttons:
 sphinx:
   extra_extensions:
     - sphinx-mathjax-offline   # bundles MathJax 3 into _static/mathjax (no CDN)
+  local_extensions:
+    dedupe_scripts: book/_ext   # Sphinx 7.4 repeats inline scripts: a console error per page
   config:
     nb_execution_raise_on_error: true   # a failing cell fails the build
     nb_execution_show_tb: true          # put the traceback in the build log
@@ -63,3 +65,5 @@ sphinx:
     html_show_copyright: false
     numfig: true
     math_numfig: true
+    html_context:
+      default_mode: auto   # pydata theme: an empty mode logs a console error on a first visit

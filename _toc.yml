@@ -11,6 +11,7 @@ parts:
       - file: notebooks/04-jacobians
       - file: notebooks/05-ekf
       - file: notebooks/06-comparison
+      - file: notebooks/07-sea-states
   - caption: Results
     chapters:
       - file: book/claims

@@ -7,6 +7,8 @@
 #   BUILD_DIR  directory that receives html/, .doctrees/, jupyter_execute/
 #              (default: _build). jupyter-book always writes to <path-output>/_build,
 #              so BUILD_DIR must be named `_build`; its parent is passed as --path-output.
+#   BOOK_ROOT  folder holding _config.yml and _toc.yml (default: the repository root);
+#              BUILD_DIR is then relative to it (used by tests/test_book_failure.py)
 # Every notebook is executed from scratch; any cell error or Sphinx warning
 # (-W, with -n nitpicky references) makes the build, and this script, fail.
 set -euo pipefail
@@ -15,6 +17,7 @@ cd "$(dirname "${BASH_SOURCE[0]}")/.."
 VENV="${VENV:-.venv}"
 BUILD_DIR="${BUILD_DIR:-_build}"
 JB="$VENV/bin/jupyter-book"
+case "$JB" in /*) ;; *) JB="$PWD/$JB" ;; esac
 
 if [[ ! -x "$JB" ]]; then
     echo "error: $JB not found; run 'make venv' first (or set VENV)" >&2
@@ -39,7 +42,10 @@ PATH_OUTPUT="$(dirname "$BUILD_DIR")"
 
 export MPLBACKEND="${MPLBACKEND:-Agg}"
 export PYTHONHASHSEED="${PYTHONHASHSEED:-0}"
-export PATH="$VENV/bin:$PATH"
+export PATH="$(dirname "$JB"):$PATH"
+if [[ -n "${BOOK_ROOT:-}" ]]; then
+    cd "$BOOK_ROOT"
+fi
 
 rm -rf "$BUILD_DIR/html" "$BUILD_DIR/.doctrees" "$BUILD_DIR/jupyter_execute"
 

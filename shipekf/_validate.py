@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from typing import Any, Iterable
 
 
@@ -9,7 +10,7 @@ def check_range(name: str, value: Any, lo: float | None = None, hi: float | None
                 *, lo_open: bool = False, hi_open: bool = False) -> float:
     """Return ``float(value)`` or raise ``ValueError`` naming the field, value and range."""
     rng = _describe(lo, hi, lo_open, hi_open)
-    if isinstance(value, bool):
+    if isinstance(value, (bool, str, bytes)):  # "50" from a TOML file is a string, not a number
         raise ValueError(f"{name} = {value!r} is not a number; allowed: {rng}")
     try:
         v = float(value)
@@ -34,6 +35,8 @@ def check_choice(name: str, value: Any, choices: Iterable[str]) -> str:
 
 def check_vector(name: str, value: Any, length: int, lo: float | None = None,
                  hi: float | None = None, *, lo_open: bool = False) -> tuple[float, ...]:
+    if isinstance(value, (str, bytes, Mapping)):  # "123" or a table is not 3 numbers
+        raise ValueError(f"{name} = {value!r} must be a sequence of {length} numbers")
     try:
         items = tuple(value)
     except TypeError:

@@ -8,19 +8,24 @@ update as filterpy's.  Because H only selects the first m states,
 .. math:: S = P_{[:m,:m]} + R,\quad K = P_{[:,:m]} S^{-1},\quad
           I - KH = I - [K\ 0],
 
-so no product with H is formed.  :func:`run_ekf_batch` stores what the caller asks for;
+so no product with H is formed.  The magnetometer yaw, the adaptive accelerometer noise and
+the handling of pitch near +-90 deg are those of :mod:`shipekf.ekf` (its "Beyond the paper"
+section), step for step.  :func:`run_ekf_batch` stores what the caller asks for;
 :func:`ekf_batch_metrics` keeps nothing per step but running sums (squared errors, NEES,
 NIS), so a sweep's memory does not grow with the number of runs times their length.
 """
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 from typing import Sequence
 
 import numpy as np
 
 from .conventions import wrap_angle
-from .ekf import default_config
+from .ekf import (SINGULAR_COS, SINGULAR_YAW_R_FACTOR, _check_finite, _warn_singular, _wrap_large,
+                  adaptive_r_scale, canonicalize, default_config, desingularize)
+from .magnetometer import tilt_compensated_yaw
 from .measurements import lowpass
 from .estimate import Estimate
 from .imu_data import ImuData
@@ -28,6 +33,7 @@ from .kinematics import euler_rates, jacobian
 from .tuning import EkfConfig
 
 STORE = ("full", "std", "none")
+_EYE6 = np.eye(6)
 
 
 class BatchEKF:
@@ -51,7 +57,7 @@ class BatchEKF:
 
     def __init__(self, config: EkfConfig, x0: np.ndarray):
         self.config = config
-        self.m = 3 if config.yaw_source == "gyro-integrated" else 2
+        self.m = 2 if config.yaw_source == "none" else 3
         self.x = np.array(x0, dtype=float)
         b = self.x.shape[0]
         self.P = np.broadcast_to(np.diag(np.square(config.p0_std)), (b, 6, 6)).copy()
@@ -59,37 +65,50 @@ class BatchEKF:
         self.q = np.asarray(config.q_psd, dtype=float)
         self.y = np.full((b, self.m), np.nan)
         self.S = np.broadcast_to(self.R, (b, self.m, self.m)).copy()
+        self.singular = np.zeros(b, dtype=bool)
+        self.mag = None      # (B, N, 3) readings when config.yaw_source == "magnetometer"
+        self.scale = None    # (B, N) adaptive-R factors when config.adaptive_r > 0
+        self.prev_singular = np.abs(np.cos(self.x[:, 1])) < SINGULAR_COS   # flags of the last sample
+        self.yaw_offset = np.zeros(b)   # re-anchoring of the gyro-integrated yaw (shipekf.ekf)
 
     def predict(self, u: np.ndarray, dt: np.ndarray) -> None:
         """Predict every run over its own ``dt`` (B,) s with gyro readings ``u`` (B, 3) rad/s."""
         dt = np.asarray(dt, dtype=float)
-        J = jacobian(self.x, u)
+        x_eval, self.singular = desingularize(self.x)    # pitch near +-90 deg: see shipekf.ekf
+        J = jacobian(x_eval, u)
         F = np.multiply(dt[:, None, None], J, out=J)
         F.reshape(-1, 36)[:, ::7] += 1.0                    # F = I + dt J (eq. 21)
         FT = np.ascontiguousarray(np.swapaxes(F, 1, 2))     # contiguous: matmul is faster
-        self.x = self.x + dt[:, None] * euler_rates(self.x, u)
+        self.x = self.x + dt[:, None] * euler_rates(x_eval, u)
         P = F @ self.P @ FT
         P.reshape(-1, 36)[:, ::7] += self.q * dt[:, None]   # + Q, on the diagonal
         self.P = P
 
-    def update(self, z: np.ndarray) -> None:
-        """Update every run with its measurement ``z`` (B, m) rad.
+    def update(self, z: np.ndarray, R: np.ndarray | None = None) -> None:
+        r"""Update every run with its measurement ``z`` (B, m) rad (and noise ``R`` (B, m, m),
+        default the configuration's).
 
-        The Joseph form :math:`(I-KH)P(I-KH)^T + KRK^T` is expanded with :math:`H=[I_m\ 0]` to
-        :math:`P - KC - (KC)^T + KSK^T`, :math:`C = P_{[:m,:]}`, term by term (no use is made
-        of K being optimal, so it keeps the Joseph form's robustness).
+        The Joseph form :math:`(I-KH)P(I-KH)^T + KRK^T`, with :math:`I-KH = I-[K\ 0]`, as
+        filterpy computes it.
         """
         m = self.m
         y = z - self.x[:, :m]
+        y[:, 0] = _wrap_large(y[:, 0])
         if m == 3:
             y[:, 2] = wrap_angle(y[:, 2])
+        Rm = self.R if R is None else R
         C = self.P[:, :m, :]                               # (B, m, 6) = (P H^T)^T
-        S = self.P[:, :m, :m] + self.R
+        S = self.P[:, :m, :m] + Rm
         K = np.ascontiguousarray(np.swapaxes(C, 1, 2)) @ _sym_inv(S)   # (B, 6, m)
         self.x = self.x + np.einsum("bij,bj->bi", K, y)
-        KC = K @ C
-        KSK = (K @ S) @ np.ascontiguousarray(np.swapaxes(K, 1, 2))
-        self.P = self.P - (KC + np.swapaxes(KC, 1, 2)) + KSK
+        # Joseph form as filterpy computes it; expanding it (P - KC - C'K' + KSK') cancels
+        # catastrophically when R is tiny, so the factored form is kept.
+        A = np.broadcast_to(_EYE6, self.P.shape).copy()
+        A[:, :, :m] -= K
+        AT = np.ascontiguousarray(np.swapaxes(A, 1, 2))
+        KT = np.ascontiguousarray(np.swapaxes(K, 1, 2))
+        self.P = A @ self.P @ AT + (K @ Rm) @ KT
+        self.x, self.P = canonicalize(self.x, self.P)     # |pitch| <= 90 deg, as shipekf.ekf
         self.y, self.S = y, S
 
 
@@ -136,9 +155,78 @@ def _setup(imus, config):
         raise ValueError(f"config must be an EkfConfig, got {type(cfg).__name__}")
     yaw = cfg.yaw_source == "gyro-integrated"
     z = _measurements(imus, gyro, dt, cfg, yaw)
+    mag = None
+    if cfg.yaw_source == "magnetometer":
+        if any(i.mag is None for i in imus):
+            raise ValueError("ekf.yaw_source = 'magnetometer' needs magnetometer readings; "
+                             f"imus[{[i.mag is None for i in imus].index(True)}].mag is None")
+        mag = np.stack([i.mag for i in imus])
+        z = np.concatenate([z, np.zeros(z.shape[:2] + (1,))], axis=2)
+        z[:, 0, 2] = tilt_compensated_yaw(mag[:, 0], z[:, 0, 0], z[:, 0, 1], cfg.mag_declination)
     x0 = np.zeros((len(imus), 6))
     x0[:, :z.shape[2]] = z[:, 0]
-    return imus, n, gyro, dt, z, cfg, BatchEKF(cfg, x0)
+    f = BatchEKF(cfg, x0)
+    f.mag, f.scale = mag, _accel_scales(imus, cfg)
+    return imus, n, gyro, dt, z, cfg, f
+
+
+def _lowpassed_accel(imus, cfg) -> np.ndarray:
+    """The low-passed accelerometer of all runs, shape (N, B, 3) (as in :func:`_measurements`)."""
+    fs = np.array([i.fs for i in imus])
+    acc = np.stack([i.accel for i in imus], axis=1)  # (N, B, 3)
+    if cfg.lowpass_hz > 0.0:
+        out = np.empty_like(acc)
+        for rate in np.unique(fs):
+            sel = fs == rate
+            out[:, sel] = lowpass(acc[:, sel], float(rate), cfg.lowpass_hz, cfg.lowpass_order)
+        acc = out
+    return acc
+
+
+def _accel_scales(imus, cfg):
+    """:func:`shipekf.ekf.adaptive_r_scale` of every run, shape (B, N), or None when off."""
+    if cfg.adaptive_r == 0.0:
+        return None
+    fs = {i.fs for i in imus}
+    if len(fs) > 1 and cfg.adaptive_r_tau > 0.0:
+        raise ValueError(f"ekf.adaptive_r_tau > 0 needs one sampling rate for all runs; got {sorted(fs)}")
+    return adaptive_r_scale(_lowpassed_accel(imus, cfg), cfg.adaptive_r, cfg.adaptive_r_tau, imus[0].fs).T
+
+
+def _update(f: BatchEKF, z: np.ndarray, k: int) -> np.ndarray:
+    """Step k's update as in :func:`shipekf.run_ekf`: magnetometer yaw at the predicted
+    roll/pitch, or the re-anchored gyro-integrated yaw; adaptive R and the singular yaw
+    variance; then the update.  Returns the singular flags (B,) of sample k."""
+    if f.mag is not None:
+        z[:, k, 2] = tilt_compensated_yaw(f.mag[:, k], f.x[:, 0], f.x[:, 1], f.config.mag_declination)
+    elif f.m == 3:
+        leave = f.prev_singular & ~f.singular
+        if leave.any():
+            f.yaw_offset = np.where(leave, wrap_angle(f.x[:, 2] - z[:, k, 2]), f.yaw_offset)
+        z[:, k, 2] += f.yaw_offset
+    R = None
+    sing_yaw = f.singular.any() and f.m == 3
+    if f.scale is not None or sing_yaw:
+        R = np.broadcast_to(f.R, (f.x.shape[0], f.m, f.m)).copy()
+        if f.scale is not None:
+            R[:, 0, 0] *= f.scale[:, k]
+            R[:, 1, 1] *= f.scale[:, k]
+        if sing_yaw:
+            R[:, 2, 2] *= np.where(f.singular, SINGULAR_YAW_R_FACTOR, 1.0)
+    f.update(z[:, k], R)
+    f.prev_singular = _singular_now(f)
+    return f.prev_singular
+
+
+def _singular_now(f: BatchEKF) -> np.ndarray:
+    return f.singular | (np.abs(np.cos(f.x[:, 1])) < SINGULAR_COS)
+
+
+def _warn_batch(sing: np.ndarray, t, what: str) -> None:
+    runs = np.flatnonzero(sing.any(axis=1))
+    if runs.size:
+        _warn_singular(sing[runs[0]], t, what=f"{what}: {runs.size} of {sing.shape[0]} runs, first run "
+                       f"{int(runs[0])}", stacklevel=4)
 
 
 def _measurements(imus, gyro, dt, cfg, yaw):
@@ -159,8 +247,9 @@ def _measurements(imus, gyro, dt, cfg, yaw):
     pitch = np.arctan2(-acc[..., 0], np.hypot(acc[..., 1], acc[..., 2])).T
     cols = [roll, pitch]
     if yaw:
+        lim = np.arccos(SINGULAR_COS)  # as shipekf.ekf.measurements: cos(pitch) >= SINGULAR_COS
         rate = (gyro[:, :-1, 1] * np.sin(roll[:, :-1]) + gyro[:, :-1, 2] * np.cos(roll[:, :-1])) \
-            / np.cos(pitch[:, :-1])
+            / np.cos(np.clip(pitch[:, :-1], -lim, lim))
         cols.append(np.concatenate([np.zeros((len(imus), 1)), np.cumsum(dt * rate, axis=1)], axis=1))
     return np.stack(cols, axis=-1)
 
@@ -183,8 +272,8 @@ def run_ekf_batch(imus: Sequence[ImuData], config: EkfConfig | None = None, stor
     Returns
     -------
     Estimate
-        With a leading batch axis: ``euler`` (B, N, 3), ``gyro_bias`` (B, N, 3), ...; agrees
-        with :func:`shipekf.run_ekf` run by run to rounding error.
+        With a leading batch axis: ``euler`` (B, N, 3), ``gyro_bias`` (B, N, 3), ...,
+        ``singular`` (B, N); agrees with :func:`shipekf.run_ekf` run by run to rounding error.
     """
     if store not in STORE:
         raise ValueError(f"store = {store!r} is not allowed; choose one of {', '.join(map(repr, STORE))}")
@@ -202,10 +291,12 @@ def run_ekf_batch(imus: Sequence[ImuData], config: EkfConfig | None = None, stor
         sd[:, 0] = np.sqrt(np.diagonal(f.P, axis1=1, axis2=2))
     if Ss is not None:
         Ss[:, 0] = f.R
+    sing = np.zeros((b, n), dtype=bool)
+    sing[:, 0] = np.abs(np.cos(f.x[:, 1])) < SINGULAR_COS
     diag = (slice(None), range(6), range(6))
     for k in range(1, n):
         f.predict(gyro[:, k - 1], dt[:, k - 1])
-        f.update(z[:, k])
+        sing[:, k] = _update(f, z, k)
         xs[:, k] = f.x
         if P is not None:
             P[:, k] = f.P
@@ -214,8 +305,11 @@ def run_ekf_batch(imus: Sequence[ImuData], config: EkfConfig | None = None, stor
         if ys is not None:
             ys[:, k] = f.y
             Ss[:, k] = f.S
+    _check_finite("run_ekf_batch", np.swapaxes(xs, 0, 1))
+    if sing.any():
+        _warn_batch(sing, imus[0].t, "run_ekf_batch")
     return Estimate(t=imus[0].t, euler=xs[..., :3], gyro_bias=xs[..., 3:], P=P, std_=sd,
-                    innovation=ys, innovation_cov=Ss, name=name)
+                    innovation=ys, innovation_cov=Ss, name=name, singular=sing)
 
 
 @dataclass(frozen=True, eq=False)
@@ -240,6 +334,8 @@ class BatchMetrics:
         Posterior standard deviations at the last sample.
     m : int
         Measurement dimension.
+    n_singular : ndarray (B,), or None
+        Samples per run flagged near pitch +-90 deg (:mod:`shipekf.ekf`).
     """
 
     rmse: np.ndarray
@@ -252,6 +348,7 @@ class BatchMetrics:
     nis_sum_t: np.ndarray
     final_std: np.ndarray
     m: int
+    n_singular: np.ndarray | None = None
 
 
 def ekf_batch_metrics(imus: Sequence[ImuData], truth_euler: np.ndarray, truth_bias: np.ndarray,
@@ -291,14 +388,22 @@ def ekf_batch_metrics(imus: Sequence[ImuData], truth_euler: np.ndarray, truth_bi
         nees_t[k], att_t[k] = v.sum(), va.sum()
 
     accumulate(0)
+    sing_first = np.abs(np.cos(f.x[:, 1])) < SINGULAR_COS
+    n_sing = sing_first.astype(int)
     for k in range(1, n):
         f.predict(gyro[:, k - 1], dt[:, k - 1])
-        f.update(z[:, k])
+        n_sing += _update(f, z, k)
         accumulate(k)
         s = np.einsum("bi,bi->b", f.y, np.linalg.solve(f.S, f.y[..., None])[..., 0])
         nis[:] += s
         nis_t[k] = s.sum()
     rms = np.sqrt(sq / n)
+    if not (np.isfinite(rms).all() and np.isfinite(f.P).all()):
+        raise ValueError("ekf_batch_metrics: the filter state became non-finite")
+    if n_sing.any():
+        warnings.warn(f"ekf_batch_metrics: pitch near +-90 deg (Euler-angle singularity) in "
+                      f"{int((n_sing > 0).sum())} of {b} runs ({int(n_sing.sum())} samples); see "
+                      "BatchMetrics.n_singular", UserWarning, stacklevel=2)
     return BatchMetrics(rmse=rms[:, :3], bias_rmse=rms[:, 3:], nees=nees / n, nees_att=att / n,
                         nis=nis / (n - 1), nees_sum_t=nees_t, nees_att_sum_t=att_t, nis_sum_t=nis_t,
-                        final_std=np.sqrt(np.diagonal(f.P, axis1=1, axis2=2)), m=f.m)
+                        final_std=np.sqrt(np.diagonal(f.P, axis1=1, axis2=2)), m=f.m, n_singular=n_sing)

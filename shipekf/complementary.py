@@ -78,6 +78,8 @@ def run_complementary(imu: ImuData, config: CfConfig | None = None, name: str = 
     if not isinstance(imu, ImuData):
         raise ValueError(f"imu must be an ImuData, got {type(imu).__name__}")
     cfg = CfConfig(lowpass_hz=min(PAPER_LOWPASS_HZ, 0.4 * imu.fs)) if config is None else config
+    if not isinstance(cfg, CfConfig):
+        raise ValueError(f"config must be a CfConfig, got {type(cfg).__name__}")
     acc = accel_angles(imu.accel, imu.fs, cfg.lowpass_hz, cfg.lowpass_order)
     euler = _complementary(imu.gyro, acc, imu.dt, np.array([cfg.tau]))[:, 0]
     return Estimate(t=imu.t, euler=euler, gyro_bias=np.zeros_like(euler), name=name)

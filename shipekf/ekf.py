@@ -38,21 +38,204 @@ floating point.
 
 The measurement noise R is not given in the paper; see :mod:`shipekf.tuning` for the value
 used and how it was derived.
+
+Beyond the paper
+----------------
+All three are shared with :mod:`shipekf.batch`, which mirrors them step for step.
+
+*Magnetometer yaw* (``yaw_source="magnetometer"``).  After each prediction the yaw
+measurement is the tilt-compensated magnetometer yaw computed with the filter's *predicted*
+roll and pitch (:func:`shipekf.magnetometer.tilt_compensated_yaw`; at :math:`t_0` with the
+accelerometer angles).  H stays :math:`[I_3\ 0]`: the dependence of this yaw on roll and
+pitch is not linearised, i.e. they are treated as known.  Its R is ``r_std[2]``, from the
+magnetometer noise (:func:`shipekf.tuning.ekf_config_for`).
+
+*Adaptive accelerometer noise* (``adaptive_r = c > 0``).  The roll and pitch entries of R at
+step k are multiplied by :func:`adaptive_r_scale`, :math:`1 + c\,s_k`, where :math:`s_k`
+is the squared relative departure :math:`((|\mathbf f_k| - g)/g)^2` of the low-passed
+specific force whose direction gives the angles, smoothed over ``adaptive_r_tau`` seconds
+(0: used sample by sample).  A sensor whose specific force is not :math:`g` long is
+accelerating, and its tilt is trusted less.
+
+*Pitch near +-90 deg.*  Eqs. (3)-(5) and the Jacobian divide by :math:`\cos\theta`; at
+:math:`\theta = \pm 90^\circ` roll and yaw turn about the same axis and only their sum or
+difference is defined.  The rule, the same in :mod:`shipekf.batch`:
+
+1. When :math:`|\cos\hat\theta| <` :data:`SINGULAR_COS` (pitch within
+   90 - :data:`SINGULAR_PITCH_DEG` = 5 deg of +-90 deg) at the state a prediction starts
+   from, f and F are evaluated at the nearest pitch with :math:`|\cos\theta|` =
+   ``SINGULAR_COS`` (:func:`desingularize`; the state itself is not moved), so the Euler
+   rates stay below :math:`|\boldsymbol\omega|/` ``SINGULAR_COS``.
+2. During such a step the yaw measurement is not used: its variance is multiplied by
+   :data:`SINGULAR_YAW_R_FACTOR`.  The gyro-integrated yaw is computed with the
+   accelerometer pitch clipped to the same band, and when the filter leaves the band it is
+   re-anchored (offset) to the filter's yaw, since its integral through the singularity is
+   meaningless.
+3. After each update the state is kept in the canonical range :math:`|\theta| \le 90^\circ`:
+   :math:`(\phi, \theta, \psi) \to (\phi + \pi, \pm\pi - \theta, \psi + \pi)` (the same
+   attitude; roll and yaw wrapped), with :math:`P \to JPJ^T`,
+   :math:`J = \operatorname{diag}(1, -1, 1, 1, 1, 1)` (:func:`canonicalize`), and roll in
+   [-180, 180) deg.  Roll innovations beyond +-180 deg (the accelerometer roll wraps when
+   the sensor is upside down) are wrapped, as the yaw innovation always is.
+4. A sample is flagged in ``Estimate.singular`` when its prediction used rule 1 or its
+   posterior pitch is in the band; a run with flagged samples gives one
+   :class:`UserWarning` naming their sample ranges.  A state or covariance that still
+   becomes non-finite raises ``ValueError`` naming the first such sample: no NaN is
+   returned silently.
+
+None of this changes a run whose pitch stays below 85 deg: every ship scenario of the book
+gives bit-identical results with and without it.
 """
 from __future__ import annotations
+
+import math
+import warnings
 
 import numpy as np
 from filterpy.kalman import ExtendedKalmanFilter
 
 from ._validate import check_range
-from .conventions import wrap_angle
+from .conventions import G, wrap_angle
 from .estimate import Estimate
 from .imu_data import ImuData
 from .kinematics import euler_rates, jacobian
 
 _jacobian = jacobian  # the default of AttitudeEKF's ``jacobian`` argument, which shadows the name
-from .measurements import accel_angles, gyro_integrated_yaw
+from .magnetometer import tilt_compensated_yaw
+from .measurements import accel_angles, gyro_integrated_yaw, lowpass
 from .tuning import PAPER_LOWPASS_HZ, EkfConfig
+
+SINGULAR_PITCH_DEG = 85.0
+"""Pitch magnitude (deg) beyond which the Euler-angle prediction is treated as singular."""
+SINGULAR_COS = math.cos(math.radians(SINGULAR_PITCH_DEG))
+"""The matching bound on ``|cos(pitch)|`` (0.087)."""
+SINGULAR_YAW_R_FACTOR = 1e12
+"""Factor on the yaw measurement variance during a singular step (no effective yaw update)."""
+
+
+def canonicalize(x, P):
+    """The same attitude with ``|pitch| <= pi/2``, and the covariance mapped alike.
+
+    ``x`` (..., 6), ``P`` (..., 6, 6).  Where ``|pitch| > pi/2``:
+    ``(roll, pitch, yaw) -> (roll + pi, +-pi - pitch, yaw + pi)``, roll and yaw wrapped to
+    [-pi, pi), and ``P -> J P J`` with ``J = diag(1, -1, 1, 1, 1, 1)``; a roll beyond
+    +-pi is wrapped too.  When nothing changes the inputs are returned (the same objects).
+    """
+    x = np.asarray(x, dtype=float)
+    flip = np.abs(x[..., 1]) > np.pi / 2
+    if not flip.any():
+        if np.any(np.abs(x[..., 0]) > np.pi):
+            x = x.copy()
+            x[..., 0] = _wrap_large(x[..., 0])
+        return x, P
+    x = x.copy()
+    P = np.array(P, dtype=float)
+    th = x[..., 1]
+    x[..., 1] = np.where(flip, np.where(th > 0, np.pi, -np.pi) - th, th)
+    for i in (0, 2):
+        x[..., i] = np.where(flip, wrap_angle(x[..., i] + np.pi), x[..., i])
+    sign = np.where(flip, -1.0, 1.0)
+    P[..., 1, :] *= sign[..., None]
+    P[..., :, 1] *= sign[..., None]
+    return x, P
+
+
+def desingularize(x):
+    """The state at which f and F are evaluated, and whether pitch was in the singular band.
+
+    Parameters
+    ----------
+    x : ndarray, shape (..., 6)
+        States (rad, rad/s).
+
+    Returns
+    -------
+    x_eval : ndarray, shape (..., 6)
+        ``x`` itself where ``|cos(pitch)| >= SINGULAR_COS``; elsewhere a copy whose pitch is
+        the nearest angle with ``|cos(pitch)| == SINGULAR_COS`` (same signs of sin and cos).
+    flagged : ndarray of bool, shape (...)
+    """
+    x = np.asarray(x, dtype=float)
+    c = np.cos(x[..., 1])
+    flagged = np.abs(c) < SINGULAR_COS
+    if not flagged.any():
+        return x, flagged
+    s = np.sin(x[..., 1])
+    edge = np.arctan2(np.where(s >= 0.0, 1.0, -1.0) * math.sqrt(1.0 - SINGULAR_COS**2),
+                      np.where(c >= 0.0, 1.0, -1.0) * SINGULAR_COS)
+    x_eval = x.copy()
+    x_eval[..., 1] = np.where(flagged, edge, x[..., 1])
+    return x_eval, flagged
+
+
+def adaptive_r_scale(accel, gain: float, tau: float = 0.0, fs: float | None = None) -> np.ndarray:
+    r"""Factors on the roll and pitch variances: ``1 + gain * s_k``.
+
+    ``s_k`` is the squared relative departure :math:`d_k^2 = ((|\mathbf f_k| - g)/g)^2`
+    itself when ``tau == 0``, else :math:`d^2` smoothed by the causal first-order low-pass
+    :math:`s_k = a s_{k-1} + (1 - a) d_k^2`, :math:`a = e^{-1/(f_s\tau)}`, started at
+    :math:`s_0 = d_0^2`.
+
+    Parameters
+    ----------
+    accel : array_like, shape (N, 3) or (N, B, 3)
+        The (low-passed) specific force (m/s^2), time along axis 0.
+    gain : float
+        c >= 0.
+    tau : float
+        Smoothing time constant (s), >= 0.
+    fs : float, optional
+        Sampling rate (Hz), needed when ``tau > 0``.
+
+    Returns
+    -------
+    ndarray, shape (N,) or (N, B)
+    """
+    norm = np.linalg.norm(np.asarray(accel, dtype=float), axis=-1)
+    d2 = ((norm - G) / G) ** 2
+    if tau > 0.0:
+        from scipy import signal
+
+        a = math.exp(-1.0 / (check_range("fs", fs, 0.0, None, lo_open=True) * tau))
+        zi = signal.lfilter_zi([1.0 - a], [1.0, -a]) * d2[:1]
+        d2, _ = signal.lfilter([1.0 - a], [1.0, -a], d2, axis=0, zi=zi)
+    return 1.0 + gain * d2
+
+
+def _wrap_large(y):
+    """Wrap angles (rad) to [-pi, pi) only where ``|y| > pi`` (bit-identical elsewhere)."""
+    return np.where(np.abs(y) > np.pi, wrap_angle(y), y)
+
+
+def _ranges(flags) -> list:
+    """Contiguous runs of True in a 1-D boolean array, as (first, last) sample indices."""
+    f = np.concatenate([[False], np.asarray(flags, dtype=bool), [False]])
+    d = np.flatnonzero(np.diff(f.astype(np.int8)))
+    return [(int(a), int(b) - 1) for a, b in zip(d[::2], d[1::2])]
+
+
+def singular_message(flags, t=None) -> str:
+    """Text naming the flagged sample ranges of one run (at most five, then a count)."""
+    rng = _ranges(flags)
+    parts = [f"{a}-{b}" if b > a else f"{a}" for a, b in rng[:5]]
+    if t is not None:
+        parts = [f"{p} (t = {t[a]:.2f}-{t[b]:.2f} s)" for p, (a, b) in zip(parts, rng[:5])]
+    more = f" and {len(rng) - 5} more ranges" if len(rng) > 5 else ""
+    return f"samples {', '.join(parts)}{more}; {int(np.sum(flags))} samples in all"
+
+
+def _check_finite(name: str, *arrays) -> None:
+    for a in arrays:
+        bad = ~np.isfinite(a.reshape(a.shape[0], -1)).all(axis=1)
+        if bad.any():
+            raise ValueError(f"{name}: the filter state became non-finite at sample {int(np.flatnonzero(bad)[0])}")
+
+
+def _warn_singular(flags, t, what: str = "run_ekf", stacklevel: int = 3) -> None:
+    warnings.warn(f"{what}: pitch within {90.0 - SINGULAR_PITCH_DEG:g} deg of +-90 deg (Euler-angle "
+                  f"singularity) at {singular_message(flags, t)}; the prediction used |cos(pitch)| = "
+                  f"{SINGULAR_COS:.3f} there and Estimate.singular flags them", UserWarning,
+                  stacklevel=stacklevel)
 
 
 class AttitudeEKF(ExtendedKalmanFilter):
@@ -93,7 +276,7 @@ class AttitudeEKF(ExtendedKalmanFilter):
         cfg = EkfConfig() if config is None else config
         if not isinstance(cfg, EkfConfig):
             raise ValueError(f"config must be an EkfConfig, got {type(cfg).__name__}")
-        dim_z = 3 if cfg.yaw_source == "gyro-integrated" else 2
+        dim_z = 2 if cfg.yaw_source == "none" else 3
         super().__init__(dim_x=6, dim_z=dim_z)
         self.config = cfg
         self.q_psd = np.asarray(cfg.q_psd, dtype=float)
@@ -106,25 +289,31 @@ class AttitudeEKF(ExtendedKalmanFilter):
             self.x = x0.reshape(6, 1).copy()
         self._H = np.eye(dim_z, 6)
         self._dt = 0.0
+        self._x_eval = self.x[:, 0]
+        self.singular = False
         if jacobian is not None and not callable(jacobian):
             raise ValueError(f"jacobian must be callable, got {type(jacobian).__name__}")
         self.jacobian_fn = _jacobian if jacobian is None else jacobian
 
     def predict_x(self, u=0):
-        """Eqs. (26)-(28): ``x <- x + dt f(x, u)`` with the ``dt`` given to :meth:`predict`."""
-        self.x = self.x + self._dt * euler_rates(self.x[:, 0], u)[:, None]
+        """Eqs. (26)-(28): ``x <- x + dt f(x, u)`` with the ``dt`` given to :meth:`predict`
+        (f evaluated at :func:`desingularize` of x)."""
+        self.x = self.x + self._dt * euler_rates(self._x_eval, u)[:, None]
 
     def predict(self, u=0, dt=None):
         """Predict over ``dt`` (s, > 0) with gyro reading ``u`` (rad/s, shape (3,)).
 
         Sets ``F = I + dt * jacobian_fn(x, u)`` (eq. 21) and ``Q = diag(q_psd) * dt`` at the
         current (posterior) state, then runs filterpy's ``predict``, which calls
-        :meth:`predict_x` and ``P = F P F^T + Q``.
+        :meth:`predict_x` and ``P = F P F^T + Q``.  Near pitch +-90 deg both use
+        :func:`desingularize` of the state, and :attr:`singular` is set True.
         """
         dt = check_range("dt", dt, 0.0, None, lo_open=True)
         u = np.asarray(u, dtype=float)
         self._dt = dt
-        self.F = self._I + dt * self.jacobian_fn(self.x[:, 0], u)
+        self._x_eval, flagged = desingularize(self.x[:, 0])
+        self.singular = bool(flagged)
+        self.F = self._I + dt * self.jacobian_fn(self._x_eval, u)
         self.Q = np.diag(self.q_psd * dt)
         super().predict(u)
 
@@ -137,8 +326,10 @@ class AttitudeEKF(ExtendedKalmanFilter):
         return self._H @ x
 
     def residual(self, z, hx):
-        """``z - hx`` with the yaw component wrapped to [-pi, pi)."""
+        """``z - hx`` with the yaw component wrapped to [-pi, pi), and the roll component
+        where it exceeds +-pi."""
         y = z - hx
+        y[0] = _wrap_large(y[0])
         if self.dim_z == 3:
             y[2] = wrap_angle(y[2])
         return y
@@ -147,6 +338,8 @@ class AttitudeEKF(ExtendedKalmanFilter):
         """filterpy's ``update`` with z = [roll_acc, pitch_acc(, yaw_gyro_int)] (rad, shape (dim_z,))."""
         z = np.asarray(z, dtype=float).reshape(self.dim_z, 1)
         self.update(z, self.hjacobian, self.hx, R=R, residual=self.residual)
+        x, self.P = canonicalize(self.x[:, 0], self.P)   # |pitch| <= 90 deg (module docstring)
+        self.x = x.reshape(6, 1)
 
 
 def default_config(imu: ImuData) -> EkfConfig:
@@ -163,7 +356,17 @@ def measurements(imu: ImuData, lowpass_hz: float, lowpass_order: int, yaw: bool 
     rp = accel_angles(imu.accel, imu.fs, lowpass_hz, lowpass_order)
     if not yaw:
         return rp
-    return np.column_stack([rp, gyro_integrated_yaw(imu, rp)])
+    lim = math.acos(SINGULAR_COS)  # the yaw rate divides by cos(pitch): keep it >= SINGULAR_COS
+    rp_yaw = np.column_stack([rp[:, 0], np.clip(rp[:, 1], -lim, lim)])
+    return np.column_stack([rp, gyro_integrated_yaw(imu, rp_yaw)])
+
+
+def _accel_scale(imu: ImuData, cfg: EkfConfig):
+    """:func:`adaptive_r_scale` of the low-passed accelerometer, shape (N,), or None when off."""
+    if cfg.adaptive_r == 0.0:
+        return None
+    acc = lowpass(imu.accel, imu.fs, cfg.lowpass_hz, cfg.lowpass_order) if cfg.lowpass_hz > 0.0 else imu.accel
+    return adaptive_r_scale(acc, cfg.adaptive_r, cfg.adaptive_r_tau, imu.fs)
 
 
 def run_ekf(imu: ImuData, config: EkfConfig | None = None, name: str = "ekf",
@@ -185,17 +388,31 @@ def run_ekf(imu: ImuData, config: EkfConfig | None = None, name: str = "ekf",
     Returns
     -------
     Estimate
-        Posterior state, P (N, 6, 6), innovation (N, m) and S (N, m, m) at every sample.
-        The initial state is the first measurement (accelerometer roll/pitch, yaw 0) with
-        zero biases and P0, so no update is made at t_0: its innovation row is NaN and
-        its S is R.
+        Posterior state, P (N, 6, 6), innovation (N, m) and S (N, m, m) at every sample,
+        and ``singular`` (N,) (module docstring; a :class:`UserWarning` when any is set).
+        The initial state is the first measurement (accelerometer roll/pitch, yaw 0, or the
+        magnetometer yaw) with zero biases and P0, so no update is made at t_0: its
+        innovation row is NaN and its S is R.
+
+    Raises
+    ------
+    ValueError
+        For a bad input, ``yaw_source="magnetometer"`` without ``imu.mag``, or a state that
+        became non-finite.
     """
     if not isinstance(imu, ImuData):
         raise ValueError(f"imu must be an ImuData, got {type(imu).__name__}")
     cfg = default_config(imu) if config is None else config
+    use_mag = isinstance(cfg, EkfConfig) and cfg.yaw_source == "magnetometer"
+    if use_mag and imu.mag is None:
+        raise ValueError("ekf.yaw_source = 'magnetometer' needs magnetometer readings; imu.mag is None")
     ekf = AttitudeEKF(cfg, jacobian=jacobian)
-    z = measurements(imu, cfg.lowpass_hz, cfg.lowpass_order, yaw=ekf.dim_z == 3)
+    z = measurements(imu, cfg.lowpass_hz, cfg.lowpass_order, yaw=cfg.yaw_source == "gyro-integrated")
     n, m = len(imu), ekf.dim_z
+    if use_mag:
+        z = np.column_stack([z, np.zeros(n)])
+        z[0, 2] = tilt_compensated_yaw(imu.mag[0], z[0, 0], z[0, 1], cfg.mag_declination)
+    scale = _accel_scale(imu, cfg)
     x0 = np.zeros(6)
     x0[:m] = z[0]
     ekf.x = x0.reshape(6, 1)
@@ -203,14 +420,38 @@ def run_ekf(imu: ImuData, config: EkfConfig | None = None, name: str = "ekf",
     Ps = np.empty((n, 6, 6))
     ys = np.full((n, m), np.nan)
     Ss = np.empty((n, m, m))
+    singular = np.zeros(n, dtype=bool)
     xs[0], Ps[0], Ss[0] = x0, ekf.P, ekf.R
+    singular[0] = abs(math.cos(x0[1])) < SINGULAR_COS
     dt, gyro = imu.dt, imu.gyro
+    yaw_offset = 0.0
     for k in range(1, n):
         ekf.predict(gyro[k - 1], dt[k - 1])
-        ekf.update_angles(z[k])
+        if use_mag:
+            z[k, 2] = tilt_compensated_yaw(imu.mag[k], ekf.x[0, 0], ekf.x[1, 0], cfg.mag_declination)
+        elif m == 3:
+            if singular[k - 1] and not ekf.singular:   # leaving the band: re-anchor (rule 2)
+                yaw_offset = float(wrap_angle(ekf.x[2, 0] - z[k, 2]))
+            z[k, 2] += yaw_offset
+        R = None
+        if scale is not None or (ekf.singular and m == 3):
+            R = ekf.R.copy()
+            if scale is not None:
+                R[0, 0] *= scale[k]
+                R[1, 1] *= scale[k]
+            if ekf.singular and m == 3:
+                R[2, 2] *= SINGULAR_YAW_R_FACTOR
+        try:
+            ekf.update_angles(z[k], R=R)
+        except (ValueError, np.linalg.LinAlgError) as exc:   # e.g. NaN from a custom Jacobian
+            raise ValueError(f"run_ekf: the filter state became non-finite at sample {k} ({exc})") from None
         xs[k] = ekf.x[:, 0]
         Ps[k] = ekf.P
         ys[k] = ekf.y[:, 0]
         Ss[k] = ekf.S
+        singular[k] = ekf.singular or abs(math.cos(xs[k, 1])) < SINGULAR_COS
+    _check_finite("run_ekf", xs, Ps)
+    if singular.any():
+        _warn_singular(singular, imu.t)
     return Estimate(t=imu.t, euler=xs[:, :3], gyro_bias=xs[:, 3:], P=Ps, innovation=ys,
-                    innovation_cov=Ss, name=name)
+                    innovation_cov=Ss, name=name, singular=singular)

@@ -34,6 +34,9 @@ class Estimate:
     std_ : ndarray, shape (N, 6), or None
         Posterior standard deviations, kept instead of P when the full covariance is not
         stored (batched runs with ``store="std"``).
+    singular : ndarray of bool, shape (N,), or None
+        Samples whose pitch was near +-90 deg, where the Euler-angle filter is singular
+        (:mod:`shipekf.ekf`); None for estimators that do not report it.
 
     A batch of B runs (:func:`shipekf.run_ekf_batch`) has the same attributes with a leading
     axis of length B (``euler`` (B, N, 3), ...) and a shared ``t``; ``est[i]`` is run i.
@@ -47,8 +50,11 @@ class Estimate:
     innovation_cov: np.ndarray | None = None
     name: str = "estimate"
     std_: np.ndarray | None = None
+    singular: np.ndarray | None = None
 
     def __post_init__(self):
+        if not isinstance(self.name, str):
+            raise ValueError(f"Estimate.name = {self.name!r} must be a str")
         t = np.asarray(self.t, dtype=float)
         if t.ndim != 1:
             raise ValueError(f"Estimate.t must be 1-D, got shape {t.shape}")
@@ -76,6 +82,11 @@ class Estimate:
                     raise ValueError(f"Estimate.{key} must have {nd + len(lead)} dimensions with leading "
                                      f"shape {lead + (n,)}, got {v.shape}")
                 object.__setattr__(self, key, v)
+        if self.singular is not None:
+            v = np.asarray(self.singular, dtype=bool)
+            if v.shape != lead + (n,):
+                raise ValueError(f"Estimate.singular must have shape {lead + (n,)}, got {v.shape}")
+            object.__setattr__(self, "singular", v)
 
     @property
     def batch_shape(self) -> tuple:
@@ -89,7 +100,7 @@ class Estimate:
         pick = lambda v: None if v is None else v[i]  # noqa: E731
         return Estimate(t=self.t, euler=self.euler[i], gyro_bias=self.gyro_bias[i], P=pick(self.P),
                         innovation=pick(self.innovation), innovation_cov=pick(self.innovation_cov),
-                        std_=pick(self.std_), name=self.name)
+                        std_=pick(self.std_), name=self.name, singular=pick(self.singular))
 
     def __len__(self) -> int:
         return self.t.size

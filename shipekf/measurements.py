@@ -49,6 +49,25 @@ def _check_filter(fs, cutoff_hz, order):
     return fs, cutoff, int(n)
 
 
+def _finite_array(name: str, value) -> np.ndarray:
+    """``value`` as a float array of finite numbers, or a one-line ``ValueError`` naming it."""
+    if value is None or isinstance(value, (str, bytes)):
+        raise ValueError(f"{name} must be an array of real numbers, got {type(value).__name__}")
+    try:
+        a = np.asarray(value)
+        if np.iscomplexobj(a):
+            raise ValueError(f"it has complex dtype {a.dtype}")
+        a = a.astype(float, copy=False)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{name} must be an array of real numbers: "
+                         f"{str(exc).splitlines()[0] if str(exc) else type(exc).__name__}") from None
+    bad = ~np.isfinite(a)
+    if bad.any():
+        where = np.unravel_index(int(np.flatnonzero(bad)[0]), a.shape)
+        raise ValueError(f"{name} has a non-finite value at index {tuple(int(i) for i in where)}")
+    return a
+
+
 def butter_sos(fs: float, cutoff_hz: float, order: int) -> np.ndarray:
     """Second-order sections of the digital Butterworth low-pass.
 
@@ -93,7 +112,7 @@ def lowpass(x, fs: float, cutoff_hz: float, order: int = 4) -> np.ndarray:
     ndarray, same shape as ``x``
     """
     fs, cutoff, n = _check_filter(fs, cutoff_hz, order)
-    x = np.asarray(x, dtype=float)
+    x = _finite_array("x", x)
     if cutoff == 0.0:
         return x.copy()
     if x.ndim == 0 or x.shape[0] == 0:
@@ -139,7 +158,7 @@ def accel_angles(accel, fs: float | None = None, cutoff_hz: float = 0.0,
     ndarray, shape (N, 2)
         ``[roll, pitch]`` (rad): ``atan2(fy, fz)``, ``atan2(-fx, hypot(fy, fz))``.
     """
-    a = np.asarray(accel, dtype=float)
+    a = _finite_array("accel", accel)
     if a.ndim != 2 or a.shape[1] != 3:
         raise ValueError(f"accel has shape {a.shape}; allowed: (N, 3)")
     if cutoff_hz != 0.0:

@@ -447,13 +447,19 @@ def cf_tuning_figure(grids: dict, ekf_rmse: dict | None = None):
             if ekf_rmse is not None and label in ekf_rmse:
                 ax.axhline(np.degrees(ekf_rmse[label][i]), color=c, ls="--", lw=1.0,
                            label=f"EKF, {label}")
+    plain = mpl.ticker.FuncFormatter(lambda v, _: f"{v:g}")
+    minor = mpl.ticker.FuncFormatter(
+        lambda v, _: f"{v:g}" if round(v / 10 ** np.floor(np.log10(v)), 6) in (2.0, 3.0, 5.0) else "")
     for i, name in enumerate(("roll", "pitch")):
         ax = axes[i]
         ax.set_xscale("log")
         ax.set_yscale("log")
+        ax.xaxis.set_major_formatter(plain)
+        ax.yaxis.set_major_formatter(plain)
+        ax.yaxis.set_minor_formatter(minor)
         ax.set_xlabel(r"CF time constant $\tau$ (s)")
         ax.set_ylabel(f"{name} RMSE (deg)")
-        ax.set_title(f"{name} (mean over tuning seeds; ★ = tuned τ)")
+        ax.set_title(name)
     axes[0].legend(loc="upper left", fontsize=7.5)
     fig.tight_layout()
     return fig
@@ -500,6 +506,7 @@ def error_psd_figure(f, P, band, slopes, floor=None, labels=("roll", "pitch", "y
             label="−20 dB/decade reference")
     ax.axvspan(band[0], band[1], color="0.85", alpha=0.35, lw=0)
     ax.set_xscale("log")
+    ax.xaxis.set_major_formatter(mpl.ticker.FuncFormatter(lambda v, _: f"{v:g}"))
     ax.set_xlim(f[keep][0], f[-1])
     ax.set_xlabel("frequency (Hz)")
     ax.set_ylabel("error PSD (dB re 1 deg²/Hz)")
@@ -516,3 +523,252 @@ def close_all() -> None:
 __all__ = ["set_style", "welch_psd", "wave_figure", "motion_figure", "rao_figure",
            "rates_figure", "tilt_figure", "bias_figure", "angle_estimate_figure", "yaw_figure",
            "cf_tuning_figure", "error_psd_figure", "close_all", "DPI", "WIDTH", "EKF_COLOR"]
+
+
+# ---------------------------------------------------------------------------- sea states (07)
+SEA_ESTIMATORS = {"ekf": ("EKF", "#1f4e79"), "cf": ("complementary filter", "#d1495b"),
+                  "accel": ("accelerometer", "#edae49")}
+
+
+def sea_state_rmse_figure(table, axes_names=("roll", "pitch"), level: float = 0.95):
+    """RMSE of each estimator against the Beaufort number, one panel per axis.
+
+    Parameters
+    ----------
+    table : pandas.DataFrame
+        :func:`shipekf.sweep.run_sweep`'s table (``beaufort``, ``estimator``,
+        ``rmse_<axis>_deg``, one row per run).
+    axes_names : sequence of str
+        Axes to draw ("roll", "pitch", "yaw").
+    level : float
+        Confidence level of the Student-t interval of the mean drawn as error bars.
+
+    Every run is a small dot (spread sideways by estimator); the marker with error bars is
+    the mean over seeds and its interval (:func:`shipekf.metrics.mean_ci`).  Log scale.
+    """
+    from .metrics import mean_ci
+
+    fig, axes = _subplots(1, len(axes_names), height=3.8, sharey=False, squeeze=False)
+    axes = axes[0]
+    names = [e for e in SEA_ESTIMATORS if e in set(table["estimator"])]
+    offsets = np.linspace(-0.22, 0.22, len(names)) if len(names) > 1 else np.zeros(1)
+    for ax, axis in zip(axes, axes_names):
+        col = f"rmse_{axis}_deg"
+        for off, name in zip(offsets, names):
+            label, color = SEA_ESTIMATORS[name]
+            sub = table[table["estimator"] == name]
+            bft = np.array(sorted(sub["beaufort"].unique()))
+            ax.plot(sub["beaufort"] + off, sub[col], ls="none", marker=".", ms=2.5, color=color, alpha=0.35)
+            stats = np.array([mean_ci(sub.loc[sub["beaufort"] == b, col], level) for b in bft])
+            ax.errorbar(bft + off, stats[:, 0], yerr=[stats[:, 0] - stats[:, 1], stats[:, 2] - stats[:, 0]],
+                        color=color, marker="o", ms=3.5, lw=1.0, capsize=2.0, label=label)
+        ax.set_yscale("log")
+        ax.yaxis.set_major_formatter(mpl.ticker.FuncFormatter(lambda v, _: f"{v:g}"))
+        ax.yaxis.set_minor_formatter(mpl.ticker.FuncFormatter(
+            lambda v, _: f"{v:g}" if round(v / 10 ** np.floor(np.log10(v)), 6) in (2.0, 3.0, 5.0) else ""))
+        ax.set_xlabel("Beaufort number")
+        ax.set_ylabel(f"{axis} RMSE (deg)")
+        ax.set_title(f"{axis}: runs (dots), mean and {100 * level:.0f} % interval")
+        ax.set_xticks(sorted(table["beaufort"].unique()))
+    axes[0].legend(loc="upper left", fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
+def consistency_figure(t, series: dict, level: float = 0.95):
+    """M-run average NEES and NIS per time step against their chi-square bounds.
+
+    Parameters
+    ----------
+    t : array_like, shape (N,)
+        Time (s).
+    series : dict of str -> dict
+        Tuning label -> ``{"nees": (N,), "nees_att": (N,), "nis": (N,), "tests": dict}``:
+        per-step M-run averages (:func:`shipekf.consistency.per_step`) and the output of
+        :func:`shipekf.consistency.consistency_tests` (for the dof and the bounds).
+    level : float
+        The bounds' probability, for the legend.
+
+    Three panels (full state, roll and pitch, innovations), each average divided by its
+    degrees of freedom (1 = consistent), log scale, the bounds shaded per tuning.
+    """
+    t = np.asarray(t, dtype=float)
+    fig, axes = _subplots(3, 1, height=7.2, sharex=True)
+    colors = [COLORS["truth"], COLORS["measured"], COLORS["data"], COLORS["alt"]]
+    titles = {"nees": "NEES, full state", "nees_att": "NEES, roll and pitch", "nis": "NIS"}
+    for ax, key in zip(axes, titles):
+        for k, (label, s) in enumerate(series.items()):
+            c = colors[k % len(colors)]
+            tst = s["tests"][key]
+            dof = tst["dof"]
+            ax.fill_between(t[[0, -1]], tst["lo"] / dof, tst["hi"] / dof, color=c, alpha=0.15, lw=0)
+            ax.plot(t, np.asarray(s[key], dtype=float) / dof, color=c, lw=1.0,
+                    label=f"{label}: {100 * tst['inside']:.0f} % of steps inside")
+        ax.axhline(1.0, color="0.4", lw=0.8, ls=":")
+        ax.set_yscale("log")
+        vals = np.concatenate([np.asarray(s[key], dtype=float) / s["tests"][key]["dof"] for s in series.values()])
+        vals = vals[np.isfinite(vals) & (vals > 0)]
+        lows = [s["tests"][key]["lo"] / s["tests"][key]["dof"] for s in series.values()]
+        if vals.size:
+            ax.set_ylim(bottom=0.5 * min(min(lows), np.percentile(vals, 1)))
+        ax.set_ylabel("average / dof")
+        ax.set_title(f"{titles[key]} (shaded: {100 * level:.0f} % bounds)")
+        ax.legend(loc="center right" if key == "nis" else "best", fontsize=7.5)
+    axes[-1].set_xlabel("time (s)")
+    axes[-1].set_xlim(t[0], t[-1])
+    fig.tight_layout()
+    return fig
+
+
+__all__ += ["sea_state_rmse_figure", "consistency_figure", "SEA_ESTIMATORS"]
+
+
+# ------------------------------------------------------------------- beyond the paper (08)
+PEER_COLORS = {"EKF": "#1f4e79", "CF": "#d1495b", "VQF": "#00798c", "Madgwick": "#edae49",
+               "Mahony": "#66a182", "EKF, adaptive R": "#7b3294"}
+"""Colours of the estimators compared in the "Beyond the paper" chapter."""
+
+
+def _peer_color(label: str, k: int) -> str:
+    extra = ["#8a8a8a", "#b15928", "#6a3d9a", "#e7298a"]
+    return PEER_COLORS.get(label, extra[k % len(extra)])
+
+
+def _shade(ax, t, flags, color, label=None, alpha=0.25):
+    """Shade the time spans where ``flags`` is True."""
+    f = np.concatenate([[False], np.asarray(flags, dtype=bool), [False]])
+    d = np.flatnonzero(np.diff(f.astype(np.int8)))
+    for j, (a, b) in enumerate(zip(d[::2], d[1::2])):
+        ax.axvspan(t[a], t[b - 1], color=color, alpha=alpha, lw=0, label=label if j == 0 else None)
+
+
+def recorded_estimate_figure(est, title: str | None = None, nsigma: float = 1.0):
+    """An EKF estimate of a recorded log: roll, pitch, yaw (deg) and the gyro biases (deg/s).
+
+    Each angle panel shows the estimate and its ``±nsigma`` band (when the estimate has P);
+    samples flagged ``est.singular`` (pitch near ±90 deg) are shaded.
+    """
+    fig, axes = _subplots(4, 1, height=7.0, sharex=True)
+    std = est.std
+    for i, name in enumerate(("roll", "pitch", "yaw")):
+        ax = axes[i]
+        e = np.degrees(est.euler[:, i])
+        if std is not None:
+            s = nsigma * np.degrees(std[:, i])
+            ax.fill_between(est.t, e - s, e + s, color=EKF_COLOR, alpha=0.2, lw=0, label=f"±{nsigma:g}σ")
+        ax.plot(est.t, e, color=EKF_COLOR, lw=0.9, label="EKF")
+        ax.set_ylabel(f"{name} (deg)")
+        if est.singular is not None and est.singular.any():
+            _shade(ax, est.t, est.singular, COLORS["measured"], "pitch near ±90 deg")
+    for i, name in enumerate("pqr"):
+        axes[3].plot(est.t, np.degrees(est.gyro_bias[:, i]), lw=1.0, label=f"$b_{name}$")
+    axes[3].set_ylabel("gyro bias (deg/s)")
+    axes[3].legend(loc="upper left", ncol=3, fontsize=7.5)
+    axes[0].legend(loc="lower left", bbox_to_anchor=(0.0, 1.0), ncol=3, borderaxespad=0.2)
+    if title:
+        fig.suptitle(title, fontsize=10)
+    _time_axis(axes, est.t)
+    fig.tight_layout()
+    return fig
+
+
+def peer_error_figure(sim, estimates: dict, skip_s: float = 0.0):
+    """Roll and pitch errors (deg) of several estimators on one simulated run, and the error
+    of their roll- and pitch-rate bias estimate (deg/s) where they estimate one.
+
+    ``estimates``: label -> `Estimate`; an estimate whose ``gyro_bias`` is all zero has no
+    bias curve.  The y-ranges are fitted after ``skip_s`` seconds.
+    """
+    fig, axes = _subplots(3, 1, height=7.0, sharex=True)
+    late = sim.t >= sim.t[0] + skip_s
+    for k, (label, est) in enumerate(estimates.items()):
+        c = _peer_color(label, k)
+        err = np.degrees(est.euler[:, :2] - sim.euler[:, :2])
+        for i in range(2):
+            axes[i].plot(sim.t, err[:, i], color=c, lw=0.9, label=label)
+        if np.any(est.gyro_bias != 0.0):
+            be = np.degrees(np.hypot(*(est.gyro_bias[:, :2] - sim.gyro_bias[:, :2]).T))
+            axes[2].plot(sim.t, be, color=c, lw=1.0, label=label)
+    for i, name in enumerate(("roll", "pitch")):
+        ax = axes[i]
+        ax.axhline(0.0, color="0.5", lw=0.6)
+        lim = max(np.abs(np.degrees(est.euler[late, i] - sim.euler[late, i])).max()
+                  for est in estimates.values())
+        ax.set_ylim(-1.1 * lim, 1.1 * lim)
+        ax.set_ylabel(f"{name} error (deg)")
+    axes[2].set_ylabel(r"$|(b_p, b_q)|$ error (deg/s)")
+    axes[2].set_yscale("log")
+    axes[0].legend(loc="lower left", bbox_to_anchor=(0.0, 1.0), ncol=len(estimates), borderaxespad=0.2,
+                   fontsize=7.5)
+    axes[2].legend(loc="upper right", fontsize=7.5)
+    _time_axis(axes, sim.t)
+    fig.tight_layout()
+    return fig
+
+
+def grouped_bar_figure(table, ylabel: str, title: str | None = None, log: bool = False,
+                       height: float = 3.8, fmt: str = "{:.2f}"):
+    """Grouped bars: one group per row of ``table`` (a DataFrame), one bar per column.
+
+    Columns named in :data:`PEER_COLORS` get their colours; each bar is labelled with its
+    value (``fmt``).  ``log`` draws a logarithmic value axis.
+    """
+    fig, ax = _subplots(1, 1, height=height)
+    groups, names = list(table.index), list(table.columns)
+    width = 0.8 / len(names)
+    x = np.arange(len(groups))
+    for k, name in enumerate(names):
+        v = table[name].to_numpy(dtype=float)
+        bars = ax.bar(x + (k - (len(names) - 1) / 2) * width, v, width * 0.92, label=name,
+                      color=_peer_color(name, k))
+        for b_, val in zip(bars, v):
+            if np.isfinite(val):
+                ax.text(b_.get_x() + b_.get_width() / 2, val, fmt.format(val), ha="center",
+                        va="bottom", fontsize=6.5, rotation=90 if len(names) * len(groups) > 16 else 0)
+    ax.set_xticks(x)
+    ax.set_xticklabels([str(g) for g in groups], fontsize=8)
+    ax.set_ylabel(ylabel)
+    if log:
+        ax.set_yscale("log")
+        ax.yaxis.set_major_formatter(mpl.ticker.FuncFormatter(lambda v, _: f"{v:g}"))
+    top = np.nanmax(table.to_numpy(dtype=float))
+    ax.set_ylim(top=top * (3.0 if log else 1.25))
+    ax.grid(axis="x", visible=False)
+    ax.legend(loc="upper left", ncol=min(len(names), 6), fontsize=7.5)
+    if title:
+        ax.set_title(title)
+    fig.tight_layout()
+    return fig
+
+
+def inclination_figure(t, errors: dict, movement, singular=None, title: str | None = None):
+    """Inclination error (deg) over time of several estimators on one recorded trial.
+
+    ``errors``: label -> inclination error (rad), shape (N,) (NaN where there is no
+    reference).  Grey: samples outside the scored movement phase; red: samples the EKF
+    flagged near pitch ±90 deg (``singular``, optional).  Log scale.
+    """
+    t = np.asarray(t, dtype=float)
+    fig, ax = _subplots(1, 1, height=3.6)
+    _shade(ax, t, ~np.asarray(movement, dtype=bool), "0.6", "not scored (rest)", alpha=0.15)
+    if singular is not None and np.any(singular):
+        _shade(ax, t, singular, COLORS["measured"], "EKF: pitch near ±90 deg", alpha=0.35)
+    step = max(1, t.size // 4000)   # enough points for the eye, a light figure
+    for k, (label, e) in enumerate(errors.items()):
+        ax.plot(t[::step], np.degrees(np.asarray(e, dtype=float))[::step], color=_peer_color(label, k),
+                lw=0.8, label=label)
+    ax.set_yscale("log")
+    ax.yaxis.set_major_formatter(mpl.ticker.FuncFormatter(lambda v, _: f"{v:g}"))
+    ax.set_ylim(0.01, 180.0)
+    ax.set_xlim(t[0], t[-1])
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("inclination error (deg)")
+    ax.legend(loc="upper left", ncol=4, fontsize=7.0)
+    if title:
+        ax.set_title(title)
+    fig.tight_layout()
+    return fig
+
+
+__all__ += ["recorded_estimate_figure", "peer_error_figure", "grouped_bar_figure",
+            "inclination_figure", "PEER_COLORS"]

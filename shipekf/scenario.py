@@ -57,6 +57,10 @@ class Scenario:
     name: str = "paper"
 
     def __post_init__(self):
+        for key, cls in _SECTIONS.items():  # first: the checks below use the sections' fields
+            value = getattr(self, key)
+            if not isinstance(value, cls) and not (key == "ekf" and value is None):
+                raise ValueError(f"scenario.{key} must be a {cls.__name__}, got {type(value).__name__}")
         fs = check_range("fs", self.fs, 0.0, 1e4, lo_open=True)
         for key in ("ekf", "cf"):
             cfg = getattr(self, key)
@@ -66,9 +70,6 @@ class Scenario:
         if self.ekf is None:
             object.__setattr__(self, "ekf", _paper_ekf())
             object.__setattr__(self, "ekf", ekf_config_for(self))
-        for key, cls in _SECTIONS.items():
-            if not isinstance(getattr(self, key), cls):
-                raise ValueError(f"scenario.{key} must be a {cls.__name__}, got {type(getattr(self, key)).__name__}")
         object.__setattr__(self, "fs", check_range("fs", self.fs, 0.0, 1e4, lo_open=True))
         object.__setattr__(self, "duration", check_range("duration", self.duration, 0.0, 86400.0, lo_open=True))
         if self.n_samples < 2:
@@ -157,7 +158,12 @@ class Scenario:
 
     def save(self, path) -> Path:
         """Write the scenario as TOML (atomically: a temporary file, then a rename)."""
-        path = Path(path)
+        path = _as_path(path)
+        parent = path.parent if str(path.parent) else Path(".")
+        if not parent.is_dir():
+            raise ValueError(f"cannot save scenario to {str(path)!r}: folder {str(parent)!r} does not exist")
+        if path.is_dir():
+            raise ValueError(f"cannot save scenario to {str(path)!r}: it is a folder")
         text = tomli_w.dumps(self.to_dict())
         fd, tmp = tempfile.mkstemp(dir=path.parent if str(path.parent) else ".", prefix=f".{path.name}.",
                                    suffix=".tmp")
@@ -173,7 +179,7 @@ class Scenario:
     @classmethod
     def load(cls, path) -> "Scenario":
         """Read a scenario from TOML; every bad value raises ``ValueError`` naming it."""
-        path = Path(path)
+        path = _as_path(path)
         try:
             raw = path.read_bytes()
         except OSError as exc:
@@ -183,6 +189,12 @@ class Scenario:
         except (UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
             raise ValueError(f"scenario file {str(path)!r} is not valid TOML: {exc}") from None
         return cls.from_dict(data)
+
+
+def _as_path(path) -> Path:
+    if not isinstance(path, (str, os.PathLike)) or not str(path):
+        raise ValueError(f"scenario file path = {path!r} must be a non-empty str or path")
+    return Path(path)
 
 
 def _replace_checked(obj, section: str, changes: dict):

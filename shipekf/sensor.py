@@ -21,6 +21,10 @@ acceleration and the lever-arm terms at the sensor position :math:`\mathbf r^b`:
 .. math:: \mathbf f^b = (R^n_b)^T(\mathbf a^n + [0,0,g]^T)
           + \dot{\boldsymbol\omega}\times\mathbf r^b
           + \boldsymbol\omega\times(\boldsymbol\omega\times\mathbf r^b).
+
+Magnetometer (not in the paper; uT): ``mag_model="none"`` (the default) gives no readings,
+``"earth"`` a local Earth field plus a hard-iron offset and white noise, drawn from the
+simulation's ``"mag"`` stream; see :mod:`shipekf.magnetometer`.
 """
 from __future__ import annotations
 
@@ -31,6 +35,7 @@ import numpy as np
 
 from ._validate import check_choice, check_range, check_vector
 from .datasheet import DEG, si
+from .magnetometer import DEFAULT_FIELD_UT, DEFAULT_INCLINATION, MAG_MODELS, MTI300_MAG_NOISE_UT
 
 ACCEL_MODELS = ("gravity", "rigid-body")
 
@@ -57,6 +62,19 @@ class SensorSpec:
     accel_model : {"gravity", "rigid-body"}
     lever_arm : (float, float, float)
         Sensor position relative to the centre of rotation, body frame (m), each in [-200, 200].
+    mag_model : {"none", "earth"}
+        No magnetometer (the paper), or one in a local Earth field (:mod:`shipekf.magnetometer`).
+    mag_field_ut : float
+        Total field strength B (uT), in (0, 1000]; default 50.
+    mag_declination : float
+        Declination D (rad), in [-pi, pi]; default 0.
+    mag_inclination : float
+        Inclination I (rad, positive: field pointing down), in [-pi/2, pi/2]; default 60 deg.
+    mag_noise_ut : float
+        White noise RMS per axis and sample (uT), in [0, 100]; default 0.05 uT = 0.5 mG, the
+        MTi-300's datasheet figure (none was found for the MTi-600).
+    mag_hard_iron_ut : (float, float, float)
+        Constant hard-iron offset, body frame (uT), each in [-1000, 1000]; default zero.
     """
 
     gyro_noise_density: float = si("gyro_noise_density")
@@ -68,6 +86,12 @@ class SensorSpec:
     accel_range: float = si("accel_range")
     accel_model: str = "gravity"
     lever_arm: tuple = (0.0, 0.0, 0.0)
+    mag_model: str = "none"
+    mag_field_ut: float = DEFAULT_FIELD_UT
+    mag_declination: float = 0.0
+    mag_inclination: float = DEFAULT_INCLINATION
+    mag_noise_ut: float = MTI300_MAG_NOISE_UT
+    mag_hard_iron_ut: tuple = (0.0, 0.0, 0.0)
 
     def __post_init__(self):
         lim = {"gyro_noise_density": 0.1, "gyro_bias_stability": 0.1, "gyro_turn_on_bias": 0.2,
@@ -79,6 +103,13 @@ class SensorSpec:
                                                        lo_open=True))
         check_choice("sensor.accel_model", self.accel_model, ACCEL_MODELS)
         object.__setattr__(self, "lever_arm", check_vector("sensor.lever_arm", self.lever_arm, 3, -200.0, 200.0))
+        check_choice("sensor.mag_model", self.mag_model, MAG_MODELS)
+        for name, lo, hi, lo_open in (("mag_field_ut", 0.0, 1000.0, True), ("mag_declination", -math.pi, math.pi, False),
+                                      ("mag_inclination", -math.pi / 2, math.pi / 2, False),
+                                      ("mag_noise_ut", 0.0, 100.0, False)):
+            object.__setattr__(self, name, check_range(f"sensor.{name}", getattr(self, name), lo, hi, lo_open=lo_open))
+        object.__setattr__(self, "mag_hard_iron_ut",
+                           check_vector("sensor.mag_hard_iron_ut", self.mag_hard_iron_ut, 3, -1000.0, 1000.0))
 
     @property
     def gyro_bias_walk(self) -> float:

@@ -11,6 +11,7 @@ from . import conventions as cv
 from . import ship as shipmod
 from . import waves
 from .imu_data import ImuData
+from .magnetometer import measure_mag
 from .scenario import Scenario
 from .sensor import measure
 
@@ -121,8 +122,9 @@ def simulate(scenario: Scenario, seed: int = 0) -> Simulation:
         force = (cv.specific_force(euler, accel_n) + np.cross(omega_dot, r)
                  + np.cross(omega, np.cross(omega, r)))
     gyro, accel, errors = measure(sensor, omega, force, fs, rng["gyro"], rng["accel"])
+    mag = measure_mag(sensor, euler, rng["mag"])  # None unless sensor.mag_model == "earth"
     t = np.arange(n) / fs
     return Simulation(t=t, eta=eta, euler=euler, euler_rate=euler_rate, omega=omega,
                       position=position, force=force, gyro_bias=errors.gyro_bias,
-                      accel_bias=errors.accel_bias, imu=ImuData(t, gyro, accel),
+                      accel_bias=errors.accel_bias, imu=ImuData(t, gyro, accel, mag),
                       scenario=scenario, seed=int(seed))

@@ -72,7 +72,7 @@ PAPER_Q_STD_DEG = (0.05, 0.05, 0.5)
 PAPER_LOWPASS_HZ = 5.0
 PAPER_LOWPASS_ORDER = 4
 
-YAW_SOURCES = ("gyro-integrated", "none")
+YAW_SOURCES = ("gyro-integrated", "none", "magnetometer")
 
 MTI600_GYRO_BIAS_WALK = si("gyro_bias_stability") / math.sqrt(3600.0)
 """sigma_b of the paper's Q: the MTi-600 bias random walk K_g = B / sqrt(3600 s) (rad/s/sqrt(s)),
@@ -103,8 +103,25 @@ class EkfConfig:
         Cut-off of the causal Butterworth low-pass on the accelerometer (Hz); 0 disables it.
     lowpass_order : int
         Its order, 1-8.
-    yaw_source : {"gyro-integrated", "none"}
-        The paper's gyro-integrated yaw "measurement", or no yaw measurement at all.
+    yaw_source : {"gyro-integrated", "none", "magnetometer"}
+        The paper's gyro-integrated yaw "measurement", no yaw measurement at all, or (not in
+        the paper) the tilt-compensated magnetometer yaw, computed at each step with the
+        filter's predicted roll and pitch (:mod:`shipekf.magnetometer`; needs ``ImuData.mag``).
+        ``r_std[2]`` is then its standard deviation (:func:`ekf_config_for` derives it from
+        the magnetometer noise).
+    mag_declination : float
+        Local declination (rad), in [-pi, pi], subtracted from the magnetometer yaw; default 0.
+    adaptive_r : float
+        Gain c >= 0 (at most 1e8) of the adaptive accelerometer noise (not in the paper; 0, the
+        default, turns it off): the roll and pitch variances of step k are multiplied by
+        :math:`1 + c\\,s_k`, with :math:`s_k` the squared relative departure
+        :math:`((|\\mathbf f_k| - g)/g)^2` of the low-passed specific force the angles are taken
+        from, smoothed over ``adaptive_r_tau`` (:func:`shipekf.ekf.adaptive_r_scale`).
+    adaptive_r_tau : float
+        Time constant (s) of that smoothing, in [0, 1e4]; 0 uses each sample's own departure.
+        Default 5 s, about a wave period: sample by sample, the rule down-weights the
+        accelerometer at the phase of largest heave acceleration rather than in rough motion
+        (the "Beyond the paper" chapter, notebooks/08-real-data, shows that this hurts).
     """
 
     p0_std: tuple = tuple(v * DEG for v in PAPER_P0_STD_DEG)
@@ -113,6 +130,9 @@ class EkfConfig:
     lowpass_hz: float = PAPER_LOWPASS_HZ
     lowpass_order: int = PAPER_LOWPASS_ORDER
     yaw_source: str = "gyro-integrated"
+    mag_declination: float = 0.0
+    adaptive_r: float = 0.0
+    adaptive_r_tau: float = 5.0
 
     def __post_init__(self):
         object.__setattr__(self, "p0_std", check_vector("ekf.p0_std", self.p0_std, 6, 0.0, 10.0, lo_open=True))
@@ -124,6 +144,10 @@ class EkfConfig:
             raise ValueError(f"ekf.lowpass_order = {self.lowpass_order!r} must be an integer in [1, 8]")
         object.__setattr__(self, "lowpass_order", int(order))
         check_choice("ekf.yaw_source", self.yaw_source, YAW_SOURCES)
+        object.__setattr__(self, "mag_declination",
+                           check_range("ekf.mag_declination", self.mag_declination, -math.pi, math.pi))
+        object.__setattr__(self, "adaptive_r", check_range("ekf.adaptive_r", self.adaptive_r, 0.0, 1e8))
+        object.__setattr__(self, "adaptive_r_tau", check_range("ekf.adaptive_r_tau", self.adaptive_r_tau, 0.0, 1e4))
 
     @classmethod
     def paper(cls, gyro_bias_walk: float) -> "EkfConfig":
@@ -265,6 +289,18 @@ def accel_angle_r_std(scenario) -> np.ndarray:
 
 
 def ekf_config_for(scenario) -> EkfConfig:
-    """``scenario.ekf`` with R from :func:`accel_angle_r_std` of the scenario and the 1 deg yaw."""
+    """``scenario.ekf`` with R from :func:`accel_angle_r_std` of the scenario and the 1 deg yaw.
+
+    With ``ekf.yaw_source == "magnetometer"`` and a simulated magnetometer
+    (``sensor.mag_model == "earth"``) the yaw entry is instead
+    :func:`shipekf.magnetometer.mag_yaw_r_std` of the sensor, and the filter is given the
+    sensor's declination.
+    """
     r = accel_angle_r_std(scenario)
-    return scenario.ekf.replace(r_std=(float(r[0]), float(r[1]), YAW_R_STD_DEG * DEG))
+    cfg, yaw_std = scenario.ekf, YAW_R_STD_DEG * DEG
+    if cfg.yaw_source == "magnetometer" and scenario.sensor.mag_model == "earth":
+        from .magnetometer import mag_yaw_r_std
+
+        yaw_std = max(mag_yaw_r_std(scenario.sensor), MIN_R_STD)
+        cfg = cfg.replace(mag_declination=scenario.sensor.mag_declination)
+    return cfg.replace(r_std=(float(r[0]), float(r[1]), yaw_std))

@@ -1,16 +1,14 @@
 """End-to-end test: build the whole Jupyter Book once, then inspect _build/html.
 
-The build runs ``scripts/build_book.sh`` (every notebook executed, ``-W -n``), so
-any notebook error or Sphinx warning fails ``test_build_succeeds``.  The log goes to
+The build runs ``scripts/build_book.sh`` (every notebook executed, ``-W -n``; the fixture
+``book_build`` in conftest.py, one build per session shared by every ``book`` test), so any
+notebook error or Sphinx warning fails ``test_build_succeeds``.  The log goes to
 ``_build/book-build.log``; execution tracebacks to ``_build/html/reports/``.
 """
 
 from __future__ import annotations
 
-import os
 import re
-import subprocess
-import sys
 from html.parser import HTMLParser
 from pathlib import Path
 from urllib.parse import unquote, urlsplit
@@ -83,36 +81,8 @@ def _parse(page: Path) -> _PageParser:
     return parser
 
 
-def _build_dir(repo_root: Path) -> Path:
-    build_dir = Path(os.environ.get("BUILD_DIR", "_build"))
-    return build_dir if build_dir.is_absolute() else repo_root / build_dir
-
-
-@pytest.fixture(scope="session")
-def book_html(repo_root: Path) -> Path:
-    """Build the book once per session; return the path of its HTML output."""
-    env = dict(os.environ, MPLBACKEND="Agg")
-    venv_bin = Path(sys.executable).parent
-    if (venv_bin / "jupyter-book").exists():
-        env["VENV"] = str(venv_bin.parent)
-    build_dir = _build_dir(repo_root)
-    proc = subprocess.run(
-        ["bash", "scripts/build_book.sh"],
-        cwd=repo_root,
-        env=env,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.STDOUT,
-        text=True,
-        stdin=subprocess.DEVNULL,
-    )
-    build_dir.mkdir(parents=True, exist_ok=True)
-    log = build_dir / "book-build.log"
-    log.write_text(proc.stdout, encoding="utf-8")
-    tail = "\n".join(proc.stdout.splitlines()[-60:])
-    assert proc.returncode == 0, (
-        f"book build failed with exit status {proc.returncode}; full log in {log}\n{tail}"
-    )
-    return build_dir / "html"
+# The build itself is the session fixture ``book_build`` (tests/conftest.py), shared with
+# the other ``book`` tests; ``book_html`` is its HTML folder.
 
 
 def _pages(html: Path) -> list[Path]:

@@ -1,0 +1,159 @@
+"""``python -m shipekf.bench`` (``make bench``): how fast the estimators are, measured side by side.
+
+Everything printed comes from this one run on this machine; ratios are between numbers measured
+here, one after the other, so they say more than the absolute figures.  Nothing is asserted.
+
+* Throughput of the EKF in filter-steps per second (one step = one predict + update of one run):
+  the filterpy loop (:func:`shipekf.run_ekf`, a few runs one after the other) against the
+  batched filter (:func:`shipekf.batch.ekf_batch_metrics` and
+  :func:`shipekf.batch.run_ekf_batch` on B runs at once), their ratio and the cost per
+  filter-step in microseconds.
+* The cost of one run of each estimator relative to simulating that run.
+* The default book's build time (``scripts/build_book.sh`` into a temporary ``BUILD_DIR``),
+  unless ``--no-book``.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parent.parent
+
+
+def _best(fn, repeat: int) -> float:
+    """Smallest wall time of ``repeat`` calls of ``fn`` (s)."""
+    out = []
+    for _ in range(repeat):
+        t = time.perf_counter()
+        fn()
+        out.append(time.perf_counter() - t)
+    return min(out)
+
+
+def _runs(scenario, seeds):
+    """(imus, truth_euler, truth_bias) of ``seeds``, keeping only what the filters need."""
+    from .simulate import simulate
+
+    imus, te, tb = [], [], []
+    for s in seeds:
+        sim = simulate(scenario, s)
+        imus.append(sim.imu)
+        te.append(sim.euler)
+        tb.append(sim.gyro_bias)
+    return imus, np.stack(te), np.stack(tb)
+
+
+def throughput(n_loop: int, batch: int, duration: float, repeat: int = 1) -> dict:
+    """Filter-steps per second of the filterpy loop and of the batched EKF.
+
+    ``n_loop`` runs through :func:`run_ekf`, ``batch`` runs through the batched functions,
+    every run ``duration`` s of the paper scenario.
+    """
+    from .batch import ekf_batch_metrics, run_ekf_batch
+    from .ekf import run_ekf
+    from .scenario import Scenario
+
+    sc = Scenario.paper().replace(duration=duration)
+    steps = sc.n_samples - 1
+    loop_imus, _, _ = _runs(sc, range(n_loop))
+    t_loop = _best(lambda: [run_ekf(i, sc.ekf) for i in loop_imus], repeat)
+    imus, te, tb = _runs(sc, range(10_000, 10_000 + batch))
+    t_metrics = _best(lambda: ekf_batch_metrics(imus, te, tb, sc.ekf), repeat)
+    t_batch = _best(lambda: run_ekf_batch(imus, sc.ekf, store="none"), repeat)
+    return {"steps": steps, "n_loop": n_loop, "batch": batch, "duration": duration,
+            "loop": n_loop * steps / t_loop, "metrics": batch * steps / t_metrics,
+            "batch_none": batch * steps / t_batch}
+
+
+def single_run(duration: float, repeat: int = 3) -> dict:
+    """Wall time (s) of one run of each estimator and of the simulation, paper scenario."""
+    from .batch import run_ekf_batch
+    from .complementary import run_complementary
+    from .ekf import run_ekf
+    from .measurements import accel_angles, gyro_integrated_yaw
+    from .scenario import Scenario
+    from .simulate import simulate
+
+    sc = Scenario.paper().replace(duration=duration)
+    imu = simulate(sc, 0).imu
+    lp = sc.ekf
+
+    def accel():
+        rp = accel_angles(imu.accel, imu.fs, lp.lowpass_hz, lp.lowpass_order)
+        return gyro_integrated_yaw(imu, rp)
+
+    return {"simulate": _best(lambda: simulate(sc, 1), repeat),
+            "EKF (filterpy loop)": _best(lambda: run_ekf(imu, sc.ekf), repeat),
+            "complementary filter": _best(lambda: run_complementary(imu, sc.cf), repeat),
+            "accelerometer angles": _best(accel, repeat),
+            "batched EKF, B = 1": _best(lambda: run_ekf_batch([imu], sc.ekf, store="full"), repeat)}
+
+
+def book_build_time(venv: str | None = None) -> tuple[float, int]:
+    """Seconds and exit status of ``scripts/build_book.sh`` into a temporary BUILD_DIR."""
+    venv = venv or os.environ.get("VENV") or str(Path(sys.prefix))
+    with tempfile.TemporaryDirectory(prefix="shipekf-bench-") as tmp:
+        env = dict(os.environ, VENV=venv, BUILD_DIR=str(Path(tmp) / "_build"), SCENARIO="", BEAUFORT="")
+        env.setdefault("MPLBACKEND", "Agg")
+        t = time.perf_counter()
+        proc = subprocess.run(["bash", str(REPO / "scripts" / "build_book.sh")], cwd=REPO, env=env,
+                              stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+        elapsed = time.perf_counter() - t
+    if proc.returncode != 0:
+        tail = [ln for ln in proc.stderr.splitlines() if ln.strip()][-1:] or [""]
+        print(f"  (book build failed, exit {proc.returncode}: {tail[0][:200]})")
+    return elapsed, proc.returncode
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(prog="python -m shipekf.bench", description=__doc__.split("\n\n")[0])
+    p.add_argument("--quick", action="store_true", help="small sizes (for tests): B = 64 runs of 10 s")
+    p.add_argument("--no-book", action="store_true", help="skip the book build")
+    p.add_argument("--batch", type=int, default=None, metavar="B", help="runs in the batched EKF (default 2000)")
+    args = p.parse_args(argv)
+    if args.quick:
+        n_loop, batch, duration, single_dur, repeat = 2, 64, 10.0, 30.0, 1
+    else:
+        n_loop, batch, duration, single_dur, repeat = 3, 2000, 30.0, 90.0, 1
+    if args.batch is not None:
+        if args.batch < 1:
+            p.error("--batch must be >= 1")
+        batch = args.batch
+
+    print("shipekf bench: all numbers from this run; ratios compare numbers measured side by side")
+    print(f"machine: {os.cpu_count()} cores; numpy {np.__version__}; python {sys.version.split()[0]}")
+    tp = throughput(n_loop, batch, duration, repeat)
+    print(f"\nEKF throughput (paper scenario, {tp['duration']:g} s runs = {tp['steps']} filter-steps each)")
+    rows = [(f"filterpy loop, run_ekf, {tp['n_loop']} runs", tp["loop"]),
+            (f"batched, ekf_batch_metrics, B = {tp['batch']}", tp["metrics"]),
+            (f"batched, run_ekf_batch(store='none'), B = {tp['batch']}", tp["batch_none"])]
+    for label, rate in rows:
+        print(f"  {label:<52s} {rate:>12,.0f} filter-steps/s  {1e6 / rate:>9.2f} us/filter-step")
+    print(f"ratio batched / filterpy: {tp['metrics'] / tp['loop']:.1f}x (ekf_batch_metrics), "
+          f"{tp['batch_none'] / tp['loop']:.1f}x (run_ekf_batch)")
+
+    sr = single_run(single_dur, repeat=3)
+    base = sr["simulate"]
+    print(f"\nOne run ({single_dur:g} s at 50 Hz), wall time relative to simulating it")
+    for label, t in sr.items():
+        print(f"  {label:<28s} {1e3 * t:>9.2f} ms  {t / base:>7.2f}x simulate")
+
+    if args.no_book:
+        print("\nbook build: skipped (--no-book)")
+    else:
+        print("\nbook build (scripts/build_book.sh, the default book, into a temporary BUILD_DIR) ...",
+              flush=True)
+        seconds, status = book_build_time()
+        print(f"book build: {seconds:.0f} s" + ("" if status == 0 else f" (FAILED, exit {status})"))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,85 @@
+"""A notebook that raises must fail the book build (and so ``make book`` and CI).
+
+A minimal book is laid out in tmp_path with the real ``_config.yml`` (copied verbatim, with
+the files it refers to), a ``_toc.yml`` and one notebook, and built with the real
+``scripts/build_book.sh`` (``BOOK_ROOT`` points it at that folder).  The same book with a
+notebook that runs cleanly must build: the non-zero exit is then the notebook's doing.
+"""
+from __future__ import annotations
+
+import shutil
+import subprocess
+from pathlib import Path
+
+import nbformat
+import pytest
+import yaml
+
+from conftest import build_env
+
+pytestmark = pytest.mark.book
+
+MARKER = "deliberate failure raised by tests/test_book_failure.py"
+
+
+def _make_book(root: Path, repo_root: Path, code: str) -> Path:
+    root.mkdir()
+    shutil.copy(repo_root / "_config.yml", root / "_config.yml")
+    config = yaml.safe_load((repo_root / "_config.yml").read_text(encoding="utf-8"))
+    for bib in config.get("bibtex_bibfiles", []):
+        (root / bib).parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy(repo_root / bib, root / bib)
+    for folder in (config.get("sphinx", {}).get("local_extensions") or {}).values():
+        shutil.copytree(repo_root / folder, root / folder, dirs_exist_ok=True)
+    (root / "_toc.yml").write_text("format: jb-book\nroot: intro\nchapters:\n  - file: broken\n",
+                                   encoding="utf-8")
+    (root / "intro.md").write_text("# A minimal book\n\nOne chapter follows.\n", encoding="utf-8")
+    nb = nbformat.v4.new_notebook()
+    nb.metadata["kernelspec"] = {"display_name": "Python 3", "language": "python", "name": "python3"}
+    nb.cells = [nbformat.v4.new_markdown_cell("# A chapter"), nbformat.v4.new_code_cell(code)]
+    for i, cell in enumerate(nb.cells):
+        cell["id"] = f"cell-{i}"
+    nbformat.write(nb, root / "broken.ipynb")
+    return root
+
+
+def _build(root: Path, repo_root: Path) -> subprocess.CompletedProcess:
+    env = build_env(repo_root)
+    env["BOOK_ROOT"] = str(root)
+    env.pop("BUILD_DIR", None)
+    return subprocess.run(["bash", str(repo_root / "scripts" / "build_book.sh")], cwd=repo_root, env=env,
+                          stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                          stdin=subprocess.DEVNULL, timeout=600)
+
+
+def test_a_raising_cell_fails_the_build(tmp_path, repo_root):
+    book = _make_book(tmp_path / "failing", repo_root, f'print("before")\nraise RuntimeError("{MARKER}")')
+    proc = _build(book, repo_root)
+    tail = "\n".join(proc.stdout.splitlines()[-40:])
+    assert proc.returncode != 0, f"the build succeeded although a cell raised:\n{tail}"
+    assert MARKER in proc.stdout, f"the log does not show the notebook's error:\n{tail}"
+    assert "book build FAILED" in proc.stdout
+
+
+def test_the_same_book_with_a_clean_cell_builds(tmp_path, repo_root):
+    book = _make_book(tmp_path / "clean", repo_root, 'print("fine")')
+    proc = _build(book, repo_root)
+    tail = "\n".join(proc.stdout.splitlines()[-40:])
+    assert proc.returncode == 0, f"the control book failed to build:\n{tail}"
+    assert (book / "_build" / "html" / "broken.html").is_file()
+
+
+def test_real_config_raises_on_cell_errors(repo_root):
+    """The configuration as jupyter-book resolves it for Sphinx, not just the YAML text."""
+    from jupyter_book.config import get_final_config
+
+    sphinx_config, _ = get_final_config(user_yaml=repo_root / "_config.yml", sourcedir=repo_root,
+                                        cli_config={"latex_individualpages": False},
+                                        raise_on_invalid=True)
+    assert sphinx_config["nb_execution_raise_on_error"] is True
+    assert sphinx_config["nb_execution_allow_errors"] is False
+    assert sphinx_config["nb_execution_mode"] == "force"
+    config = yaml.safe_load((repo_root / "_config.yml").read_text(encoding="utf-8"))
+    assert config["sphinx"]["config"]["nb_execution_raise_on_error"] is True
+    script = (repo_root / "scripts" / "build_book.sh").read_text(encoding="utf-8")
+    assert '"$JB" build . --path-output "$PATH_OUTPUT" --all -W -n --keep-going' in script
