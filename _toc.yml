@@ -12,6 +12,7 @@ parts:
       - file: notebooks/05-ekf
       - file: notebooks/06-comparison
       - file: notebooks/07-sea-states
+      - file: notebooks/08-real-data
   - caption: Results
     chapters:
       - file: book/claims

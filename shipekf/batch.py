@@ -22,6 +22,7 @@ from typing import Sequence
 
 import numpy as np
 
+from . import batch_kernel as kernel
 from .conventions import wrap_angle
 from .ekf import (SINGULAR_COS, SINGULAR_YAW_R_FACTOR, _check_finite, _warn_singular, _wrap_large,
                   adaptive_r_scale, canonicalize, default_config, desingularize)
@@ -29,11 +30,9 @@ from .magnetometer import tilt_compensated_yaw
 from .measurements import lowpass
 from .estimate import Estimate
 from .imu_data import ImuData
-from .kinematics import euler_rates, jacobian
 from .tuning import EkfConfig
 
 STORE = ("full", "std", "none")
-_EYE6 = np.eye(6)
 
 
 class BatchEKF:
@@ -60,83 +59,62 @@ class BatchEKF:
         self.m = 2 if config.yaw_source == "none" else 3
         self.x = np.array(x0, dtype=float)
         b = self.x.shape[0]
-        self.P = np.broadcast_to(np.diag(np.square(config.p0_std)), (b, 6, 6)).copy()
+        self.P = np.broadcast_to(np.diag(np.square(config.p0_std)), (b, 6, 6))
         self.R = np.diag(np.square(config.r_std[:self.m]))
+        self._r2 = np.square(np.asarray(config.r_std[:self.m], dtype=float))[:, None]
         self.q = np.asarray(config.q_psd, dtype=float)
-        self.y = np.full((b, self.m), np.nan)
-        self.S = np.broadcast_to(self.R, (b, self.m, self.m)).copy()
+        self._y = np.full((self.m, b), np.nan)
+        self._S = np.ascontiguousarray(np.broadcast_to(self.R[..., None], (self.m, self.m, b)))
         self.singular = np.zeros(b, dtype=bool)
         self.mag = None      # (B, N, 3) readings when config.yaw_source == "magnetometer"
         self.scale = None    # (B, N) adaptive-R factors when config.adaptive_r > 0
         self.prev_singular = np.abs(np.cos(self.x[:, 1])) < SINGULAR_COS   # flags of the last sample
         self.yaw_offset = np.zeros(b)   # re-anchoring of the gyro-integrated yaw (shipekf.ekf)
 
+    # The arithmetic (shipekf.batch_kernel) keeps the run index last; these views give the
+    # batch-first shapes documented above without copying.
+    x = property(lambda self: self._X.T, lambda self, v: setattr(self, "_X", np.ascontiguousarray(np.asarray(v, dtype=float).T)))
+    P = property(lambda self: self._P.transpose(2, 0, 1),
+                 lambda self, v: setattr(self, "_P", np.ascontiguousarray(np.asarray(v, dtype=float).transpose(1, 2, 0))))
+    y = property(lambda self: self._y.T)
+    S = property(lambda self: self._S.transpose(2, 0, 1))
+
     def predict(self, u: np.ndarray, dt: np.ndarray) -> None:
         """Predict every run over its own ``dt`` (B,) s with gyro readings ``u`` (B, 3) rad/s."""
-        dt = np.asarray(dt, dtype=float)
-        x_eval, self.singular = desingularize(self.x)    # pitch near +-90 deg: see shipekf.ekf
-        J = jacobian(x_eval, u)
-        F = np.multiply(dt[:, None, None], J, out=J)
-        F.reshape(-1, 36)[:, ::7] += 1.0                    # F = I + dt J (eq. 21)
-        FT = np.ascontiguousarray(np.swapaxes(F, 1, 2))     # contiguous: matmul is faster
-        self.x = self.x + dt[:, None] * euler_rates(x_eval, u)
-        P = F @ self.P @ FT
-        P.reshape(-1, 36)[:, ::7] += self.q * dt[:, None]   # + Q, on the diagonal
-        self.P = P
+        self.predict_t(np.asarray(u, dtype=float).T, np.asarray(dt, dtype=float))
+
+    def predict_t(self, uT: np.ndarray, dt: np.ndarray) -> None:
+        """:meth:`predict` with the gyro readings run-last, ``uT`` (3, B)."""
+        self.singular = np.abs(np.cos(self._X[1])) < SINGULAR_COS
+        xe = desingularize(self.x)[0].T if self.singular.any() else self._X  # see shipekf.ekf
+        self._X, self._P = kernel.predict(self._X, self._P, xe, uT, dt, self.q)
 
     def update(self, z: np.ndarray, R: np.ndarray | None = None) -> None:
-        r"""Update every run with its measurement ``z`` (B, m) rad (and noise ``R`` (B, m, m),
-        default the configuration's).
+        r"""Update every run with its measurement ``z`` (B, m) rad (and a diagonal noise ``R``
+        (B, m, m), default the configuration's).
 
         The Joseph form :math:`(I-KH)P(I-KH)^T + KRK^T`, with :math:`I-KH = I-[K\ 0]`, as
-        filterpy computes it.
+        filterpy computes it (:func:`shipekf.batch_kernel.update`).
         """
+        self.update_t(np.asarray(z, dtype=float).T,
+                      None if R is None else np.diagonal(R, axis1=1, axis2=2).T)
+
+    def update_t(self, zT: np.ndarray, r2: np.ndarray | None = None) -> None:
+        """:meth:`update` with ``zT`` (m, B) and the variances ``r2`` (m, B) run-last."""
         m = self.m
-        y = z - self.x[:, :m]
-        y[:, 0] = _wrap_large(y[:, 0])
+        y = zT - self._X[:m]
+        y[0] = _wrap_large(y[0])
         if m == 3:
-            y[:, 2] = wrap_angle(y[:, 2])
-        Rm = self.R if R is None else R
-        C = self.P[:, :m, :]                               # (B, m, 6) = (P H^T)^T
-        S = self.P[:, :m, :m] + Rm
-        K = np.ascontiguousarray(np.swapaxes(C, 1, 2)) @ _sym_inv(S)   # (B, 6, m)
-        self.x = self.x + np.einsum("bij,bj->bi", K, y)
-        # Joseph form as filterpy computes it; expanding it (P - KC - C'K' + KSK') cancels
-        # catastrophically when R is tiny, so the factored form is kept.
-        A = np.broadcast_to(_EYE6, self.P.shape).copy()
-        A[:, :, :m] -= K
-        AT = np.ascontiguousarray(np.swapaxes(A, 1, 2))
-        KT = np.ascontiguousarray(np.swapaxes(K, 1, 2))
-        self.P = A @ self.P @ AT + (K @ Rm) @ KT
-        self.x, self.P = canonicalize(self.x, self.P)     # |pitch| <= 90 deg, as shipekf.ekf
-        self.y, self.S = y, S
-
-
-def _sym_inv(S: np.ndarray) -> np.ndarray:
-    """Inverse of symmetric 2x2 or 3x3 matrices, shape (B, m, m), by cofactors.
-
-    ``numpy.linalg.inv`` on many tiny matrices costs far more than the arithmetic.
-    """
-    if S.shape[-1] == 2:
-        a, b, d = S[:, 0, 0], S[:, 0, 1], S[:, 1, 1]
-        det = a * d - b * b
-        out = np.empty_like(S)
-        out[:, 0, 0], out[:, 1, 1] = d / det, a / det
-        out[:, 0, 1] = out[:, 1, 0] = -b / det
-        return out
-    a, b, c = S[:, 0, 0], S[:, 0, 1], S[:, 0, 2]
-    d, e, f = S[:, 1, 1], S[:, 1, 2], S[:, 2, 2]
-    A, B, C = d * f - e * e, c * e - b * f, b * e - c * d
-    det = a * A + b * B + c * C
-    out = np.empty_like(S)
-    out[:, 0, 0], out[:, 1, 1], out[:, 2, 2] = A / det, (a * f - c * c) / det, (a * d - b * b) / det
-    out[:, 0, 1] = out[:, 1, 0] = B / det
-    out[:, 0, 2] = out[:, 2, 0] = C / det
-    out[:, 1, 2] = out[:, 2, 1] = (b * c - a * e) / det
-    return out
+            y[2] = wrap_angle(y[2])
+        self._X, self._P, self._S = kernel.update(self._X, self._P, y, self._r2 if r2 is None else r2)
+        self._y = y
+        if (np.abs(self._X[1]) > np.pi / 2).any() or (np.abs(self._X[0]) > np.pi).any():
+            self.x, self.P = canonicalize(self.x, self.P)  # |pitch| <= 90 deg, as shipekf.ekf
 
 
 def _stack(imus: Sequence[ImuData]):
+    if isinstance(imus, ImuData) or not isinstance(imus, (list, tuple)) and not hasattr(imus, "__iter__"):
+        raise ValueError(f"imus must be a non-empty sequence of ImuData, got {type(imus).__name__}")
     imus = list(imus)
     if not imus or not all(isinstance(i, ImuData) for i in imus):
         raise ValueError("imus must be a non-empty sequence of ImuData")
@@ -166,8 +144,12 @@ def _setup(imus, config):
     x0 = np.zeros((len(imus), 6))
     x0[:, :z.shape[2]] = z[:, 0]
     f = BatchEKF(cfg, x0)
-    f.mag, f.scale = mag, _accel_scales(imus, cfg)
-    return imus, n, gyro, dt, z, cfg, f
+    scale = _accel_scales(imus, cfg)
+    # run-last copies, so that each step reads contiguous blocks
+    f.mag = None if mag is None else np.ascontiguousarray(mag.transpose(1, 2, 0))
+    f.scale = None if scale is None else np.ascontiguousarray(scale.T)
+    return (imus, n, np.ascontiguousarray(gyro.transpose(1, 2, 0)), np.ascontiguousarray(dt.T),
+            np.ascontiguousarray(z.transpose(1, 2, 0)), cfg, f)
 
 
 def _lowpassed_accel(imus, cfg) -> np.ndarray:
@@ -193,33 +175,33 @@ def _accel_scales(imus, cfg):
     return adaptive_r_scale(_lowpassed_accel(imus, cfg), cfg.adaptive_r, cfg.adaptive_r_tau, imus[0].fs).T
 
 
-def _update(f: BatchEKF, z: np.ndarray, k: int) -> np.ndarray:
+def _update(f: BatchEKF, zT: np.ndarray, k: int) -> np.ndarray:
     """Step k's update as in :func:`shipekf.run_ekf`: magnetometer yaw at the predicted
     roll/pitch, or the re-anchored gyro-integrated yaw; adaptive R and the singular yaw
-    variance; then the update.  Returns the singular flags (B,) of sample k."""
+    variance; then the update.  ``zT`` (N, m, B) is run-last.  Returns the singular flags (B,)
+    of sample k."""
     if f.mag is not None:
-        z[:, k, 2] = tilt_compensated_yaw(f.mag[:, k], f.x[:, 0], f.x[:, 1], f.config.mag_declination)
+        zT[k, 2] = tilt_compensated_yaw(f.mag[k].T, f._X[0], f._X[1], f.config.mag_declination)
     elif f.m == 3:
         leave = f.prev_singular & ~f.singular
         if leave.any():
-            f.yaw_offset = np.where(leave, wrap_angle(f.x[:, 2] - z[:, k, 2]), f.yaw_offset)
-        z[:, k, 2] += f.yaw_offset
-    R = None
+            f.yaw_offset = np.where(leave, wrap_angle(f._X[2] - zT[k, 2]), f.yaw_offset)
+        zT[k, 2] += f.yaw_offset
+    r2 = None
     sing_yaw = f.singular.any() and f.m == 3
     if f.scale is not None or sing_yaw:
-        R = np.broadcast_to(f.R, (f.x.shape[0], f.m, f.m)).copy()
+        r2 = np.repeat(f._r2, f._X.shape[1], axis=1)
         if f.scale is not None:
-            R[:, 0, 0] *= f.scale[:, k]
-            R[:, 1, 1] *= f.scale[:, k]
+            r2[:2] *= f.scale[k]
         if sing_yaw:
-            R[:, 2, 2] *= np.where(f.singular, SINGULAR_YAW_R_FACTOR, 1.0)
-    f.update(z[:, k], R)
+            r2[2] *= np.where(f.singular, SINGULAR_YAW_R_FACTOR, 1.0)
+    f.update_t(zT[k], r2)
     f.prev_singular = _singular_now(f)
     return f.prev_singular
 
 
 def _singular_now(f: BatchEKF) -> np.ndarray:
-    return f.singular | (np.abs(np.cos(f.x[:, 1])) < SINGULAR_COS)
+    return f.singular | (np.abs(np.cos(f._X[1])) < SINGULAR_COS)
 
 
 def _warn_batch(sing: np.ndarray, t, what: str) -> None:
@@ -277,34 +259,36 @@ def run_ekf_batch(imus: Sequence[ImuData], config: EkfConfig | None = None, stor
     """
     if store not in STORE:
         raise ValueError(f"store = {store!r} is not allowed; choose one of {', '.join(map(repr, STORE))}")
-    imus, n, gyro, dt, z, cfg, f = _setup(imus, config)
+    imus, n, gyroT, dtT, zT, cfg, f = _setup(imus, config)
     b, m = len(imus), f.m
-    xs = np.empty((b, n, 6))
-    xs[:, 0] = f.x
-    P = np.empty((b, n, 6, 6)) if store == "full" else None
-    sd = np.empty((b, n, 6)) if store == "std" else None
-    ys = np.full((b, n, m), np.nan) if store != "none" else None
-    Ss = np.empty((b, n, m, m)) if store != "none" else None
-    if P is not None:
-        P[:, 0] = f.P
-    if sd is not None:
-        sd[:, 0] = np.sqrt(np.diagonal(f.P, axis1=1, axis2=2))
-    if Ss is not None:
-        Ss[:, 0] = f.R
-    sing = np.zeros((b, n), dtype=bool)
-    sing[:, 0] = np.abs(np.cos(f.x[:, 1])) < SINGULAR_COS
-    diag = (slice(None), range(6), range(6))
-    for k in range(1, n):
-        f.predict(gyro[:, k - 1], dt[:, k - 1])
-        sing[:, k] = _update(f, z, k)
-        xs[:, k] = f.x
+    # stored run-last while filtering (contiguous writes), transposed once at the end
+    xs = np.empty((n, 6, b))
+    P = np.empty((n, 6, 6, b)) if store == "full" else None
+    sd = np.empty((n, 6, b)) if store == "std" else None
+    ys = np.full((n, m, b), np.nan) if store != "none" else None
+    Ss = np.empty((n, m, m, b)) if store != "none" else None
+    sing = np.zeros((n, b), dtype=bool)
+
+    def keep(k):
+        xs[k] = f._X
         if P is not None:
-            P[:, k] = f.P
+            P[k] = f._P
         if sd is not None:
-            sd[:, k] = np.sqrt(np.clip(f.P[diag], 0.0, None))
+            sd[k] = np.sqrt(np.clip(f._P[range(6), range(6)], 0.0, None))
+
+    keep(0)
+    if Ss is not None:
+        Ss[0] = f._S
+    sing[0] = np.abs(np.cos(f._X[1])) < SINGULAR_COS
+    for k in range(1, n):
+        f.predict_t(gyroT[k - 1], dtT[k - 1])
+        sing[k] = _update(f, zT, k)
+        keep(k)
         if ys is not None:
-            ys[:, k] = f.y
-            Ss[:, k] = f.S
+            ys[k] = f._y
+            Ss[k] = f._S
+    lead = lambda a: None if a is None else np.ascontiguousarray(np.moveaxis(a, -1, 0))  # noqa: E731
+    xs, P, sd, ys, Ss, sing = lead(xs), lead(P), lead(sd), lead(ys), lead(Ss), lead(sing)
     _check_finite("run_ekf_batch", np.swapaxes(xs, 0, 1))
     if sing.any():
         _warn_batch(sing, imus[0].t, "run_ekf_batch")
@@ -364,39 +348,36 @@ def ekf_batch_metrics(imus: Sequence[ImuData], truth_euler: np.ndarray, truth_bi
         True gyro biases (rad/s).
     config : EkfConfig, optional
     """
-    imus, n, gyro, dt, z, cfg, f = _setup(imus, config)
+    imus, n, gyroT, dtT, zT, cfg, f = _setup(imus, config)
     b = len(imus)
     te, tb = np.asarray(truth_euler, dtype=float), np.asarray(truth_bias, dtype=float)
     if te.shape != (b, n, 3) or tb.shape != (b, n, 3):
         raise ValueError(f"truth arrays must have shape ({b}, {n}, 3), got {te.shape} and {tb.shape}")
-    sq = np.zeros((b, 6))
+    truth = np.ascontiguousarray(np.concatenate([te, tb], axis=2).transpose(1, 2, 0))  # (N, 6, B)
+    sq = np.zeros((6, b))
     nees_t, att_t, nis_t = np.zeros(n), np.zeros(n), np.zeros(n)
     nees, att, nis = np.zeros(b), np.zeros(b), np.zeros(b)
 
-    def errors(k):
-        e = f.x - np.concatenate([te[:, k], tb[:, k]], axis=1)
-        e[:, 2] = wrap_angle(e[:, 2])
-        return e
-
     def accumulate(k):
-        e = errors(k)
+        e = f._X - truth[k]
+        e[2] = wrap_angle(e[2])
         sq[:] += e**2
-        v = np.einsum("bi,bi->b", e, np.linalg.solve(f.P, e[..., None])[..., 0])
-        va = np.einsum("bi,bi->b", e[:, :2], np.linalg.solve(f.P[:, :2, :2], e[:, :2, None])[..., 0])
+        v = kernel.quad_form(f._P, e)
+        va = kernel.quad_form(f._P[:2, :2], e[:2])
         nees[:] += v
         att[:] += va
         nees_t[k], att_t[k] = v.sum(), va.sum()
 
     accumulate(0)
-    sing_first = np.abs(np.cos(f.x[:, 1])) < SINGULAR_COS
-    n_sing = sing_first.astype(int)
+    n_sing = (np.abs(np.cos(f._X[1])) < SINGULAR_COS).astype(int)
     for k in range(1, n):
-        f.predict(gyro[:, k - 1], dt[:, k - 1])
-        n_sing += _update(f, z, k)
+        f.predict_t(gyroT[k - 1], dtT[k - 1])
+        n_sing += _update(f, zT, k)
         accumulate(k)
-        s = np.einsum("bi,bi->b", f.y, np.linalg.solve(f.S, f.y[..., None])[..., 0])
+        s = kernel.quad_form(f._S, f._y)
         nis[:] += s
         nis_t[k] = s.sum()
+    sq = sq.T
     rms = np.sqrt(sq / n)
     if not (np.isfinite(rms).all() and np.isfinite(f.P).all()):
         raise ValueError("ekf_batch_metrics: the filter state became non-finite")

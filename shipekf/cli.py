@@ -73,7 +73,7 @@ def _add_scenario_flags(p: argparse.ArgumentParser, multi_beaufort: bool = False
 
 def scenario_from_args(args, beaufort: int | None = None) -> Scenario:
     """The scenario the flags describe: the file (or the paper's), then the overrides."""
-    s = Scenario.load(args.scenario) if args.scenario else Scenario.paper()
+    s = Scenario.load(args.scenario) if args.scenario is not None else Scenario.paper()
     if beaufort is None and args.beaufort is not None:
         if len(args.beaufort) != 1:
             raise UsageError(f"--beaufort takes one number here, got a range of {len(args.beaufort)}")
@@ -108,7 +108,7 @@ def _cmd_run(args) -> int:
 def _cmd_sweep(args) -> int:
     from .sweep import run_sweep
     beauforts = args.beaufort if args.beaufort is not None else [6]
-    base = Scenario.load(args.scenario) if args.scenario else Scenario.paper()
+    base = Scenario.load(args.scenario) if args.scenario is not None else Scenario.paper()
     changes = {k: getattr(args, k) for k in ("duration", "fs") if getattr(args, k) is not None}
     base = base.replace(**changes) if changes else base
     table = run_sweep(base, beauforts, n_seeds=args.seeds, first_seed=args.first_seed,
@@ -169,7 +169,7 @@ def build_parser() -> argparse.ArgumentParser:
     f = sub.add_parser("filter", help="run the EKF on a recorded IMU log (BROAD .mat or Xsens .txt)",
                        description="Run the EKF on a recorded log and write roll/pitch/yaw and the gyro "
                                    "biases with their standard deviations as CSV.")
-    f.add_argument("log", metavar="LOG", help="a BROAD trial (.mat/.hdf5) or an Xsens MT Manager export (.txt)")
+    f.add_argument("log", metavar="LOG", help="a BROAD trial (.mat or .npz) or an Xsens MT Manager export (.txt)")
     f.add_argument("-o", "--output", default="estimates.csv", metavar="OUT.csv")
     f.add_argument("--plot", metavar="OUT.png", help="also save a plot of the estimates")
     f.set_defaults(func=_cmd_filter)

@@ -52,7 +52,10 @@ def _complementary(gyro: np.ndarray, acc: np.ndarray, dt: np.ndarray, taus: np.n
         pred = e + dt[k - 1] * euler_rates_from_body(e, gyro[k - 1])
         a = taus / (taus + dt[k - 1])
         e = pred
-        e[:, :2] = a[:, None] * pred[:, :2] + (1.0 - a[:, None]) * acc[k]
+        # a*pred + (1-a)*acc, blended along the shorter arc so that an upside-down roll
+        # (accelerometer roll jumping between +pi and -pi) is not averaged through zero
+        e[:, :2] = pred[:, :2] + (1.0 - a[:, None]) * wrap_angle(acc[k] - pred[:, :2])
+        e[:, 0] = wrap_angle(e[:, 0])
         out[k] = e
     return out
 

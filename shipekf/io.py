@@ -51,6 +51,8 @@ BROAD_FIELDS = ("imu_gyr", "imu_acc", "opt_quat", "movement", "sampling_rate")
 XSENS_REQUIRED = ("PacketCounter", "SampleTimeFine", "Acc_X", "Acc_Y", "Acc_Z",
                   "Gyr_X", "Gyr_Y", "Gyr_Z")
 XSENS_MAG = ("Mag_X", "Mag_Y", "Mag_Z")
+DATA_DIR = Path(__file__).resolve().parent.parent / "data" / "broad"
+"""The BROAD trials shipped with the book (``data/broad`` of the repository)."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -189,6 +191,16 @@ def read_broad(path) -> Recording:
     imu = ImuData(t, arrays["imu_gyr"], arrays["imu_acc"], arrays.get("imu_mag"))
     return Recording(imu=imu, quat_ref=arrays["opt_quat"], movement=mv.astype(bool),
                      fs=float(fs[0]), name=path.stem, info=_as_text(d.get("info", "")))
+
+
+def shipped_broad(folder=None) -> dict:
+    """The book's BROAD trials: ``{name: Recording}``, sorted by name, from ``folder``
+    (default :data:`DATA_DIR`)."""
+    folder = DATA_DIR if folder is None else Path(folder)
+    files = sorted(folder.glob("*.npz"))
+    if not files:
+        raise ValueError(f"no BROAD trials (.npz) in {str(folder)!r}")
+    return {p.stem: read_broad(p) for p in files}
 
 
 def save_broad(rec: Recording, path) -> Path:

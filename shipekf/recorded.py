@@ -111,6 +111,45 @@ def broad_scores(est, rec) -> dict:
     return {k: rmse_over(v, rec.movement) for k, v in errs.items()}
 
 
+def run_ekf_records(imus, config=None, name: str = "ekf") -> list:
+    """:func:`shipekf.run_ekf` on several records of different lengths, batched.
+
+    The records are padded to the longest by repeating their last sample (the filter is
+    causal, so the padding cannot change the samples before it), run together with
+    :func:`shipekf.batch.run_ekf_batch` (``store="std"``), and cut back.  Each result equals
+    ``run_ekf(imu, config)`` to rounding error; ``config`` defaults to
+    :func:`shipekf.ekf.default_config` of the first record, so give records of one rate.
+
+    Returns
+    -------
+    list of Estimate
+        One per record, with ``std_`` (no full P), innovations and ``singular``.
+    """
+    from .batch import run_ekf_batch
+    from .imu_data import ImuData
+
+    imus = list(imus)
+    n = max(len(i) for i in imus)
+    padded = []
+    for imu in imus:
+        k = n - len(imu)
+        if k == 0:
+            padded.append(imu)
+            continue
+        step = float(np.median(imu.dt))
+        t = np.concatenate([imu.t, imu.t[-1] + step * np.arange(1, k + 1)])
+        rep = lambda a: None if a is None else np.vstack([a, np.repeat(a[-1:], k, axis=0)])  # noqa: E731
+        padded.append(ImuData(t, rep(imu.gyro), rep(imu.accel), rep(imu.mag)))
+    b = run_ekf_batch(padded, config, store="std", name=name)
+    out = []
+    for i, imu in enumerate(imus):
+        m = len(imu)
+        out.append(Estimate(t=imu.t, euler=b.euler[i, :m], gyro_bias=b.gyro_bias[i, :m], std_=b.std_[i, :m],
+                            innovation=b.innovation[i, :m], innovation_cov=b.innovation_cov[i, :m],
+                            singular=b.singular[i, :m], name=name))
+    return out
+
+
 # ------------------------------------------------------------------------------ shipekf filter
 def read_log(log):
     """Read ``log`` by extension and content: ``(ImuData, kind)`` with kind ``"broad"`` or

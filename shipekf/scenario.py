@@ -188,6 +188,9 @@ class Scenario:
             data = tomllib.loads(raw.decode("utf-8"))
         except (UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
             raise ValueError(f"scenario file {str(path)!r} is not valid TOML: {exc}") from None
+        if not data:
+            raise ValueError(f"scenario file {str(path)!r} is empty; give at least one field "
+                             f"(Scenario.paper().save(path) writes a complete one)")
         return cls.from_dict(data)
 
 

@@ -24,6 +24,8 @@ NOTEBOOKS = [
     "04-jacobians",
     "05-ekf",
     "06-comparison",
+    "07-sea-states",
+    "08-real-data",
 ]
 
 # Page -> the paper's figure its captions must name.

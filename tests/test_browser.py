@@ -90,6 +90,26 @@ def _parse_loads(page: Path) -> list[str]:
     return parser.loads
 
 
+def test_status_page_lists_every_notebook_and_the_versions(book_build):
+    """book/status: the execution table has a row per executed notebook, each a success,
+    and the versions table names every package with a version."""
+    text = book_build.html.joinpath("book", "status.html").read_text(encoding="utf-8")
+    tables = re.findall(r"<table.*?</table>", text, re.S)
+    assert len(tables) == 2, f"expected the execution and the versions table, found {len(tables)}"
+    cells = lambda table: [" ".join(re.sub(r"<[^>]+>", " ", c).split())  # noqa: E731
+                           for c in re.findall(r"<td.*?</td>", table, re.S)]
+    executed = sorted(p.relative_to(book_build.jupyter_execute).with_suffix("").as_posix()
+                      for p in book_build.jupyter_execute.rglob("*.ipynb"))
+    rows = cells(tables[0])
+    for docname in executed:
+        assert docname in rows, f"{docname} missing from the execution table"
+    assert rows.count("\u2705") == len(executed), "not every notebook is marked as a success"
+    versions = dict(zip(*[iter(cells(tables[1]))] * 2))
+    for name in ("python", "numpy", "scipy", "matplotlib", "pandas", "filterpy", "jupyter-book",
+                 "myst-nb", "sphinx", "shipekf"):
+        assert re.fullmatch(r"\d+(\.\w+)+", versions.get(name, "")), f"{name}: {versions.get(name)!r}"
+
+
 # --------------------------------------------------------------------------- the browser
 def _browser_or_skip():
     """Import Playwright's sync API, or skip (fail under SHIPEKF_REQUIRE_BROWSER=1)."""

@@ -134,3 +134,18 @@ def test_cli_filter_good_log(tmp_path, capsys):
     code = main(["filter", str(log), "-o", str(tmp_path / "out.csv")])
     assert code == 0 and "wrote estimates" in capsys.readouterr().out
     assert len(pd.read_csv(tmp_path / "out.csv")) == 50
+
+
+def test_batched_records_of_different_lengths_equal_single_runs():
+    from shipekf.io import shipped_broad
+    from shipekf.recorded import run_ekf_records
+    recs = shipped_broad()
+    assert list(recs) == sorted(recs) and len(recs) == 4
+    imus = [recs[name].imu.slice(1000, 1000 + n) for name, n in zip(sorted(recs)[:3], (1500, 900, 1200))]
+    outs = run_ekf_records(imus)
+    for imu, est in zip(imus, outs):
+        ref = run_ekf(imu)
+        assert len(est) == len(imu)
+        np.testing.assert_allclose(est.euler, ref.euler, atol=1e-10)
+        np.testing.assert_allclose(est.std, ref.std, atol=1e-12)
+        np.testing.assert_array_equal(est.singular, ref.singular)

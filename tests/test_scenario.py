@@ -77,7 +77,7 @@ def test_partial_toml_fills_defaults(tmp_path):
 @pytest.mark.parametrize("text, match", [
     ("fs = -1\n", "fs"), ("[sea]\nu10 = 'x'\n", r"sea\.u10"), ("speed = 3\n", "speed"),
     ("[sea\n", "not valid TOML"), ("sea = 3\n", r"scenario\.sea must be a table"),
-    ("[ship]\nwings = 2\n", r"ship\.wings"), ("", None),
+    ("[ship]\nwings = 2\n", r"ship\.wings"), ("", "is empty"), ("# only a comment\n", "is empty"),
 ])
 def test_bad_toml(tmp_path, text, match):
     p = tmp_path / "bad.toml"
