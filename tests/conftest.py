@@ -10,6 +10,7 @@ the book tests only: nothing checks that it is up to date).
 """
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import subprocess
@@ -42,6 +43,23 @@ def build_env(repo_root: Path = REPO_ROOT) -> dict:
     return env
 
 
+SOURCE_GLOBS = ("shipekf/**/*.py", "notebooks/**/*.ipynb", "book/**/*", "data/**/*", "_config.yml", "_toc.yml")
+
+
+def source_digest(repo_root: Path = REPO_ROOT) -> str:
+    """SHA-256 of everything a book build reads (package, notebooks, pages, data, config).
+
+    Tests that compare a later computation with the session's build check it is unchanged,
+    so that an edit made while the suite runs is reported as such, not as a difference."""
+    h = hashlib.sha256()
+    files = sorted({p for g in SOURCE_GLOBS for p in repo_root.glob(g)
+                    if p.is_file() and ".ipynb_checkpoints" not in p.parts and "__pycache__" not in p.parts})
+    for path in files:
+        h.update(path.relative_to(repo_root).as_posix().encode() + b"\0")
+        h.update(path.read_bytes())
+    return h.hexdigest()
+
+
 def _build_dir(repo_root: Path) -> Path:
     build_dir = Path(os.environ.get("BUILD_DIR", "_build"))
     return build_dir if build_dir.is_absolute() else repo_root / build_dir
@@ -57,10 +75,13 @@ class BookBuild:
         The book's root (the repository root).
     build_dir : Path
         ``_build``: holds ``html/``, ``jupyter_execute/`` and ``book-build.log``.
+    sources : str
+        :func:`source_digest` when the build started ("" for a reused build).
     """
 
     root: Path
     build_dir: Path
+    sources: str = ""  # source_digest() when the build started
 
     @property
     def html(self) -> Path:
@@ -100,8 +121,9 @@ class BookBuild:
 def book_build(repo_root: Path) -> BookBuild:
     """Build the book once per session (every notebook executed, ``-W -n``)."""
     build_dir = _build_dir(repo_root)
+    sources = source_digest(repo_root)
     if os.environ.get("SHIPEKF_BOOK_PREBUILT") == "1":
-        build = BookBuild(root=repo_root, build_dir=build_dir)
+        build = BookBuild(root=repo_root, build_dir=build_dir, sources="")
         assert (build.html / "index.html").is_file(), f"SHIPEKF_BOOK_PREBUILT=1 but {build.html} has no book"
         return build
     proc = subprocess.run(
@@ -114,7 +136,7 @@ def book_build(repo_root: Path) -> BookBuild:
         stdin=subprocess.DEVNULL,
     )
     build_dir.mkdir(parents=True, exist_ok=True)
-    build = BookBuild(root=repo_root, build_dir=build_dir)
+    build = BookBuild(root=repo_root, build_dir=build_dir, sources=sources)
     build.log.write_text(proc.stdout, encoding="utf-8")
     tail = "\n".join(proc.stdout.splitlines()[-60:])
     assert proc.returncode == 0, (

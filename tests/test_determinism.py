@@ -20,7 +20,7 @@ from pathlib import Path
 
 import pytest
 
-from conftest import build_env
+from conftest import build_env, source_digest
 
 _EXECUTE = r"""
 import sys, nbformat
@@ -58,6 +58,7 @@ def reexecuted(book_build, tmp_path_factory) -> dict:
     """``{docname: glue}`` of a second execution of every notebook that glues values."""
     first = book_build.glue()
     assert first, f"no *.glue.json under {book_build.jupyter_execute}"
+    _skip_if_sources_changed(book_build, "before the second execution")
     out_dir = tmp_path_factory.mktemp("second-execution")
     env = build_env(book_build.root)
     env["PATH"] = f"{Path(sys.executable).parent}{os.pathsep}{env.get('PATH', '')}"
@@ -74,7 +75,15 @@ def reexecuted(book_build, tmp_path_factory) -> dict:
             tail = "\n".join(proc.stdout.splitlines()[-30:])
             assert proc.returncode == 0, f"second execution of {docname} failed:\n{tail}"
             results[docname] = _glue_of(dst)
+    _skip_if_sources_changed(book_build, "during the second execution")
     return results
+
+
+def _skip_if_sources_changed(book_build, when: str) -> None:
+    """The comparison means nothing if the package or a notebook was edited meanwhile (in a
+    shared work tree; never in CI's fresh clone)."""
+    if book_build.sources and source_digest(book_build.root) != book_build.sources:
+        pytest.skip(f"sources changed between the book build and {when}: not comparable")
 
 
 @pytest.mark.book
