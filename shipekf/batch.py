@@ -103,9 +103,10 @@ class BatchEKF:
         """:meth:`update` with ``zT`` (m, B) and the variances ``r2`` (m, B) run-last."""
         m = self.m
         y = zT - self._X[:m]
-        y[0] = _wrap_large(y[0])
-        if m == 3:
-            y[2] = wrap_angle(y[2])
+        for i in (0, 2) if m == 3 else (0,):   # as shipekf.ekf; wrapping only where needed
+            big = np.abs(y[i]) > np.pi            # is cheaper and equal to rounding elsewhere
+            if big.any():
+                y[i] = np.where(big, wrap_angle(y[i]), y[i])
         self._X, self._P, self._S = kernel.update(self._X, self._P, y, self._r2 if r2 is None else r2)
         self._y = y
         if (np.abs(self._X[1]) > np.pi / 2).any() or (np.abs(self._X[0]) > np.pi).any():
@@ -121,35 +122,33 @@ def _stack(imus: Sequence[ImuData]):
     n = len(imus[0])
     if any(len(i) != n for i in imus):
         raise ValueError(f"all runs must have the same length; lengths are {sorted({len(i) for i in imus})}")
-    gyro = np.stack([i.gyro for i in imus])
-    dt = np.stack([i.dt for i in imus])
-    return imus, n, gyro, dt
+    gyroT = np.stack([i.gyro for i in imus], axis=-1)   # (N, 3, B): run-last, see batch_kernel
+    dtT = np.stack([i.dt for i in imus], axis=-1)       # (N-1, B)
+    return imus, n, gyroT, dtT
 
 
 def _setup(imus, config):
-    imus, n, gyro, dt = _stack(imus)
+    imus, n, gyroT, dtT = _stack(imus)
     cfg = default_config(imus[0]) if config is None else config
     if not isinstance(cfg, EkfConfig):
         raise ValueError(f"config must be an EkfConfig, got {type(cfg).__name__}")
     yaw = cfg.yaw_source == "gyro-integrated"
-    z = _measurements(imus, gyro, dt, cfg, yaw)
-    mag = None
+    zT = _measurements(imus, gyroT, dtT, cfg, yaw)     # (N, m, B)
+    magT = None
     if cfg.yaw_source == "magnetometer":
         if any(i.mag is None for i in imus):
             raise ValueError("ekf.yaw_source = 'magnetometer' needs magnetometer readings; "
                              f"imus[{[i.mag is None for i in imus].index(True)}].mag is None")
-        mag = np.stack([i.mag for i in imus])
-        z = np.concatenate([z, np.zeros(z.shape[:2] + (1,))], axis=2)
-        z[:, 0, 2] = tilt_compensated_yaw(mag[:, 0], z[:, 0, 0], z[:, 0, 1], cfg.mag_declination)
+        magT = np.stack([i.mag for i in imus], axis=-1)  # (N, 3, B)
+        zT = np.concatenate([zT, np.zeros((n, 1, len(imus)))], axis=1)
+        zT[0, 2] = tilt_compensated_yaw(magT[0].T, zT[0, 0], zT[0, 1], cfg.mag_declination)
     x0 = np.zeros((len(imus), 6))
-    x0[:, :z.shape[2]] = z[:, 0]
+    x0[:, :zT.shape[1]] = zT[0].T
     f = BatchEKF(cfg, x0)
     scale = _accel_scales(imus, cfg)
-    # run-last copies, so that each step reads contiguous blocks
-    f.mag = None if mag is None else np.ascontiguousarray(mag.transpose(1, 2, 0))
+    f.mag = magT
     f.scale = None if scale is None else np.ascontiguousarray(scale.T)
-    return (imus, n, np.ascontiguousarray(gyro.transpose(1, 2, 0)), np.ascontiguousarray(dt.T),
-            np.ascontiguousarray(z.transpose(1, 2, 0)), cfg, f)
+    return imus, n, gyroT, dtT, zT, cfg, f
 
 
 def _lowpassed_accel(imus, cfg) -> np.ndarray:
@@ -211,29 +210,29 @@ def _warn_batch(sing: np.ndarray, t, what: str) -> None:
                        f"{int(runs[0])}", stacklevel=4)
 
 
-def _measurements(imus, gyro, dt, cfg, yaw):
-    """:func:`shipekf.ekf.measurements` for all runs at once, shape (B, N, m).
+def _measurements(imus, gyroT, dtT, cfg, yaw):
+    """:func:`shipekf.ekf.measurements` for all runs at once, run-last: shape (N, m, B).
 
-    The low-pass runs on the stacked (N, B, 3) array (each column sees the same arithmetic
+    The low-pass runs on the stacked (N, 3, B) array (each column sees the same arithmetic
     as in the single-run function).  Like it, the filter uses each record's nominal rate.
     """
     fs = np.array([i.fs for i in imus])
-    acc = np.stack([i.accel for i in imus], axis=1)  # (N, B, 3)
+    acc = np.stack([i.accel for i in imus], axis=-1)  # (N, 3, B)
     if cfg.lowpass_hz > 0.0:
         out = np.empty_like(acc)
         for rate in np.unique(fs):
             sel = fs == rate
-            out[:, sel] = lowpass(acc[:, sel], float(rate), cfg.lowpass_hz, cfg.lowpass_order)
+            out[:, :, sel] = lowpass(acc[:, :, sel], float(rate), cfg.lowpass_hz, cfg.lowpass_order)
         acc = out
-    roll = np.arctan2(acc[..., 1], acc[..., 2]).T           # (B, N)
-    pitch = np.arctan2(-acc[..., 0], np.hypot(acc[..., 1], acc[..., 2])).T
+    roll = np.arctan2(acc[:, 1], acc[:, 2])                   # (N, B)
+    pitch = np.arctan2(-acc[:, 0], np.hypot(acc[:, 1], acc[:, 2]))
     cols = [roll, pitch]
     if yaw:
         lim = np.arccos(SINGULAR_COS)  # as shipekf.ekf.measurements: cos(pitch) >= SINGULAR_COS
-        rate = (gyro[:, :-1, 1] * np.sin(roll[:, :-1]) + gyro[:, :-1, 2] * np.cos(roll[:, :-1])) \
-            / np.cos(np.clip(pitch[:, :-1], -lim, lim))
-        cols.append(np.concatenate([np.zeros((len(imus), 1)), np.cumsum(dt * rate, axis=1)], axis=1))
-    return np.stack(cols, axis=-1)
+        rate = (gyroT[:-1, 1] * np.sin(roll[:-1]) + gyroT[:-1, 2] * np.cos(roll[:-1])) \
+            / np.cos(np.clip(pitch[:-1], -lim, lim))
+        cols.append(np.concatenate([np.zeros((1, len(imus))), np.cumsum(dtT * rate, axis=0)], axis=0))
+    return np.stack(cols, axis=1)
 
 
 def run_ekf_batch(imus: Sequence[ImuData], config: EkfConfig | None = None, store: str = "full",

@@ -109,15 +109,20 @@ def update(x: np.ndarray, P: np.ndarray, y: np.ndarray, r2: np.ndarray):
         for l in range(1, m):
             acc += P[:, l] * SI[l, j]
         K[:, j] = acc
-    x = x + np.einsum("imb,mb->ib", K, y)
-    # M = (I - KH) P, then P' = M (I - KH)^T + K R K^T
+    x = x + K[:, 0] * y[0]
+    for j in range(1, m):
+        x += K[:, j] * y[j]
+    # M = (I - KH) P = P - sum_j K_j P_j, then
+    # P' = M (I - KH)^T + K R K^T = M - sum_j (M_{:,j} - r_j K_j) K_j^T
+    tmp = np.empty_like(P)
     M = P.copy()
     for j in range(m):
-        M -= K[:, j][:, None] * P[j][None]
+        np.multiply(K[:, j][:, None], P[j][None], out=tmp)
+        M -= tmp
     Pn = M.copy()
     for j in range(m):
-        Pn -= M[:, j][:, None] * K[:, j][None]
-        Pn += (K[:, j] * r2[j])[:, None] * K[:, j][None]
+        np.multiply((M[:, j] - r2[j] * K[:, j])[:, None], K[:, j][None], out=tmp)
+        Pn -= tmp
     return x, Pn, S
 
 
