@@ -3,7 +3,6 @@ from __future__ import annotations
 
 import dataclasses
 import os
-import tempfile
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -11,6 +10,7 @@ from pathlib import Path
 import tomli_w
 
 from ._validate import check_range
+from .io_utils import atomic_path
 from .sensor import SensorSpec
 from .ship import ShipResponse
 from .tuning import CfConfig, EkfConfig, ekf_config_for
@@ -165,15 +165,8 @@ class Scenario:
         if path.is_dir():
             raise ValueError(f"cannot save scenario to {str(path)!r}: it is a folder")
         text = tomli_w.dumps(self.to_dict())
-        fd, tmp = tempfile.mkstemp(dir=path.parent if str(path.parent) else ".", prefix=f".{path.name}.",
-                                   suffix=".tmp")
-        try:
-            with os.fdopen(fd, "w") as fh:
-                fh.write(text)
-            os.replace(tmp, path)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
+        with atomic_path(path, suffix=".tmp") as tmp:
+            tmp.write_text(text)
         return path
 
     @classmethod

@@ -98,3 +98,29 @@ def test_console_script_exit_status(tmp_path):
     r = subprocess.run([sys.executable, "-m", "shipekf.cli", "simulate", "--fs", "-3", "-o", str(tmp_path / "x.csv")],
                        capture_output=True, text=True)
     assert r.returncode == 2 and r.stderr.count("\n") == 1 and "Traceback" not in r.stderr
+
+
+@pytest.mark.slow
+def test_run_executes_a_notebook_with_the_scenario_as_data(tmp_path, capsys, repo_root):
+    """`shipekf run` injects the scenario file's path and the seed after the parameters cell;
+    the executed chapter then computes for that sea (here: Hs of Beaufort 8)."""
+    import json
+
+    out = tmp_path / "waves-b8.ipynb"
+    code, _, err = run(["run", str(repo_root / "notebooks" / "01-wave-spectrum.ipynb"), "--beaufort", "8",
+                        "--seed", "4", "-o", str(out)], capsys)
+    assert code == 0, err
+    nb = json.loads(out.read_text())
+    injected = [c for c in nb["cells"] if "injected-parameters" in c.get("metadata", {}).get("tags", [])]
+    assert len(injected) == 1
+    src = "".join(injected[0]["source"])
+    assert "seed = 4" in src and "waves-b8.ipynb.scenario.toml" in src
+    assert Scenario.load(str(out) + ".scenario.toml").sea == Scenario.from_beaufort(8).sea
+    glued = {}
+    for c in nb["cells"]:
+        for o in c.get("outputs", []):
+            name = o.get("metadata", {}).get("scrapbook", {}).get("name")
+            if name:
+                glued[name] = o["data"]
+    hs = float(next(iter(glued["waves_hs"].values())))
+    assert hs == pytest.approx(Scenario.from_beaufort(8).sea.Hs, rel=1e-9)
