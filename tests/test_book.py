@@ -150,3 +150,12 @@ def test_figure_captions_name_the_paper_figure(book_html: Path, name: str, figur
     assert any(figure in c for c in captions), (
         f"no figure caption on {name} mentions {figure!r}; captions: {captions}"
     )
+
+
+@pytest.mark.parametrize("name, number", [
+    ("01-wave-spectrum", "37"), ("02-ship-motion", "38"), ("04-jacobians", "3\u20136"),
+    ("04-jacobians", "9"), ("04-jacobians", "10\u201320"),
+])
+def test_paper_equations_carry_the_papers_numbers(book_html: Path, name: str, number: str):
+    page = (book_html / "notebooks" / f"{name}.html").read_text(encoding="utf-8")
+    assert re.search(r'class="eqno">\(' + re.escape(number) + r'\)', page), f"({number}) not on {name}"
