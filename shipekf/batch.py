@@ -1,18 +1,22 @@
 r"""The paper's EKF vectorised over many runs at once (NumPy, no per-run Python loop).
 
 :class:`BatchEKF` is :class:`shipekf.ekf.AttitudeEKF` with a leading batch axis: the same
-prediction (eqs. 7, 21, 25-28, each run with its own :math:`\Delta t`), the same update with
-:math:`H = [I_m\ 0]` (eqs. 29-32, yaw innovation wrapped) and the same Joseph-form covariance
-update as filterpy's.  Because H only selects the first m states,
+prediction (eqs. 7, 21, 25-28, each run with its own :math:`\Delta t`) and the same update
+with :math:`H = [I_m\ 0]` (eqs. 29-32, yaw innovation wrapped).  Because H only selects the
+first m states,
 
-.. math:: S = P_{[:m,:m]} + R,\quad K = P_{[:,:m]} S^{-1},\quad
-          I - KH = I - [K\ 0],
+.. math:: S = P_{[:m,:m]} + R,\quad K = P_{[:,:m]} S^{-1},
 
-so no product with H is formed.  The magnetometer yaw, the adaptive accelerometer noise and
-the handling of pitch near +-90 deg are those of :mod:`shipekf.ekf` (its "Beyond the paper"
-section), step for step.  :func:`run_ekf_batch` stores what the caller asks for;
-:func:`ekf_batch_metrics` keeps nothing per step but running sums (squared errors, NEES,
-NIS), so a sweep's memory does not grow with the number of runs times their length.
+so no product with H is formed; the covariance update :math:`P - KSK^T` is computed through
+the Cholesky factor of S, symmetric by construction, and equals filterpy's Joseph form in
+exact arithmetic (:mod:`shipekf.batch_kernel`, which also says where the two part in
+floating point).  The magnetometer yaw, the adaptive accelerometer noise and the handling of
+pitch near +-90 deg are those of :mod:`shipekf.ekf` (its "Beyond the paper" section), step
+for step.  :func:`run_ekf_batch` stores what the caller asks for; :func:`ekf_batch_metrics`
+keeps nothing per step but running sums (squared errors, NEES, NIS), so a sweep's memory does
+not grow with the number of runs times their length.  Inputs are stacked, and outputs
+transposed, a block of samples at a time (:data:`BLOCK_ELEMENTS`); the results do not depend
+on the block size, bit for bit (``tests/test_batch.py``).
 """
 from __future__ import annotations
 
@@ -24,10 +28,10 @@ import numpy as np
 
 from . import batch_kernel as kernel
 from .conventions import wrap_angle
-from .ekf import (SINGULAR_COS, SINGULAR_YAW_R_FACTOR, _check_finite, _warn_singular, _wrap_large,
+from .ekf import (SINGULAR_COS, SINGULAR_YAW_R_FACTOR, _warn_singular, _wrap_large,
                   adaptive_r_scale, canonicalize, default_config, desingularize)
 from .magnetometer import tilt_compensated_yaw
-from .measurements import lowpass
+from .measurements import LowpassStream, lowpass
 from .estimate import Estimate
 from .imu_data import ImuData
 from .tuning import EkfConfig
@@ -52,32 +56,46 @@ class BatchEKF:
         Innovations of the last update (rad).
     S : ndarray (B, m, m)
         Their covariances (rad^2).
+
+    These four are copies; the filter itself keeps its arrays run-last, ``_X`` (6, B) and
+    the packed covariance ``_P`` (21, B) (:mod:`shipekf.batch_kernel`), and advances them in
+    place.
     """
 
     def __init__(self, config: EkfConfig, x0: np.ndarray):
         self.config = config
         self.m = 2 if config.yaw_source == "none" else 3
         self.x = np.array(x0, dtype=float)
-        b = self.x.shape[0]
+        b = self._X.shape[1]
         self.P = np.broadcast_to(np.diag(np.square(config.p0_std)), (b, 6, 6))
         self.R = np.diag(np.square(config.r_std[:self.m]))
         self._r2 = np.square(np.asarray(config.r_std[:self.m], dtype=float))[:, None]
         self.q = np.asarray(config.q_psd, dtype=float)
+        self._kernel = kernel.Kernel(b, self.m)
+        self._kernel.S[:] = self.R[..., None]
         self._y = np.full((self.m, b), np.nan)
-        self._S = np.ascontiguousarray(np.broadcast_to(self.R[..., None], (self.m, self.m, b)))
         self.singular = np.zeros(b, dtype=bool)
         self.mag = None      # (B, N, 3) readings when config.yaw_source == "magnetometer"
         self.scale = None    # (B, N) adaptive-R factors when config.adaptive_r > 0
-        self.prev_singular = np.abs(np.cos(self.x[:, 1])) < SINGULAR_COS   # flags of the last sample
+        self.prev_singular = np.abs(np.cos(self._X[1])) < SINGULAR_COS   # flags of the last sample
         self.yaw_offset = np.zeros(b)   # re-anchoring of the gyro-integrated yaw (shipekf.ekf)
 
-    # The arithmetic (shipekf.batch_kernel) keeps the run index last; these views give the
-    # batch-first shapes documented above without copying.
-    x = property(lambda self: self._X.T, lambda self, v: setattr(self, "_X", np.ascontiguousarray(np.asarray(v, dtype=float).T)))
-    P = property(lambda self: self._P.transpose(2, 0, 1),
-                 lambda self, v: setattr(self, "_P", np.ascontiguousarray(np.asarray(v, dtype=float).transpose(1, 2, 0))))
-    y = property(lambda self: self._y.T)
-    S = property(lambda self: self._S.transpose(2, 0, 1))
+    def _set_x(self, v):
+        self._X = np.ascontiguousarray(np.asarray(v, dtype=float).T)
+        self._trig = None    # sin and cos of _X[:2], cached between an update and a predict
+
+    x = property(lambda self: self._X.T.copy(), _set_x)
+    P = property(lambda self: kernel.unpack(self._P).transpose(2, 0, 1),
+                 lambda self, v: setattr(self, "_P", kernel.pack(np.asarray(v, dtype=float).transpose(1, 2, 0))))
+    y = property(lambda self: self._y.T.copy())
+    S = property(lambda self: self._kernel.S.transpose(2, 0, 1).copy())
+    _S = property(lambda self: self._kernel.S)
+
+    def trig(self):
+        """``(sin, cos)`` of roll and pitch of the current state, each (2, B) (cached)."""
+        if self._trig is None:
+            self._trig = kernel.sincos(self._X[:2])
+        return self._trig
 
     def predict(self, u: np.ndarray, dt: np.ndarray) -> None:
         """Predict every run over its own ``dt`` (B,) s with gyro readings ``u`` (B, 3) rad/s."""
@@ -85,16 +103,22 @@ class BatchEKF:
 
     def predict_t(self, uT: np.ndarray, dt: np.ndarray) -> None:
         """:meth:`predict` with the gyro readings run-last, ``uT`` (3, B)."""
-        self.singular = np.abs(np.cos(self._X[1])) < SINGULAR_COS
-        xe = desingularize(self.x)[0].T if self.singular.any() else self._X  # see shipekf.ekf
-        self._X, self._P = kernel.predict(self._X, self._P, xe, uT, dt, self.q)
+        trig = self.trig()
+        self.singular = np.abs(trig[1][1]) < SINGULAR_COS
+        xe = self._X
+        if self.singular.any():                  # see shipekf.ekf
+            xe = np.ascontiguousarray(desingularize(self.x)[0].T)
+            trig = kernel.sincos(xe[:2])
+        self._kernel.predict(self._X, self._P, trig, xe, uT, dt, self.q)
+        self._trig = None
 
     def update(self, z: np.ndarray, R: np.ndarray | None = None) -> None:
         r"""Update every run with its measurement ``z`` (B, m) rad (and a diagonal noise ``R``
         (B, m, m), default the configuration's).
 
-        The Joseph form :math:`(I-KH)P(I-KH)^T + KRK^T`, with :math:`I-KH = I-[K\ 0]`, as
-        filterpy computes it (:func:`shipekf.batch_kernel.update`).
+        The covariance update :math:`P - KSK^T`, computed symmetric through the Cholesky
+        factor of S; equal to filterpy's Joseph form in exact arithmetic
+        (:mod:`shipekf.batch_kernel`).
         """
         self.update_t(np.asarray(z, dtype=float).T,
                       None if R is None else np.diagonal(R, axis1=1, axis2=2).T)
@@ -107,13 +131,14 @@ class BatchEKF:
             big = np.abs(y[i]) > np.pi            # is cheaper and equal to rounding elsewhere
             if big.any():
                 y[i] = np.where(big, wrap_angle(y[i]), y[i])
-        self._X, self._P, self._S = kernel.update(self._X, self._P, y, self._r2 if r2 is None else r2)
+        self._kernel.update(self._X, self._P, y, self._r2 if r2 is None else r2)
         self._y = y
+        self._trig = None
         if (np.abs(self._X[1]) > np.pi / 2).any() or (np.abs(self._X[0]) > np.pi).any():
             self.x, self.P = canonicalize(self.x, self.P)  # |pitch| <= 90 deg, as shipekf.ekf
 
 
-def _stack(imus: Sequence[ImuData]):
+def _check_imus(imus: Sequence[ImuData]):
     if isinstance(imus, ImuData) or not isinstance(imus, (list, tuple)) and not hasattr(imus, "__iter__"):
         raise ValueError(f"imus must be a non-empty sequence of ImuData, got {type(imus).__name__}")
     imus = list(imus)
@@ -122,33 +147,118 @@ def _stack(imus: Sequence[ImuData]):
     n = len(imus[0])
     if any(len(i) != n for i in imus):
         raise ValueError(f"all runs must have the same length; lengths are {sorted({len(i) for i in imus})}")
-    gyroT = np.stack([i.gyro for i in imus], axis=-1)   # (N, 3, B): run-last, see batch_kernel
-    dtT = np.stack([i.dt for i in imus], axis=-1)       # (N-1, B)
-    return imus, n, gyroT, dtT
+    return imus, n
 
 
-def _setup(imus, config):
-    imus, n, gyroT, dtT = _stack(imus)
+BLOCK_ELEMENTS = 1 << 19
+"""Inputs are made in blocks of about this many (sample, run) pairs (:class:`_Inputs`)."""
+
+
+class _Inputs:
+    """The filter's inputs for all runs, run-last, made block by block as the filter goes.
+
+    Stacking the B records whole would make (N, 3, B) arrays whose first writes and strided
+    copies cost as much as the filter itself; a block of K samples stays in cache, and no
+    (N, B)-sized array is made.  Iterating gives, per block of samples s0 .. s0+K-1,
+    ``(s0, gyro (K, 3, B), dt (K, B), z (K, m, B), mag (K, 3, B) or None)`` with
+    ``dt[j] = t[s0+j+1] - t[s0+j]`` (unset for the last sample).  The measurements ``z`` are
+    :func:`shipekf.ekf.measurements` of each run (roll and pitch from the low-passed
+    accelerometer, the gyro-integrated yaw), with the low-pass state and the running yaw sum
+    carried from block to block, so that they equal the whole-record values; like it, the
+    filter uses each record's nominal rate.  Two sets of buffers alternate, so the arrays
+    of one block stay valid while the next is made.
+    """
+
+    def __init__(self, imus, n: int, cfg: EkfConfig, block: int | None = None):
+        self.imus, self.n, self.b = imus, n, len(imus)
+        self.cfg = cfg
+        self.m = 2 if cfg.yaw_source == "none" else 3
+        self.block = int(block) if block else max(16, min(n, BLOCK_ELEMENTS // self.b))
+        fs = np.array([i.fs for i in imus])
+        rates = np.unique(fs)
+        self.groups = [slice(None)] if rates.size == 1 else [fs == r for r in rates]
+        self.filters = ([LowpassStream(float(r), cfg.lowpass_hz, cfg.lowpass_order) for r in rates]
+                        if cfg.lowpass_hz > 0.0 else None)
+
+    def __iter__(self):
+        imus, n, b, m, kb = self.imus, self.n, self.b, self.m, self.block
+        mag = self.cfg.yaw_source == "magnetometer"
+        yaw = self.cfg.yaw_source == "gyro-integrated"
+        lim = np.arccos(SINGULAR_COS)  # as shipekf.ekf.measurements: cos(pitch) >= SINGULAR_COS
+        cos_lim = np.cos(lim)
+        bufs = [(np.empty((kb, 3, b)), np.full((kb, b), np.nan), np.zeros((kb, m, b)),
+                 np.empty((kb, 3, b)) if mag else None, np.empty((kb, 3, b))) for _ in range(2)]
+        yaw_at_s0 = np.zeros(b)
+        for i, s0 in enumerate(range(0, n, kb)):
+            s1 = min(s0 + kb, n)
+            k, e = s1 - s0, min(s1, n - 1) - s0        # samples, and intervals, in the block
+            g, d, z, mg, acc = (None if a is None else a[:k] for a in bufs[i % 2])
+            np.stack([r.gyro[s0:s1] for r in imus], axis=-1, out=g)
+            np.stack([r.dt[s0:s0 + e] for r in imus], axis=-1, out=d[:e])
+            np.stack([r.accel[s0:s1] for r in imus], axis=-1, out=acc)
+            if mag:
+                np.stack([r.mag[s0:s1] for r in imus], axis=-1, out=mg)
+            if self.filters is not None:
+                for sel, lp in zip(self.groups, self.filters):
+                    acc[:, :, sel] = lp(acc[:, :, sel])
+            ax, ay, az = acc[:, 0], acc[:, 1], acc[:, 2]
+            roll, pitch = z[:, 0], z[:, 1]
+            h = np.hypot(ay, az)
+            np.arctan2(ay, az, out=roll)
+            np.arctan2(-ax, h, out=pitch)
+            if yaw:                                     # psi_{j+1} = psi_j + dt_j * rate_j
+                # rate = (q sin(roll) + r cos(roll)) / cos(pitch clipped to the singular band),
+                # with sin(roll) = f_y/h, cos(roll) = f_z/h, cos(pitch) = h/|f| (h >= 0): no trig
+                he = h[:e]
+                inc = g[:e, 1] * ay[:e]
+                inc += g[:e, 2] * az[:e]
+                inc /= he * np.maximum(he / np.hypot(ax[:e], he), cos_lim)
+                inc *= d[:e]
+                if not he.all():                        # f_y = f_z = 0: atan2's own conventions
+                    w = he == 0.0
+                    inc[w] = ((g[:e, 1] * np.sin(roll[:e]) + g[:e, 2] * np.cos(roll[:e]))
+                              / np.cos(np.clip(pitch[:e], -lim, lim)) * d[:e])[w]
+                # cumsum of [psi_s0, inc...] repeats the whole-record sum's additions exactly
+                terms = np.concatenate([yaw_at_s0[None], inc[:k - 1]])
+                np.cumsum(terms, axis=0, out=z[:, 2])
+                if e == k:
+                    yaw_at_s0 = z[k - 1, 2] + inc[k - 1]
+            yield s0, g, d, z, mg
+
+
+def _prepare(imus, config):
+    """Checked inputs: ``(imus, n, cfg, inputs, scale)``; raises ValueError on bad input."""
+    imus, n = _check_imus(imus)
     cfg = default_config(imus[0]) if config is None else config
     if not isinstance(cfg, EkfConfig):
         raise ValueError(f"config must be an EkfConfig, got {type(cfg).__name__}")
-    yaw = cfg.yaw_source == "gyro-integrated"
-    zT = _measurements(imus, gyroT, dtT, cfg, yaw)     # (N, m, B)
-    magT = None
-    if cfg.yaw_source == "magnetometer":
-        if any(i.mag is None for i in imus):
-            raise ValueError("ekf.yaw_source = 'magnetometer' needs magnetometer readings; "
-                             f"imus[{[i.mag is None for i in imus].index(True)}].mag is None")
-        magT = np.stack([i.mag for i in imus], axis=-1)  # (N, 3, B)
-        zT = np.concatenate([zT, np.zeros((n, 1, len(imus)))], axis=1)
-        zT[0, 2] = tilt_compensated_yaw(magT[0].T, zT[0, 0], zT[0, 1], cfg.mag_declination)
-    x0 = np.zeros((len(imus), 6))
-    x0[:, :zT.shape[1]] = zT[0].T
-    f = BatchEKF(cfg, x0)
+    if cfg.yaw_source == "magnetometer" and any(i.mag is None for i in imus):
+        raise ValueError("ekf.yaw_source = 'magnetometer' needs magnetometer readings; "
+                         f"imus[{[i.mag is None for i in imus].index(True)}].mag is None")
+    inputs = _Inputs(imus, n, cfg)
     scale = _accel_scales(imus, cfg)
-    f.mag = magT
-    f.scale = None if scale is None else np.ascontiguousarray(scale.T)
-    return imus, n, gyroT, dtT, zT, cfg, f
+    return imus, n, cfg, inputs, None if scale is None else np.ascontiguousarray(scale.T)
+
+
+def _steps(cfg, inputs, scale):
+    """Run the filter; yields ``(k, f, singular)`` after sample k's update (k = 0: the
+    initial state), ``singular`` (B,) the flags of sample k (:func:`shipekf.run_ekf`)."""
+    f = None
+    for s0, g, d, z, mg in inputs:
+        for j in range(z.shape[0]):
+            k = s0 + j
+            if k == 0:
+                if mg is not None:
+                    z[0, 2] = tilt_compensated_yaw(mg[0].T, z[0, 0], z[0, 1], cfg.mag_declination)
+                x0 = np.zeros((inputs.b, 6))
+                x0[:, :inputs.m] = z[0].T
+                f = BatchEKF(cfg, x0)
+                f.scale = scale
+                yield 0, f, np.abs(f.trig()[1][1]) < SINGULAR_COS
+            else:
+                f.predict_t(g_prev, d_prev)  # noqa: F821 (set at k - 1)
+                yield k, f, _update(f, z[j], None if mg is None else mg[j], k)
+            g_prev, d_prev = g[j], d[j]
 
 
 def _lowpassed_accel(imus, cfg) -> np.ndarray:
@@ -174,33 +284,34 @@ def _accel_scales(imus, cfg):
     return adaptive_r_scale(_lowpassed_accel(imus, cfg), cfg.adaptive_r, cfg.adaptive_r_tau, imus[0].fs).T
 
 
-def _update(f: BatchEKF, zT: np.ndarray, k: int) -> np.ndarray:
-    """Step k's update as in :func:`shipekf.run_ekf`: magnetometer yaw at the predicted
+def _update(f: BatchEKF, z: np.ndarray, mag: np.ndarray | None, k: int) -> np.ndarray:
+    """Sample k's update as in :func:`shipekf.run_ekf`: magnetometer yaw at the predicted
     roll/pitch, or the re-anchored gyro-integrated yaw; adaptive R and the singular yaw
-    variance; then the update.  ``zT`` (N, m, B) is run-last.  Returns the singular flags (B,)
-    of sample k."""
-    if f.mag is not None:
-        zT[k, 2] = tilt_compensated_yaw(f.mag[k].T, f._X[0], f._X[1], f.config.mag_declination)
+    variance; then the update.  ``z`` (m, B) and ``mag`` (3, B) are run-last; ``z[2]`` is
+    filled in or re-anchored in place.  Returns the singular flags (B,) of sample k."""
+    if mag is not None:
+        z[2] = tilt_compensated_yaw(mag.T, f._X[0], f._X[1], f.config.mag_declination)
     elif f.m == 3:
         leave = f.prev_singular & ~f.singular
         if leave.any():
-            f.yaw_offset = np.where(leave, wrap_angle(f._X[2] - zT[k, 2]), f.yaw_offset)
-        zT[k, 2] += f.yaw_offset
+            f.yaw_offset = np.where(leave, wrap_angle(f._X[2] - z[2]), f.yaw_offset)
+        if f.yaw_offset.any():
+            z[2] += f.yaw_offset
     r2 = None
-    sing_yaw = f.singular.any() and f.m == 3
+    sing_yaw = f.m == 3 and f.singular.any()
     if f.scale is not None or sing_yaw:
         r2 = np.repeat(f._r2, f._X.shape[1], axis=1)
         if f.scale is not None:
             r2[:2] *= f.scale[k]
         if sing_yaw:
             r2[2] *= np.where(f.singular, SINGULAR_YAW_R_FACTOR, 1.0)
-    f.update_t(zT[k], r2)
+    f.update_t(z, r2)
     f.prev_singular = _singular_now(f)
     return f.prev_singular
 
 
 def _singular_now(f: BatchEKF) -> np.ndarray:
-    return f.singular | (np.abs(np.cos(f._X[1])) < SINGULAR_COS)
+    return f.singular | (np.abs(f.trig()[1][1]) < SINGULAR_COS)
 
 
 def _warn_batch(sing: np.ndarray, t, what: str) -> None:
@@ -210,29 +321,27 @@ def _warn_batch(sing: np.ndarray, t, what: str) -> None:
                        f"{int(runs[0])}", stacklevel=4)
 
 
-def _measurements(imus, gyroT, dtT, cfg, yaw):
-    """:func:`shipekf.ekf.measurements` for all runs at once, run-last: shape (N, m, B).
+class _Blocked:
+    """A batch-first (B, N, ...) output written one sample at a time, run-last.
 
-    The low-pass runs on the stacked (N, 3, B) array (each column sees the same arithmetic
-    as in the single-run function).  Like it, the filter uses each record's nominal rate.
+    :meth:`row` is the (..., B) buffer row of sample k; :meth:`done` copies a finished block
+    of rows into :attr:`out` in one transposing copy (writing (B, ...) rows straight into
+    ``out`` would touch B cache lines per sample).
     """
-    fs = np.array([i.fs for i in imus])
-    acc = np.stack([i.accel for i in imus], axis=-1)  # (N, 3, B)
-    if cfg.lowpass_hz > 0.0:
-        out = np.empty_like(acc)
-        for rate in np.unique(fs):
-            sel = fs == rate
-            out[:, :, sel] = lowpass(acc[:, :, sel], float(rate), cfg.lowpass_hz, cfg.lowpass_order)
-        acc = out
-    roll = np.arctan2(acc[:, 1], acc[:, 2])                   # (N, B)
-    pitch = np.arctan2(-acc[:, 0], np.hypot(acc[:, 1], acc[:, 2]))
-    cols = [roll, pitch]
-    if yaw:
-        lim = np.arccos(SINGULAR_COS)  # as shipekf.ekf.measurements: cos(pitch) >= SINGULAR_COS
-        rate = (gyroT[:-1, 1] * np.sin(roll[:-1]) + gyroT[:-1, 2] * np.cos(roll[:-1])) \
-            / np.cos(np.clip(pitch[:-1], -lim, lim))
-        cols.append(np.concatenate([np.zeros((1, len(imus))), np.cumsum(dtT * rate, axis=0)], axis=0))
-    return np.stack(cols, axis=1)
+
+    def __init__(self, n: int, b: int, tail: tuple, dtype=float):
+        self.n = n
+        self.out = np.empty((b, n) + tail, dtype=dtype)
+        self.kb = max(1, min(n, BLOCK_ELEMENTS // (b * int(np.prod(tail, dtype=int)))))
+        self.buf = np.empty((self.kb,) + tail + (b,), dtype=dtype)
+
+    def row(self, k: int) -> np.ndarray:
+        return self.buf[k % self.kb]
+
+    def done(self, k: int) -> None:
+        j = k % self.kb
+        if j == self.kb - 1 or k == self.n - 1:
+            self.out[:, k - j:k + 1] = np.moveaxis(self.buf[:j + 1], -1, 0)
 
 
 def run_ekf_batch(imus: Sequence[ImuData], config: EkfConfig | None = None, store: str = "full",
@@ -258,37 +367,31 @@ def run_ekf_batch(imus: Sequence[ImuData], config: EkfConfig | None = None, stor
     """
     if store not in STORE:
         raise ValueError(f"store = {store!r} is not allowed; choose one of {', '.join(map(repr, STORE))}")
-    imus, n, gyroT, dtT, zT, cfg, f = _setup(imus, config)
-    b, m = len(imus), f.m
-    # stored run-last while filtering (contiguous writes), transposed once at the end
-    xs = np.empty((n, 6, b))
-    P = np.empty((n, 6, 6, b)) if store == "full" else None
-    sd = np.empty((n, 6, b)) if store == "std" else None
-    ys = np.full((n, m, b), np.nan) if store != "none" else None
-    Ss = np.empty((n, m, m, b)) if store != "none" else None
-    sing = np.zeros((n, b), dtype=bool)
-
-    def keep(k):
-        xs[k] = f._X
+    imus, n, cfg, inputs, scale = _prepare(imus, config)
+    b, m = len(imus), inputs.m
+    xs = _Blocked(n, b, (6,))
+    P = _Blocked(n, b, (6, 6)) if store == "full" else None
+    sd = _Blocked(n, b, (6,)) if store == "std" else None
+    ys = _Blocked(n, b, (m,)) if store != "none" else None
+    Ss = _Blocked(n, b, (m, m)) if store != "none" else None
+    sing = _Blocked(n, b, (), dtype=bool)
+    for k, f, flags in _steps(cfg, inputs, scale):
+        xs.row(k)[:] = f._X
+        sing.row(k)[:] = flags
         if P is not None:
-            P[k] = f._P
+            kernel.unpack(f._P, out=P.row(k))
         if sd is not None:
-            sd[k] = np.sqrt(np.clip(f._P[range(6), range(6)], 0.0, None))
-
-    keep(0)
-    if Ss is not None:
-        Ss[0] = f._S
-    sing[0] = np.abs(np.cos(f._X[1])) < SINGULAR_COS
-    for k in range(1, n):
-        f.predict_t(gyroT[k - 1], dtT[k - 1])
-        sing[k] = _update(f, zT, k)
-        keep(k)
-        if ys is not None:
-            ys[k] = f._y
-            Ss[k] = f._S
-    lead = lambda a: None if a is None else np.ascontiguousarray(np.moveaxis(a, -1, 0))  # noqa: E731
-    xs, P, sd, ys, Ss, sing = lead(xs), lead(P), lead(sd), lead(ys), lead(Ss), lead(sing)
-    _check_finite("run_ekf_batch", np.swapaxes(xs, 0, 1))
+            np.sqrt(np.clip(f._P[kernel.DIAG], 0.0, None), out=sd.row(k))
+        if Ss is not None:
+            Ss.row(k)[:] = f._S
+            ys.row(k)[:] = f._y if k > 0 else np.nan
+        for a in (xs, sing, P, sd, ys, Ss):
+            if a is not None:
+                a.done(k)
+    xs, P, sd, ys, Ss, sing = (None if a is None else a.out for a in (xs, P, sd, ys, Ss, sing))
+    bad = ~np.isfinite(xs).all(axis=(0, 2))
+    if bad.any():
+        raise ValueError(f"run_ekf_batch: the filter state became non-finite at sample {int(np.flatnonzero(bad)[0])}")
     if sing.any():
         _warn_batch(sing, imus[0].t, "run_ekf_batch")
     return Estimate(t=imus[0].t, euler=xs[..., :3], gyro_bias=xs[..., 3:], P=P, std_=sd,
@@ -347,35 +450,34 @@ def ekf_batch_metrics(imus: Sequence[ImuData], truth_euler: np.ndarray, truth_bi
         True gyro biases (rad/s).
     config : EkfConfig, optional
     """
-    imus, n, gyroT, dtT, zT, cfg, f = _setup(imus, config)
+    imus, n, cfg, inputs, scale = _prepare(imus, config)
     b = len(imus)
     te, tb = np.asarray(truth_euler, dtype=float), np.asarray(truth_bias, dtype=float)
     if te.shape != (b, n, 3) or tb.shape != (b, n, 3):
         raise ValueError(f"truth arrays must have shape ({b}, {n}, 3), got {te.shape} and {tb.shape}")
-    truth = np.ascontiguousarray(np.concatenate([te, tb], axis=2).transpose(1, 2, 0))  # (N, 6, B)
     sq = np.zeros((6, b))
     nees_t, att_t, nis_t = np.zeros(n), np.zeros(n), np.zeros(n)
     nees, att, nis = np.zeros(b), np.zeros(b), np.zeros(b)
-
-    def accumulate(k):
-        e = f._X - truth[k]
-        e[2] = wrap_angle(e[2])
-        sq[:] += e**2
-        v = kernel.quad_form(f._P, e)
-        va = kernel.quad_form(f._P[:2, :2], e[:2])
-        nees[:] += v
-        att[:] += va
+    n_sing = np.zeros(b, dtype=int)
+    e = np.empty((6, b))
+    kb = inputs.block
+    for k, f, sing in _steps(cfg, inputs, scale):
+        if k % kb == 0:   # the truth, run-last, a block at a time (as the inputs)
+            truth = np.ascontiguousarray(np.concatenate([te[:, k:k + kb], tb[:, k:k + kb]], axis=2).transpose(1, 2, 0))
+        np.subtract(f._X, truth[k % kb], out=e)
+        big = np.abs(e[2]) > np.pi
+        if big.any():
+            e[2] = np.where(big, wrap_angle(e[2]), e[2])
+        sq += e * e
+        v, va = f._kernel.quad_forms(f._P, e, lead=2)
+        nees += v
+        att += va
         nees_t[k], att_t[k] = v.sum(), va.sum()
-
-    accumulate(0)
-    n_sing = (np.abs(np.cos(f._X[1])) < SINGULAR_COS).astype(int)
-    for k in range(1, n):
-        f.predict_t(gyroT[k - 1], dtT[k - 1])
-        n_sing += _update(f, zT, k)
-        accumulate(k)
-        s = kernel.quad_form(f._S, f._y)
-        nis[:] += s
-        nis_t[k] = s.sum()
+        n_sing += sing
+        if k > 0:
+            s = np.einsum("ib,ib->b", f._kernel.v, f._kernel.v)   # y^T S^-1 y = |L^-1 y|^2
+            nis += s
+            nis_t[k] = s.sum()
     sq = sq.T
     rms = np.sqrt(sq / n)
     if not (np.isfinite(rms).all() and np.isfinite(f.P).all()):

@@ -1,145 +1,245 @@
-r"""Arithmetic of one EKF step for B runs, laid out batch-last for speed.
+r"""Arithmetic of one EKF step for B runs at once, laid out for NumPy.
 
-Arrays are stored with the run index last (``x`` (6, B), ``P`` (6, 6, B)), so every NumPy
-call works on contiguous blocks of B numbers and the per-call overhead is shared by all runs;
-the 6 x 6 products are written out using the structure of the model instead of calling
-``matmul`` on B tiny matrices.  The formulas are those of :mod:`shipekf.ekf` (and filterpy):
+Layout.  The run index is last, so every NumPy call works on contiguous blocks of B numbers
+and its fixed cost is shared by all runs: the state is ``X`` (6, B) and the symmetric
+covariance is kept *packed*, its upper triangle row by row, ``Pp`` (21, B): entry (a, b),
+a <= b, is row ``PACK[a, b]`` and row a of the matrix from its diagonal on is the contiguous
+block ``ROWS[a]``.  The 6 x 6 products are written out entry by entry using the structure of
+the model instead of calling ``matmul`` on B tiny matrices.
 
-* prediction, eqs. (7), (21), (25): :math:`\mathbf x \leftarrow \mathbf x + \Delta t\,\mathbf f`,
-  :math:`P \leftarrow F P F^T + Q` with :math:`F = I + \Delta t J`; only J's first three rows
-  are non-zero, so :math:`FPF^T = P + \Delta t(JP + (JP)^T) + \Delta t^2 JPJ^T` with (3, 6)
-  blocks only;
-* update, eqs. (29)-(32) with :math:`H = [I_m\ 0]` and the Joseph form
-  :math:`(I-KH)P(I-KH)^T + KRK^T` (computed factored, as filterpy does: the expanded form
-  loses precision when R is tiny).
+Prediction, eqs. (7), (21), (25): :math:`\mathbf x \leftarrow \mathbf x + \Delta t\,\mathbf f`
+and :math:`P \leftarrow F P F^T + Q` with :math:`F = I + \Delta t J`, :math:`Q =
+\mathrm{diag}(q)\,\Delta t`.  Only the first three rows of J are non-zero, so with
+:math:`D = \Delta t J`,
+
+.. math:: F P F^T = P + DP + (DP)^T + D P D^T,
+
+where DP is (3, 6) and DPD^T (3, 3); only the upper triangle is formed.
+
+Update, eqs. (29)-(32) with :math:`H = [I_m\ 0]`: :math:`G = PH^T = P_{[:, :m]}`,
+:math:`S = P_{[:m,:m]} + R = LL^T` (Cholesky, written out for m = 2, 3) and
+:math:`W = G L^{-T}`, so that
+
+.. math:: K = W L^{-1},\quad \mathbf x \leftarrow \mathbf x + W (L^{-1}\mathbf y),\quad
+          P \leftarrow P - W W^T,\quad \mathbf y^T S^{-1} \mathbf y = |L^{-1}\mathbf y|^2 .
+
+:math:`P - WW^T = P - KSK^T` equals filterpy's Joseph form
+:math:`(I-KH)P(I-KH)^T + KRK^T` in exact arithmetic (expand the Joseph form with
+:math:`KS = PH^T`); in floating point they differ by rounding, and this one is symmetric
+by construction.  The tests hold the batched filter to the filterpy one within
+1e-9 rad on every run (``tests/test_batch.py``), including an hour in a Beaufort 9 sea
+(``tests/test_long_run.py``: P positive definite at every step).  Where they part: P - KSK^T
+subtracts two matrices of the size of P, so it carries absolute errors of order
+:math:`\epsilon\lVert P\rVert`, and with R so small that the posterior variance is of that
+order it can lose positive definiteness, which the Joseph form keeps.  At the paper's tuning
+(R of a few degrees squared) that is far away; measured on 60 s of the paper's sea: r_std = 1e-7 rad still agrees to 1e-9 rad
+with P positive definite (tested), r_std = 1e-9 rad gives eigenvalues of -3e-18 (filterpy's
+stay at +1e-18).  The Joseph form would need K itself and a second product the size of
+WW^T in every update.
+
+Cost.  A NumPy call costs about as much as a few hundred element operations, and a binary
+operation on contiguous arrays runs at memory speed, so the step is written to do few
+element operations in calls on whole (B,) or (k, B) blocks, each intermediate in a buffer
+allocated once (:class:`Kernel`); ``python -m shipekf.bench`` measures the result.
 """
 from __future__ import annotations
 
 import numpy as np
 
+N_STATE = 6
+PACK = np.zeros((N_STATE, N_STATE), dtype=np.intp)
+PACK[np.triu_indices(N_STATE)] = np.arange(21)
+PACK = np.maximum(PACK, PACK.T)
+"""Row of entry (a, b) in the packed covariance (symmetric: PACK[a, b] == PACK[b, a])."""
+ROWS = tuple(slice(int(PACK[a, a]), int(PACK[a, a]) + N_STATE - a) for a in range(N_STATE))
+"""``Pp[ROWS[a]]`` are the entries (a, a), (a, a+1), ..., (a, 5)."""
+DIAG = np.array([PACK[a, a] for a in range(N_STATE)])
+"""Rows of the diagonal entries."""
+
+
+def pack(P: np.ndarray) -> np.ndarray:
+    """(6, 6, B) symmetric matrices -> packed (21, B) (upper triangle, row by row)."""
+    return np.ascontiguousarray(P[np.triu_indices(N_STATE)])
+
+
+def unpack(Pp: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+    """Packed (21, B) -> full (6, 6, B) symmetric matrices (into ``out`` if given)."""
+    b = Pp.shape[1]
+    if out is None:
+        out = np.empty((N_STATE, N_STATE, b))
+    np.take(Pp, PACK.ravel(), axis=0, out=out.reshape(N_STATE * N_STATE, b), mode="clip")  # "clip": unbuffered
+    return out
+
+
+def sincos(x: np.ndarray):
+    r"""``(sin x, cos x)`` from one tangent of the half angle, :math:`t = \tan(x/2)`:
+    :math:`\sin x = 2t/(1+t^2)`, :math:`\cos x = (1-t^2)/(1+t^2)`.
+
+    NumPy evaluates float64 ``tan`` with vector instructions where the CPU has them but
+    ``sin`` and ``cos`` one number at a time; on the 2-core machines here this is 4 times
+    faster than ``np.sin`` plus ``np.cos``, and within 2.3e-16 of them for |x| <= pi
+    (measured on 10^6 angles, ``tests/test_batch.py``).
+    """
+    t = np.tan(0.5 * x)
+    t2 = t * t
+    d = 1.0 / (1.0 + t2)
+    t *= 2.0
+    t *= d
+    np.subtract(1.0, t2, out=t2)
+    t2 *= d
+    return t, t2
+
+
 # non-zero columns of the first three rows of the Jacobian (kinematics.jacobian)
 _JCOLS = ((0, 1, 3, 4, 5), (0, 4, 5), (0, 1, 4, 5))
 
 
-def jacobian_rows(xe: np.ndarray, u: np.ndarray):
-    """Euler rates f[:3] (3, B) and the non-zero Jacobian entries of rows 0-2.
+class Kernel:
+    """Work buffers and the step arithmetic for B runs with an m-dimensional measurement.
 
-    ``xe`` (6, B) is the state the model is evaluated at, ``u`` (3, B) the gyro reading.
-    Returns ``(f, J)`` with ``J[i]`` a tuple of (B,) arrays matching ``_JCOLS[i]``.
+    Parameters
+    ----------
+    b : int
+        Number of runs.
+    m : {2, 3}
+        Measured states: roll, pitch (and yaw).
     """
-    sr, cr = np.sin(xe[0]), np.cos(xe[0])
-    cp = np.cos(xe[1])
-    tp = np.sin(xe[1]) / cp
-    p = u[0] - xe[3]
-    q = u[1] - xe[4]
-    r = u[2] - xe[5]
-    A = q * cr - r * sr          # d(q sin + r cos)/d(roll)
-    Bq = q * sr + r * cr
-    inv_c = 1.0 / cp
-    f = np.stack([p + Bq * tp, A, Bq * inv_c])
-    m_sr_tp, m_cr_tp = -sr * tp, -cr * tp
-    J = ((A * tp, Bq * inv_c * inv_c, -1.0, m_sr_tp, m_cr_tp),
-         (-Bq, -cr, sr),
-         (A * inv_c, Bq * tp * inv_c, -sr * inv_c, -cr * inv_c))
-    return f, J
 
+    def __init__(self, b: int, m: int):
+        if m not in (2, 3):
+            raise ValueError(f"m = {m} is not allowed; the kernel handles m = 2 or 3")
+        self.b, self.m = b, m
+        self._Pf = np.empty((N_STATE, N_STATE, b))      # full rows of P for D P
+        self._DP = np.empty((3, N_STATE, b))
+        self._DPD = np.empty((3, 3, b))
+        self._t6 = np.empty((N_STATE, b))
+        self._gidx = PACK[:m].ravel()                   # G^T = rows 0..m-1 of P
+        self._W = np.empty((m, N_STATE, b))             # G^T, then W^T
+        self.S = np.empty((m, m, b))
+        """Innovation covariances of the last update (m, m, B)."""
+        self.v = np.empty((m, b))
+        """Whitened innovations of the last update, L^{-1} y (m, B)."""
+        self._A = np.empty((21, b))                      # Cholesky workspace (quad forms)
+        self._w = np.empty((N_STATE, b))
 
-def predict(x: np.ndarray, P: np.ndarray, xe: np.ndarray, u: np.ndarray, dt: np.ndarray,
-            q: np.ndarray):
-    """One prediction; returns the new ``(x, P)`` (6, B) and (6, 6, B).
+    def predict(self, X: np.ndarray, Pp: np.ndarray, trig, xe: np.ndarray, u: np.ndarray,
+                dt: np.ndarray, q: np.ndarray) -> None:
+        """One prediction, in place on ``X`` (6, B) and ``Pp`` (21, B).
 
-    ``xe`` is where f and J are evaluated (the state, or its de-singularised copy).
-    """
-    f, J = jacobian_rows(xe, u)
-    x = x.copy()
-    x[:3] += dt * f
-    JP = np.empty((3, 6, P.shape[2]))
-    for i, cols in enumerate(_JCOLS):
-        acc = J[i][0] * P[cols[0]]
-        for c, j in zip(J[i][1:], cols[1:]):
-            acc += c * P[j]
-        JP[i] = acc
-    JPJ = np.empty((3, 3, P.shape[2]))
-    for l, cols in enumerate(_JCOLS):
-        acc = JP[:, cols[0]] * J[l][0]
-        for c, k in zip(J[l][1:], cols[1:]):
-            acc += JP[:, k] * c
-        JPJ[:, l] = acc
-    dJP = dt * JP
-    Pn = P.copy()
-    Pn[:3] += dJP
-    Pn[:, :3] += dJP.transpose(1, 0, 2)
-    Pn[:3, :3] += (dt * dt) * JPJ
-    Pn[range(6), range(6)] += q[:, None] * dt
-    return x, Pn
+        ``xe`` (6, B) is where f and J are evaluated (the state, or its de-singularised
+        copy; it may be ``X`` itself), ``trig = (sin, cos)`` of ``xe[:2]``, each (2, B);
+        ``u`` (3, B) the gyro readings (rad/s), ``dt`` (B,) s, ``q`` (6,) the process-noise
+        intensities.
+        """
+        (sr, sp), (cr, cp) = trig
+        ic = 1.0 / cp
+        tp = sp * ic
+        p, qr, rr = u - xe[3:]                 # bias-corrected body rates (3, B)
+        A = qr * cr - rr * sr                  # q cos(roll) - r sin(roll)
+        Bq = qr * sr + rr * cr                 # q sin(roll) + r cos(roll)
+        # D = dt * J, non-zero entries of rows 0-2 (kinematics.jacobian), columns _JCOLS
+        ad, bd, sd, cd = A * dt, Bq * dt, sr * dt, cr * dt
+        D = ((ad * tp, bd * ic * ic, -dt, -sd * tp, -cd * tp),
+             (-bd, -cd, sd),
+             (ad * ic, bd * tp * ic, -sd * ic, -cd * ic))
+        # x <- x + dt f(x_eval, u), eqs. (26)-(28); xe is no longer read below
+        X[0] += dt * (p + Bq * tp)
+        X[1] += dt * A
+        X[2] += dt * (Bq * ic)
 
+        Pf, DP, DPD, t6 = self._Pf, self._DP, self._DPD, self._t6
+        unpack(Pp, out=Pf)
+        for i, cols in enumerate(_JCOLS):       # DP[i] = sum_k D[i, k] P[k]
+            np.multiply(Pf[cols[0]], D[i][0], out=DP[i])
+            for c, k in zip(D[i][1:], cols[1:]):
+                np.multiply(Pf[k], c, out=t6)
+                DP[i] += t6
+        for l, cols in enumerate(_JCOLS):       # DPD[a, l] = sum_k DP[a, k] D[l, k], a <= l
+            col = DPD[:l + 1, l]
+            tmp = t6[:l + 1]
+            np.multiply(DP[:l + 1, cols[0]], D[l][0], out=col)
+            for c, k in zip(D[l][1:], cols[1:]):
+                np.multiply(DP[:l + 1, k], c, out=tmp)
+                col += tmp
+        for a in range(3):                      # upper triangle of P + DP + DP^T + DPD^T
+            row = Pp[ROWS[a]]
+            row += DP[a, a:]
+            np.add(DP[a:3, a], DPD[a, a:3], out=t6[:3 - a])
+            row[:3 - a] += t6[:3 - a]
+        for a, qa in zip(DIAG, q):              # Q = diag(q) dt
+            np.multiply(dt, qa, out=t6[0])
+            Pp[a] += t6[0]
 
-def sym_inv(S: np.ndarray) -> np.ndarray:
-    """Inverse of symmetric (m, m, B) matrices, m = 2 or 3, by cofactors."""
-    out = np.empty_like(S)
-    if S.shape[0] == 2:
-        a, b, d = S[0, 0], S[0, 1], S[1, 1]
-        det = a * d - b * b
-        out[0, 0], out[1, 1] = d / det, a / det
-        out[0, 1] = out[1, 0] = -b / det
-        return out
-    a, b, c = S[0, 0], S[0, 1], S[0, 2]
-    d, e, f = S[1, 1], S[1, 2], S[2, 2]
-    A, B, C = d * f - e * e, c * e - b * f, b * e - c * d
-    inv_det = 1.0 / (a * A + b * B + c * C)
-    out[0, 0], out[1, 1], out[2, 2] = A * inv_det, (a * f - c * c) * inv_det, (a * d - b * b) * inv_det
-    out[0, 1] = out[1, 0] = B * inv_det
-    out[0, 2] = out[2, 0] = C * inv_det
-    out[1, 2] = out[2, 1] = (b * c - a * e) * inv_det
-    return out
+    def update(self, X: np.ndarray, Pp: np.ndarray, y: np.ndarray, r2: np.ndarray) -> None:
+        """One update with innovations ``y`` (m, B) and measurement variances ``r2`` (m, B)
+        or (m, 1) (R is diagonal, as every R in :mod:`shipekf.tuning` is); in place on
+        ``X`` and ``Pp``.  Leaves S in :attr:`S` and :math:`L^{-1}y` in :attr:`v`.
+        """
+        m, W, S, v = self.m, self._W, self.S, self.v
+        # G^T (rows of P) into W, which becomes W^T in place below
+        np.take(Pp, self._gidx, axis=0, out=W.reshape(m * N_STATE, self.b), mode="clip")
+        for j in range(m):
+            np.add(W[j, j], r2[j], out=S[j, j])
+            for i in range(j + 1, m):
+                S[i, j] = S[j, i] = W[j, i]
+        # Cholesky S = L L^T (L[i][j], i >= j) and inv[j] = 1 / L[j][j]
+        L = [[None] * m for _ in range(m)]
+        inv = [None] * m
+        for j in range(m):
+            d = S[j, j].copy()
+            for k in range(j):
+                d -= L[j][k] * L[j][k]
+            L[j][j] = np.sqrt(d)
+            inv[j] = 1.0 / L[j][j]
+            for i in range(j + 1, m):
+                s = S[i, j].copy()
+                for k in range(j):
+                    s -= L[i][k] * L[j][k]
+                L[i][j] = s * inv[j]
+        # W^T rows and v = L^{-1} y by forward substitution
+        t6 = self._t6
+        for j in range(m):
+            v[j] = y[j]
+            for k in range(j):
+                np.multiply(W[k], L[j][k], out=t6)
+                W[j] -= t6
+                v[j] -= L[j][k] * v[k]
+            W[j] *= inv[j]
+            v[j] *= inv[j]
+        for j in range(m):                      # x += W v
+            np.multiply(W[j], v[j], out=t6)
+            X += t6
+        for a in range(N_STATE):                # upper triangle of P - W W^T
+            row = Pp[ROWS[a]]
+            tmp = t6[:N_STATE - a]
+            for j in range(m):
+                np.multiply(W[j, a:], W[j, a], out=tmp)
+                row -= tmp
 
+    def quad_forms(self, Pp: np.ndarray, e: np.ndarray, lead: int = 2):
+        """``e^T P^{-1} e`` for packed SPD ``Pp`` (21, B) and ``e`` (6, B), and the same
+        for the leading ``lead`` x ``lead`` block; returns two (B,) arrays.
 
-def update(x: np.ndarray, P: np.ndarray, y: np.ndarray, r2: np.ndarray):
-    """One update with innovation ``y`` (m, B) and measurement variances ``r2`` (m, B) or (m, 1).
-
-    Returns ``(x, P, S)``; R is diagonal (as every R in :mod:`shipekf.tuning` is).
-    """
-    m = y.shape[0]
-    S = P[:m, :m].copy()
-    S[range(m), range(m)] += r2
-    SI = sym_inv(S)
-    K = np.empty((6, m, P.shape[2]))
-    for j in range(m):
-        acc = P[:, 0] * SI[0, j]
-        for l in range(1, m):
-            acc += P[:, l] * SI[l, j]
-        K[:, j] = acc
-    x = x + K[:, 0] * y[0]
-    for j in range(1, m):
-        x += K[:, j] * y[j]
-    # M = (I - KH) P = P - sum_j K_j P_j, then
-    # P' = M (I - KH)^T + K R K^T = M - sum_j (M_{:,j} - r_j K_j) K_j^T
-    tmp = np.empty_like(P)
-    M = P.copy()
-    for j in range(m):
-        np.multiply(K[:, j][:, None], P[j][None], out=tmp)
-        M -= tmp
-    Pn = M.copy()
-    for j in range(m):
-        np.multiply((M[:, j] - r2[j] * K[:, j])[:, None], K[:, j][None], out=tmp)
-        Pn -= tmp
-    return x, Pn, S
-
-
-def quad_form(P: np.ndarray, e: np.ndarray) -> np.ndarray:
-    """``e^T P^{-1} e`` for symmetric positive-definite (n, n, B) ``P`` and (n, B) ``e``.
-
-    By a Cholesky factorisation written out over the run axis (``numpy.linalg`` would loop
-    over B tiny matrices); returns (B,).
-    """
-    n = P.shape[0]
-    L = np.zeros_like(P)
-    for j in range(n):
-        d = P[j, j] - (L[j, :j] ** 2).sum(axis=0)
-        L[j, j] = np.sqrt(d)
-        if j + 1 < n:
-            L[j + 1:, j] = (P[j + 1:, j] - (L[j + 1:, :j] * L[j, :j][None]).sum(axis=1)) / L[j, j]
-    w = np.empty_like(e)
-    for i in range(n):
-        w[i] = (e[i] - (L[i, :i] * w[:i]).sum(axis=0)) / L[i, i]
-    return (w**2).sum(axis=0)
+        By a Cholesky factorisation written out over the run axis (``numpy.linalg`` would
+        loop over B tiny matrices); the leading block's form comes for free, because the
+        Cholesky factor of a leading block is the leading block of the factor.
+        """
+        A, w = self._A, self._w
+        A[:] = Pp
+        w[:] = e
+        lead_form = None
+        for j in range(N_STATE):
+            rj = ROWS[j]
+            piv = A[rj.start]
+            np.sqrt(piv, out=piv)               # L[j, j]
+            inv = 1.0 / piv
+            col = A[rj.start + 1:rj.stop]       # entries (j, i > j) become L[i, j]
+            col *= inv
+            w[j] *= inv
+            if j + 1 < N_STATE:
+                w[j + 1:] -= col * w[j]
+            for i in range(j + 1, N_STATE):     # trailing update of row i
+                A[ROWS[i]] -= col[i - j - 1] * col[i - j - 1:]
+            if j + 1 == lead:
+                lead_form = np.einsum("ib,ib->b", w[:lead], w[:lead])
+        return np.einsum("ib,ib->b", w, w), lead_form

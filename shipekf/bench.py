@@ -54,7 +54,9 @@ def throughput(n_loop: int, batch: int, duration: float, repeat: int = 1) -> dic
     """Filter-steps per second of the filterpy loop and of the batched EKF.
 
     ``n_loop`` runs through :func:`run_ekf`, ``batch`` runs through the batched functions,
-    every run ``duration`` s of the paper scenario.
+    every run ``duration`` s of the paper scenario; each timed ``repeat`` times, interleaved,
+    keeping the fastest.  The batched times include stacking the inputs and the
+    measurements, as the loop's include its own.
     """
     from .batch import ekf_batch_metrics, run_ekf_batch
     from .ekf import run_ekf
@@ -63,10 +65,15 @@ def throughput(n_loop: int, batch: int, duration: float, repeat: int = 1) -> dic
     sc = Scenario.paper().replace(duration=duration)
     steps = sc.n_samples - 1
     loop_imus, _, _ = _runs(sc, range(n_loop))
-    t_loop = _best(lambda: [run_ekf(i, sc.ekf) for i in loop_imus], repeat)
     imus, te, tb = _runs(sc, range(10_000, 10_000 + batch))
-    t_metrics = _best(lambda: ekf_batch_metrics(imus, te, tb, sc.ekf), repeat)
-    t_batch = _best(lambda: run_ekf_batch(imus, sc.ekf, store="none"), repeat)
+    # interleaved, so that a slow spell of this shared machine hits all three alike
+    best = {"loop": np.inf, "metrics": np.inf, "batch": np.inf}
+    for _ in range(repeat):
+        for key, fn in (("loop", lambda: [run_ekf(i, sc.ekf) for i in loop_imus]),
+                        ("metrics", lambda: ekf_batch_metrics(imus, te, tb, sc.ekf)),
+                        ("batch", lambda: run_ekf_batch(imus, sc.ekf, store="none"))):
+            best[key] = min(best[key], _best(fn, 1))
+    t_loop, t_metrics, t_batch = best["loop"], best["metrics"], best["batch"]
     return {"steps": steps, "n_loop": n_loop, "batch": batch, "duration": duration,
             "loop": n_loop * steps / t_loop, "metrics": batch * steps / t_metrics,
             "batch_none": batch * steps / t_batch}
@@ -121,7 +128,7 @@ def main(argv=None) -> int:
     if args.quick:
         n_loop, batch, duration, single_dur, repeat = 2, 64, 10.0, 30.0, 1
     else:
-        n_loop, batch, duration, single_dur, repeat = 3, 2000, 30.0, 90.0, 1
+        n_loop, batch, duration, single_dur, repeat = 3, 2000, 30.0, 90.0, 3
     if args.batch is not None:
         if args.batch < 1:
             p.error("--batch must be >= 1")

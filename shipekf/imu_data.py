@@ -51,19 +51,22 @@ class ImuData:
             raise ValueError(f"ImuData.t must increase strictly; t[{i + 1}] = {float(t[i + 1])!r} <= "
                              f"t[{i}] = {float(t[i])!r}")
         object.__setattr__(self, "t", t)
+        dt.flags.writeable = False   # computed once: the batched filters read them for every run
+        object.__setattr__(self, "_dt", dt)
+        object.__setattr__(self, "_fs", float(1.0 / np.median(dt)))
 
     def __len__(self) -> int:
         return self.t.size
 
     @property
     def dt(self) -> np.ndarray:
-        """Sample intervals (s), shape (N-1,)."""
-        return np.diff(self.t)
+        """Sample intervals (s), shape (N-1,) (read-only)."""
+        return self._dt
 
     @property
     def fs(self) -> float:
         """Nominal sampling rate (Hz): 1 / median interval."""
-        return float(1.0 / np.median(self.dt))
+        return self._fs
 
     @property
     def is_uniform(self) -> bool:

@@ -117,11 +117,35 @@ def lowpass(x, fs: float, cutoff_hz: float, order: int = 4) -> np.ndarray:
         return x.copy()
     if x.ndim == 0 or x.shape[0] == 0:
         raise ValueError(f"x has shape {x.shape}; allowed: (N, ...) with N >= 1")
-    sos = signal.butter(n, cutoff, btype="low", output="sos", fs=fs)
-    zi = signal.sosfilt_zi(sos)  # (n_sections, 2), for a unit step
-    zi = zi.reshape(zi.shape + (1,) * (x.ndim - 1)) * x[0]
-    y, _ = signal.sosfilt(sos, x, axis=0, zi=zi)
-    return y
+    return LowpassStream(fs, cutoff, n)(x)
+
+
+class LowpassStream:
+    """:func:`lowpass` fed one block of samples at a time.
+
+    Calling it on consecutive blocks of a signal (along axis 0, the same trailing shape)
+    gives exactly the values of one :func:`lowpass` call on the whole signal: the filter
+    state carries over, and it starts from the first block's first sample.  The blocks are
+    not checked for finite values (:func:`lowpass` checks its input).
+
+    Parameters as in :func:`lowpass`.
+    """
+
+    def __init__(self, fs: float, cutoff_hz: float, order: int = 4):
+        fs, cutoff, n = _check_filter(fs, cutoff_hz, order)
+        self.sos = None if cutoff == 0.0 else signal.butter(n, cutoff, btype="low", output="sos", fs=fs)
+        self.zi = None
+
+    def __call__(self, x: np.ndarray) -> np.ndarray:
+        """The filtered block, same shape as ``x`` (N_block, ...)."""
+        x = np.asarray(x, dtype=float)
+        if self.sos is None:
+            return x.copy()
+        if self.zi is None:
+            zi = signal.sosfilt_zi(self.sos)  # (n_sections, 2), for a unit step
+            self.zi = zi.reshape(zi.shape + (1,) * (x.ndim - 1)) * x[0]
+        y, self.zi = signal.sosfilt(self.sos, x, axis=0, zi=self.zi)
+        return y
 
 
 def lowpass_delay(fs: float, cutoff_hz: float, order: int = 4) -> float:

@@ -89,3 +89,128 @@ def test_batch_metrics_nees_nis_equal_a_direct_computation():
     np.testing.assert_allclose(bm.nis_sum_t, nis_t, rtol=1e-7, atol=1e-12)
     assert bm.nis_sum_t[0] == 0.0
     assert bm.m == 3
+
+
+@pytest.mark.parametrize("yaw_source", ["gyro-integrated", "none", "magnetometer"])
+def test_results_do_not_depend_on_the_block_size(monkeypatch, yaw_source):
+    """Inputs and outputs are made in blocks of samples (batch._Inputs, batch._Blocked);
+    blocks of 16 samples give bit for bit what one block for the whole record gives."""
+    from shipekf import batch
+
+    mag = {"sensor.mag_model": "earth"} if yaw_source == "magnetometer" else {}
+    sc = Scenario.paper().replace(duration=10.0, **mag)
+    sims = [simulate(sc, s) for s in (0, 1, 2)]
+    cfg = sc.ekf.replace(yaw_source=yaw_source, adaptive_r=1e3)
+    imus = [s.imu for s in sims]
+    te, tb = np.stack([s.euler for s in sims]), np.stack([s.gyro_bias for s in sims])
+    whole = run_ekf_batch(imus, cfg, store="full"), ekf_batch_metrics(imus, te, tb, cfg)
+    monkeypatch.setattr(batch, "BLOCK_ELEMENTS", 3 * 16)
+    assert batch._Inputs(imus, len(imus[0]), cfg).block == 16 < len(imus[0]) // 4
+    blocks = run_ekf_batch(imus, cfg, store="full"), ekf_batch_metrics(imus, te, tb, cfg)
+    for name in ("euler", "gyro_bias", "P", "innovation", "innovation_cov", "singular"):
+        np.testing.assert_array_equal(getattr(blocks[0], name), getattr(whole[0], name), err_msg=name)
+    for name in ("rmse", "nees", "nees_att", "nis", "nees_sum_t", "nis_sum_t", "final_std"):
+        np.testing.assert_array_equal(getattr(blocks[1], name), getattr(whole[1], name), err_msg=name)
+
+
+def test_tiny_measurement_noise_still_agrees_and_keeps_p_positive():
+    """The batched update P - W W^T (batch_kernel) is not the Joseph form in floating point;
+    at R = (1e-7 rad)^2, a tenth of a microdegree, it still matches filterpy's Joseph form."""
+    sc = Scenario.paper().replace(duration=30.0)
+    cfg = sc.ekf.replace(r_std=(1e-7, 1e-7, 1e-7))
+    sims = [simulate(sc, s) for s in (0, 1)]
+    est = run_ekf_batch([s.imu for s in sims], cfg)
+    for i, sim in enumerate(sims):
+        ref = run_ekf(sim.imu, cfg)
+        np.testing.assert_allclose(est.euler[i], ref.euler, rtol=0, atol=1e-9)
+        np.testing.assert_allclose(est.gyro_bias[i], ref.gyro_bias, rtol=0, atol=1e-9)
+        assert (np.linalg.eigvalsh(est.P[i]) > 0).all()
+        np.testing.assert_array_equal(est.P[i], np.swapaxes(est.P[i], 1, 2))  # symmetric exactly
+
+
+def _spd(rng, b, n=6):
+    a = rng.normal(size=(b, n, n))
+    return a @ np.swapaxes(a, 1, 2) + 0.1 * np.eye(n)
+
+
+def test_kernel_packing_and_quadratic_forms():
+    from shipekf import batch_kernel as k
+
+    rng = np.random.default_rng(3)
+    P = _spd(rng, 5)
+    Pp = k.pack(P.transpose(1, 2, 0))
+    assert Pp.shape == (21, 5)
+    np.testing.assert_array_equal(k.unpack(Pp).transpose(2, 0, 1), P)
+    for a in range(6):
+        np.testing.assert_array_equal(Pp[k.ROWS[a]], P[:, a, a:].T)
+    e = rng.normal(size=(5, 6))
+    full, lead = k.Kernel(5, 3).quad_forms(Pp, e.T, lead=2)
+    np.testing.assert_allclose(full, [x @ np.linalg.solve(p, x) for x, p in zip(e, P)], rtol=1e-12)
+    np.testing.assert_allclose(lead, [x[:2] @ np.linalg.solve(p[:2, :2], x[:2]) for x, p in zip(e, P)],
+                               rtol=1e-12)
+
+
+@pytest.mark.parametrize("m", [2, 3])
+def test_kernel_update_is_the_kalman_update(m):
+    """x + K y and P - K S K^T (= the Joseph form) with K = P H^T S^-1, and y^T S^-1 y."""
+    from shipekf import batch_kernel as k
+
+    rng = np.random.default_rng(4)
+    b = 4
+    P, x = _spd(rng, b), rng.normal(size=(b, 6))
+    y, r2 = rng.normal(size=(b, m)), rng.uniform(0.1, 1.0, size=(b, m))
+    ker, X, Pp = k.Kernel(b, m), np.ascontiguousarray(x.T), k.pack(P.transpose(1, 2, 0))
+    ker.update(X, Pp, np.ascontiguousarray(y.T), np.ascontiguousarray(r2.T))
+    H = np.eye(6)[:m]
+    for i in range(b):
+        S = H @ P[i] @ H.T + np.diag(r2[i])
+        K = P[i] @ H.T @ np.linalg.inv(S)
+        IKH = np.eye(6) - K @ H
+        joseph = IKH @ P[i] @ IKH.T + K @ np.diag(r2[i]) @ K.T
+        np.testing.assert_allclose(X[:, i], x[i] + K @ y[i], rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(k.unpack(Pp)[..., i], joseph, rtol=1e-10, atol=1e-12)
+        np.testing.assert_allclose(ker.S[..., i], S, rtol=1e-15)
+        np.testing.assert_allclose(ker.v[:, i] @ ker.v[:, i], y[i] @ np.linalg.solve(S, y[i]), rtol=1e-12)
+
+
+def test_streamed_lowpass_equals_one_call():
+    from shipekf.measurements import LowpassStream, lowpass
+
+    x = np.random.default_rng(5).normal(size=(257, 3, 4))
+    lp = LowpassStream(50.0, 5.0, 4)
+    pieces = [lp(x[a:b]) for a, b in ((0, 1), (1, 100), (100, 101), (101, 257))]
+    np.testing.assert_array_equal(np.concatenate(pieces), lowpass(x, 50.0, 5.0, 4))
+    np.testing.assert_array_equal(LowpassStream(50.0, 0.0)(x), x)
+
+
+def test_imu_intervals_are_computed_once_and_read_only():
+    imu = simulate(Scenario.paper().replace(duration=2.0), 0).imu
+    assert imu.dt is imu.dt
+    np.testing.assert_array_equal(imu.dt, np.diff(imu.t))
+    assert imu.fs == 1.0 / np.median(np.diff(imu.t))
+    with pytest.raises(ValueError, match="read-only"):
+        imu.dt[0] = 1.0
+
+
+def test_half_angle_sincos_matches_numpy():
+    from shipekf.batch_kernel import sincos
+
+    x = np.concatenate([np.random.default_rng(6).uniform(-np.pi, np.pi, 10**6),
+                        [np.pi, -np.pi, 0.0, np.pi / 2, -np.pi / 2, 1e-300, np.nextafter(np.pi, 0)]])
+    s, c = sincos(x)
+    assert np.abs(s - np.sin(x)).max() <= 2.3e-16
+    assert np.abs(c - np.cos(x)).max() <= 2.3e-16
+
+
+def test_readings_with_no_lateral_or_vertical_force_agree():
+    """f_y = f_z = 0 (the x axis vertical) takes the trig fallback of batch._Inputs."""
+    imu = simulate(Scenario.paper().replace(duration=6.0), 0).imu
+    acc = imu.accel.copy()
+    acc[100:110] = [[-9.81, 0.0, 0.0]] * 10
+    odd = ImuData(imu.t, imu.gyro, acc)
+    cfg = Scenario.paper().ekf.replace(lowpass_hz=0.0)
+    ref = run_ekf(odd, cfg)
+    est = run_ekf_batch([odd, imu], cfg)
+    assert abs(ref.innovation[105, 1]) > 1.0   # the pitch measurement is -90 deg there
+    np.testing.assert_allclose(est.euler[0], ref.euler, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(est.innovation[0, 1:], ref.innovation[1:], rtol=0, atol=1e-9)

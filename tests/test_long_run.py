@@ -16,9 +16,10 @@ largest entry) and positive definite (smallest eigenvalue > 0).  Bounds, and why
 
 The batched EKF (:func:`shipekf.batch.run_ekf_batch`, store="full") gets the same checks on
 the same sea at 50 Hz, in a second process at the same time (2 cores: the wall time stays
-about that of ``run_ekf``).  Its update must be the Joseph form itself: expanded as
-``P - KC - (KC)^T + KSK^T`` it cancelled to a non-positive yaw, then pitch, variance after
-~40 minutes of this sea and the state diverged.
+about that of ``run_ekf``).  Its covariance update is ``P - W W^T`` through the Cholesky
+factor of S (:mod:`shipekf.batch_kernel`), equal to the Joseph form in exact arithmetic; an
+earlier form expanded as ``P - KC - (KC)^T + KSK^T`` cancelled to a non-positive yaw, then
+pitch, variance after ~40 minutes of this sea and the state diverged, which this test caught.
 """
 from __future__ import annotations
 
