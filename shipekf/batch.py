@@ -106,7 +106,7 @@ class BatchEKF:
         trig = self.trig()
         self.singular = np.abs(trig[1][1]) < SINGULAR_COS
         xe = self._X
-        if self.singular.any():                  # see shipekf.ekf
+        if np.count_nonzero(self.singular):      # see shipekf.ekf
             xe = np.ascontiguousarray(desingularize(self.x)[0].T)
             trig = kernel.sincos(xe[:2])
         self._kernel.predict(self._X, self._P, trig, xe, uT, dt, self.q)
@@ -129,12 +129,12 @@ class BatchEKF:
         y = zT - self._X[:m]
         for i in (0, 2) if m == 3 else (0,):   # as shipekf.ekf; wrapping only where needed
             big = np.abs(y[i]) > np.pi            # is cheaper and equal to rounding elsewhere
-            if big.any():
+            if np.count_nonzero(big):
                 y[i] = np.where(big, wrap_angle(y[i]), y[i])
         self._kernel.update(self._X, self._P, y, self._r2 if r2 is None else r2)
         self._y = y
         self._trig = None
-        if (np.abs(self._X[1]) > np.pi / 2).any() or (np.abs(self._X[0]) > np.pi).any():
+        if np.count_nonzero(np.abs(self._X[1]) > np.pi / 2) or np.count_nonzero(np.abs(self._X[0]) > np.pi):
             self.x, self.P = canonicalize(self.x, self.P)  # |pitch| <= 90 deg, as shipekf.ekf
 
 
@@ -161,7 +161,9 @@ class _Inputs:
     copies cost as much as the filter itself; a block of K samples stays in cache, and no
     (N, B)-sized array is made.  Iterating gives, per block of samples s0 .. s0+K-1,
     ``(s0, gyro (K, 3, B), dt (K, B), z (K, m, B), mag (K, 3, B) or None)`` with
-    ``dt[j] = t[s0+j+1] - t[s0+j]`` (unset for the last sample).  The measurements ``z`` are
+    ``dt[j] = t[s0+j+1] - t[s0+j]`` (unset for the last sample); when all runs have the same
+    times, dt is (K,) and ``dt[j]`` one number for all runs (multiplying by it gives the
+    same bits as by a row of copies).  The measurements ``z`` are
     :func:`shipekf.ekf.measurements` of each run (roll and pitch from the low-passed
     accelerometer, the gyro-integrated yaw), with the low-pass state and the running yaw sum
     carried from block to block, so that they equal the whole-record values; like it, the
@@ -174,6 +176,10 @@ class _Inputs:
         self.cfg = cfg
         self.m = 2 if cfg.yaw_source == "none" else 3
         self.block = int(block) if block else max(16, min(n, BLOCK_ELEMENTS // self.b))
+        t0 = imus[0].t
+        # the runs of one scenario share their times: then dt is one number per step
+        self.shared_t = all(i.t is t0 or np.array_equal(i.t, t0) for i in imus[1:])
+        self._dt_shared = np.append(imus[0].dt, np.nan) if self.shared_t else None
         fs = np.array([i.fs for i in imus])
         rates = np.unique(fs)
         self.groups = [slice(None)] if rates.size == 1 else [fs == r for r in rates]
@@ -194,7 +200,10 @@ class _Inputs:
             k, e = s1 - s0, min(s1, n - 1) - s0        # samples, and intervals, in the block
             g, d, z, mg, acc = (None if a is None else a[:k] for a in bufs[i % 2])
             np.stack([r.gyro[s0:s1] for r in imus], axis=-1, out=g)
-            np.stack([r.dt[s0:s0 + e] for r in imus], axis=-1, out=d[:e])
+            if self.shared_t:
+                d = self._dt_shared[s0:s1]               # (K,): d[j] is one number
+            else:
+                np.stack([r.dt[s0:s0 + e] for r in imus], axis=-1, out=d[:e])
             np.stack([r.accel[s0:s1] for r in imus], axis=-1, out=acc)
             if mag:
                 np.stack([r.mag[s0:s1] for r in imus], axis=-1, out=mg)
@@ -213,11 +222,12 @@ class _Inputs:
                 inc = g[:e, 1] * ay[:e]
                 inc += g[:e, 2] * az[:e]
                 inc /= he * np.maximum(he / np.hypot(ax[:e], he), cos_lim)
-                inc *= d[:e]
+                de = d[:e, None] if self.shared_t else d[:e]
+                inc *= de
                 if not he.all():                        # f_y = f_z = 0: atan2's own conventions
                     w = he == 0.0
                     inc[w] = ((g[:e, 1] * np.sin(roll[:e]) + g[:e, 2] * np.cos(roll[:e]))
-                              / np.cos(np.clip(pitch[:e], -lim, lim)) * d[:e])[w]
+                              / np.cos(np.clip(pitch[:e], -lim, lim)) * de)[w]
                 # cumsum of [psi_s0, inc...] repeats the whole-record sum's additions exactly
                 terms = np.concatenate([yaw_at_s0[None], inc[:k - 1]])
                 np.cumsum(terms, axis=0, out=z[:, 2])
@@ -293,12 +303,12 @@ def _update(f: BatchEKF, z: np.ndarray, mag: np.ndarray | None, k: int) -> np.nd
         z[2] = tilt_compensated_yaw(mag.T, f._X[0], f._X[1], f.config.mag_declination)
     elif f.m == 3:
         leave = f.prev_singular & ~f.singular
-        if leave.any():
+        if np.count_nonzero(leave):
             f.yaw_offset = np.where(leave, wrap_angle(f._X[2] - z[2]), f.yaw_offset)
-        if f.yaw_offset.any():
+        if np.count_nonzero(f.yaw_offset):
             z[2] += f.yaw_offset
     r2 = None
-    sing_yaw = f.m == 3 and f.singular.any()
+    sing_yaw = f.m == 3 and np.count_nonzero(f.singular) > 0
     if f.scale is not None or sing_yaw:
         r2 = np.repeat(f._r2, f._X.shape[1], axis=1)
         if f.scale is not None:
@@ -461,12 +471,15 @@ def ekf_batch_metrics(imus: Sequence[ImuData], truth_euler: np.ndarray, truth_bi
     n_sing = np.zeros(b, dtype=int)
     e = np.empty((6, b))
     kb = inputs.block
+    truth = np.empty((kb, 6, b))
     for k, f, sing in _steps(cfg, inputs, scale):
         if k % kb == 0:   # the truth, run-last, a block at a time (as the inputs)
-            truth = np.ascontiguousarray(np.concatenate([te[:, k:k + kb], tb[:, k:k + kb]], axis=2).transpose(1, 2, 0))
+            k1 = min(k + kb, n)
+            np.stack([x[k:k1] for x in te], axis=-1, out=truth[:k1 - k, :3])
+            np.stack([x[k:k1] for x in tb], axis=-1, out=truth[:k1 - k, 3:])
         np.subtract(f._X, truth[k % kb], out=e)
         big = np.abs(e[2]) > np.pi
-        if big.any():
+        if np.count_nonzero(big):
             e[2] = np.where(big, wrap_angle(e[2]), e[2])
         sq += e * e
         v, va = f._kernel.quad_forms(f._P, e, lead=2)

@@ -90,8 +90,7 @@ def sincos(x: np.ndarray):
     return t, t2
 
 
-# non-zero columns of the first three rows of the Jacobian (kinematics.jacobian)
-_JCOLS = ((0, 1, 3, 4, 5), (0, 4, 5), (0, 1, 4, 5))
+_PRED_ROWS = PACK[[0, 1, 4, 5, 3]].ravel()
 
 
 class Kernel:
@@ -109,7 +108,8 @@ class Kernel:
         if m not in (2, 3):
             raise ValueError(f"m = {m} is not allowed; the kernel handles m = 2 or 3")
         self.b, self.m = b, m
-        self._Pf = np.empty((N_STATE, N_STATE, b))      # full rows of P for D P
+        self._D4 = np.zeros((3, 4, b))                   # D = dt J, columns 0, 1, 4, 5
+        self._Pr = np.empty((5, N_STATE, b))             # rows 0, 1, 4, 5, 3 of P
         self._DP = np.empty((3, N_STATE, b))
         self._DPD = np.empty((3, 3, b))
         self._t6 = np.empty((N_STATE, b))
@@ -118,6 +118,8 @@ class Kernel:
         self.S = np.empty((m, m, b))
         """Innovation covariances of the last update (m, m, B)."""
         self.v = np.empty((m, b))
+        self._L = np.zeros((m, m, b))
+        self._inv = np.empty((m, b))
         """Whitened innovations of the last update, L^{-1} y (m, B)."""
         self._A = np.empty((21, b))                      # Cholesky workspace (quad forms)
         self._w = np.empty((N_STATE, b))
@@ -128,8 +130,8 @@ class Kernel:
 
         ``xe`` (6, B) is where f and J are evaluated (the state, or its de-singularised
         copy; it may be ``X`` itself), ``trig = (sin, cos)`` of ``xe[:2]``, each (2, B);
-        ``u`` (3, B) the gyro readings (rad/s), ``dt`` (B,) s, ``q`` (6,) the process-noise
-        intensities.
+        ``u`` (3, B) the gyro readings (rad/s), ``dt`` (B,) s (or one number for all runs),
+        ``q`` (6,) the process-noise intensities.
         """
         (sr, sp), (cr, cp) = trig
         ic = 1.0 / cp
@@ -137,38 +139,45 @@ class Kernel:
         p, qr, rr = u - xe[3:]                 # bias-corrected body rates (3, B)
         A = qr * cr - rr * sr                  # q cos(roll) - r sin(roll)
         Bq = qr * sr + rr * cr                 # q sin(roll) + r cos(roll)
-        # D = dt * J, non-zero entries of rows 0-2 (kinematics.jacobian), columns _JCOLS
+        # D = dt J (kinematics.jacobian): rows 0-2, columns 0, 1, 4, 5 in D4; column 2 is
+        # zero and column 3 is -dt in row 0 only, so it is added separately
         ad, bd, sd, cd = A * dt, Bq * dt, sr * dt, cr * dt
-        D = ((ad * tp, bd * ic * ic, -dt, -sd * tp, -cd * tp),
-             (-bd, -cd, sd),
-             (ad * ic, bd * tp * ic, -sd * ic, -cd * ic))
+        D4 = self._D4
+        np.multiply(ad, tp, out=D4[0, 0])
+        np.multiply(bd * ic, ic, out=D4[0, 1])
+        np.multiply(sd, tp, out=D4[0, 2])
+        np.multiply(cd, tp, out=D4[0, 3])
+        np.negative(D4[0, 2:], out=D4[0, 2:])
+        np.negative(bd, out=D4[1, 0])
+        np.negative(cd, out=D4[1, 2])
+        D4[1, 3] = sd
+        np.multiply(ad, ic, out=D4[2, 0])
+        np.multiply(bd * tp, ic, out=D4[2, 1])
+        np.multiply(sd, ic, out=D4[2, 2])
+        np.multiply(cd, ic, out=D4[2, 3])
+        np.negative(D4[2, 2:], out=D4[2, 2:])
         # x <- x + dt f(x_eval, u), eqs. (26)-(28); xe is no longer read below
         X[0] += dt * (p + Bq * tp)
         X[1] += dt * A
         X[2] += dt * (Bq * ic)
 
-        Pf, DP, DPD, t6 = self._Pf, self._DP, self._DPD, self._t6
-        unpack(Pp, out=Pf)
-        for i, cols in enumerate(_JCOLS):       # DP[i] = sum_k D[i, k] P[k]
-            np.multiply(Pf[cols[0]], D[i][0], out=DP[i])
-            for c, k in zip(D[i][1:], cols[1:]):
-                np.multiply(Pf[k], c, out=t6)
-                DP[i] += t6
-        for l, cols in enumerate(_JCOLS):       # DPD[a, l] = sum_k DP[a, k] D[l, k], a <= l
-            col = DPD[:l + 1, l]
-            tmp = t6[:l + 1]
-            np.multiply(DP[:l + 1, cols[0]], D[l][0], out=col)
-            for c, k in zip(D[l][1:], cols[1:]):
-                np.multiply(DP[:l + 1, k], c, out=tmp)
-                col += tmp
+        Pr, DP, DPD, t6 = self._Pr, self._DP, self._DPD, self._t6
+        np.take(Pp, _PRED_ROWS, axis=0, out=Pr.reshape(-1, self.b), mode="clip")  # rows 0, 1, 4, 5, 3 of P
+        np.einsum("ikb,kjb->ijb", D4, Pr[:4], out=DP)          # D P
+        np.multiply(Pr[4], dt, out=t6)
+        DP[0] -= t6
+        np.einsum("akb,lkb->alb", DP[:, :2], D4[:, :2], out=DPD)  # D P D^T
+        DPD += np.einsum("akb,lkb->alb", DP[:, 4:], D4[:, 2:])
+        np.multiply(DP[:, 3], dt, out=t6[:3])
+        DPD[:, 0] -= t6[:3]
         for a in range(3):                      # upper triangle of P + DP + DP^T + DPD^T
             row = Pp[ROWS[a]]
             row += DP[a, a:]
             np.add(DP[a:3, a], DPD[a, a:3], out=t6[:3 - a])
             row[:3 - a] += t6[:3 - a]
-        for a, qa in zip(DIAG, q):              # Q = diag(q) dt
-            np.multiply(dt, qa, out=t6[0])
-            Pp[a] += t6[0]
+        np.multiply(q[:, None], dt, out=t6)     # Q = diag(q) dt
+        for a in range(N_STATE):
+            Pp[DIAG[a]] += t6[a]
 
     def update(self, X: np.ndarray, Pp: np.ndarray, y: np.ndarray, r2: np.ndarray) -> None:
         """One update with innovations ``y`` (m, B) and measurement variances ``r2`` (m, B)
@@ -182,39 +191,33 @@ class Kernel:
             np.add(W[j, j], r2[j], out=S[j, j])
             for i in range(j + 1, m):
                 S[i, j] = S[j, i] = W[j, i]
-        # Cholesky S = L L^T (L[i][j], i >= j) and inv[j] = 1 / L[j][j]
-        L = [[None] * m for _ in range(m)]
-        inv = [None] * m
+        # Cholesky S = L L^T (L lower) and inv[j] = 1 / L[j, j]
+        L, inv, t6 = self._L, self._inv, self._t6
         for j in range(m):
             d = S[j, j].copy()
             for k in range(j):
-                d -= L[j][k] * L[j][k]
-            L[j][j] = np.sqrt(d)
-            inv[j] = 1.0 / L[j][j]
+                d -= L[j, k] * L[j, k]
+            np.sqrt(d, out=L[j, j])
+            np.divide(1.0, L[j, j], out=inv[j])
             for i in range(j + 1, m):
                 s = S[i, j].copy()
                 for k in range(j):
-                    s -= L[i][k] * L[j][k]
-                L[i][j] = s * inv[j]
-        # W^T rows and v = L^{-1} y by forward substitution
-        t6 = self._t6
+                    s -= L[i, k] * L[j, k]
+                np.multiply(s, inv[j], out=L[i, j])
+        # W^T = L^{-1} G^T and v = L^{-1} y by forward substitution
         for j in range(m):
-            v[j] = y[j]
-            for k in range(j):
-                np.multiply(W[k], L[j][k], out=t6)
+            np.copyto(v[j], y[j])
+            if j:
+                np.einsum("kb,kcb->cb", L[j, :j], W[:j], out=t6)
                 W[j] -= t6
-                v[j] -= L[j][k] * v[k]
+                v[j] -= np.einsum("kb,kb->b", L[j, :j], v[:j])
             W[j] *= inv[j]
             v[j] *= inv[j]
-        for j in range(m):                      # x += W v
-            np.multiply(W[j], v[j], out=t6)
-            X += t6
+        X += np.einsum("jab,jb->ab", W, v)      # x += W v
         for a in range(N_STATE):                # upper triangle of P - W W^T
-            row = Pp[ROWS[a]]
             tmp = t6[:N_STATE - a]
-            for j in range(m):
-                np.multiply(W[j, a:], W[j, a], out=tmp)
-                row -= tmp
+            np.einsum("jb,jcb->cb", W[:, a], W[:, a:], out=tmp)
+            Pp[ROWS[a]] -= tmp
 
     def quad_forms(self, Pp: np.ndarray, e: np.ndarray, lead: int = 2):
         """``e^T P^{-1} e`` for packed SPD ``Pp`` (21, B) and ``e`` (6, B), and the same

@@ -214,3 +214,23 @@ def test_readings_with_no_lateral_or_vertical_force_agree():
     assert abs(ref.innovation[105, 1]) > 1.0   # the pitch measurement is -90 deg there
     np.testing.assert_allclose(est.euler[0], ref.euler, rtol=0, atol=1e-9)
     np.testing.assert_allclose(est.innovation[0, 1:], ref.innovation[1:], rtol=0, atol=1e-9)
+
+
+def test_shared_times_give_the_same_bits_as_per_run_intervals(monkeypatch):
+    """Runs with equal times take dt as one number per step (batch._Inputs.shared_t)."""
+    from shipekf import batch
+
+    sc = Scenario.paper().replace(duration=8.0)
+    imus = [simulate(sc, s).imu for s in (0, 1, 2)]
+    assert batch._Inputs(imus, len(imus[0]), sc.ekf).shared_t
+    shared = run_ekf_batch(imus, sc.ekf, store="std")
+    init = batch._Inputs.__init__
+
+    def per_run(self, *args, **kwargs):
+        init(self, *args, **kwargs)
+        self.shared_t = False
+
+    monkeypatch.setattr(batch._Inputs, "__init__", per_run)
+    apart = run_ekf_batch(imus, sc.ekf, store="std")
+    for name in ("euler", "gyro_bias", "std_", "innovation"):
+        np.testing.assert_array_equal(getattr(apart, name), getattr(shared, name), err_msg=name)
