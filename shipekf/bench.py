@@ -8,6 +8,8 @@ here, one after the other, so they say more than the absolute figures.  Nothing 
   batched filter (:func:`shipekf.batch.ekf_batch_metrics` and
   :func:`shipekf.batch.run_ekf_batch` on B runs at once), their ratio and the cost per
   filter-step in microseconds.
+* The same two throughputs for the whole machine: two processes at once, each with its own
+  runs, as ``shipekf sweep`` uses the cores.
 * The cost of one run of each estimator relative to simulating that run.
 * The default book's build time (``scripts/build_book.sh`` into a temporary ``BUILD_DIR``),
   unless ``--no-book``.
@@ -79,6 +81,70 @@ def throughput(n_loop: int, batch: int, duration: float, repeat: int = 1) -> dic
             "batch_none": batch * steps / t_batch}
 
 
+def _timed_worker(kind: str, seeds, duration: float, repeat: int, barrier, results) -> None:
+    """Simulate ``seeds``, warm up on two of them, then ``repeat`` times: wait for the other
+    workers and time one pass of ``kind`` over all the runs."""
+    try:
+        _time_passes(kind, seeds, duration, repeat, barrier, results)
+    except BaseException as exc:   # tell the parent, and free the other workers
+        barrier.abort()
+        results.put(f"{type(exc).__name__}: {exc}")
+
+
+def _time_passes(kind, seeds, duration, repeat, barrier, results) -> None:
+    from .batch import run_ekf_batch
+    from .ekf import run_ekf
+    from .scenario import Scenario
+
+    sc = Scenario.paper().replace(duration=duration)
+    imus, _, _ = _runs(sc, seeds)
+    if kind == "batch":
+        fn = lambda runs: run_ekf_batch(runs, sc.ekf, store="none")  # noqa: E731
+    else:
+        fn = lambda runs: [run_ekf(i, sc.ekf) for i in runs]  # noqa: E731
+    fn(imus[:2])
+    times = []
+    for _ in range(repeat):
+        barrier.wait()
+        t = time.perf_counter()
+        fn(imus)
+        times.append(time.perf_counter() - t)
+    results.put(times)
+
+
+def two_processes(n_loop: int, batch: int, duration: float, workers: int = 2, repeat: int = 1) -> dict:
+    """Filter-steps per second of the whole machine with ``workers`` processes at once.
+
+    Each process runs its own ``n_loop`` filterpy runs, or its own ``batch`` runs through
+    :func:`run_ekf_batch`, started together (a barrier); the rate is all their steps over
+    the slowest one's time, best of ``repeat`` passes.  This is how
+    :func:`shipekf.sweep.run_sweep` uses the cores.
+    """
+    import multiprocessing
+
+    from .scenario import Scenario
+
+    steps = Scenario.paper().replace(duration=duration).n_samples - 1
+    ctx = multiprocessing.get_context("spawn")
+    out = {}
+    for kind, per in (("loop", n_loop), ("batch", batch)):
+        barrier, results = ctx.Barrier(workers), ctx.Queue()
+        procs = [ctx.Process(target=_timed_worker, args=(kind, range(20_000 + w * per, 20_000 + (w + 1) * per),
+                                                          duration, repeat, barrier, results))
+                 for w in range(workers)]
+        for pr in procs:
+            pr.start()
+        got = [results.get(timeout=1800) for _ in procs]
+        for pr in procs:
+            pr.join()
+        failed = [g for g in got if isinstance(g, str)]
+        if failed:
+            raise RuntimeError(f"bench worker failed: {failed[0]}")
+        times = np.array(got)   # (workers, repeat)
+        out[kind] = workers * per * steps / times.max(axis=0).min()
+    return out
+
+
 def single_run(duration: float, repeat: int = 3) -> dict:
     """Wall time (s) of one run of each estimator and of the simulation, paper scenario."""
     from .batch import run_ekf_batch
@@ -145,6 +211,16 @@ def main(argv=None) -> int:
         print(f"  {label:<52s} {rate:>12,.0f} filter-steps/s  {1e6 / rate:>9.2f} us/filter-step")
     print(f"ratio batched / filterpy: {tp['metrics'] / tp['loop']:.1f}x (ekf_batch_metrics), "
           f"{tp['batch_none'] / tp['loop']:.1f}x (run_ekf_batch)")
+
+    workers = 2
+    par = two_processes(n_loop, batch, duration, workers, repeat)
+    print(f"\nThe whole machine: {workers} processes at once (as shipekf sweep's local pool), each "
+          f"with its own runs")
+    for label, rate in ((f"filterpy loop, {n_loop} runs per process", par["loop"]),
+                        (f"batched run_ekf_batch, B = {batch} per process", par["batch"])):
+        print(f"  {label:<52s} {rate:>12,.0f} filter-steps/s  {1e6 / rate:>9.2f} us/filter-step")
+    print(f"ratio batched / filterpy, {workers} processes each: {par['batch'] / par['loop']:.1f}x; "
+          f"batched, {workers} processes / 1: {par['batch'] / tp['batch_none']:.2f}x")
 
     sr = single_run(single_dur, repeat=3)
     base = sr["simulate"]
