@@ -221,7 +221,8 @@ class _Inputs:
                 he = h[:e]
                 inc = g[:e, 1] * ay[:e]
                 inc += g[:e, 2] * az[:e]
-                inc /= he * np.maximum(he / np.hypot(ax[:e], he), cos_lim)
+                with np.errstate(divide="ignore", invalid="ignore"):   # h = 0: replaced below
+                    inc /= he * np.maximum(he / np.hypot(ax[:e], he), cos_lim)
                 de = d[:e, None] if self.shared_t else d[:e]
                 inc *= de
                 if not he.all():                        # f_y = f_z = 0: atan2's own conventions

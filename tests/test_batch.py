@@ -1,4 +1,6 @@
 """The batched EKF (shipekf.batch) against the filterpy loop (shipekf.run_ekf), run by run."""
+import warnings
+
 import numpy as np
 import pytest
 
@@ -210,7 +212,9 @@ def test_readings_with_no_lateral_or_vertical_force_agree():
     odd = ImuData(imu.t, imu.gyro, acc)
     cfg = Scenario.paper().ekf.replace(lowpass_hz=0.0)
     ref = run_ekf(odd, cfg)
-    est = run_ekf_batch([odd, imu], cfg)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")   # no 0/0 warning from the shortcut it replaces
+        est = run_ekf_batch([odd, imu], cfg)
     assert abs(ref.innovation[105, 1]) > 1.0   # the pitch measurement is -90 deg there
     np.testing.assert_allclose(est.euler[0], ref.euler, rtol=0, atol=1e-9)
     np.testing.assert_allclose(est.innovation[0, 1:], ref.innovation[1:], rtol=0, atol=1e-9)
