@@ -238,3 +238,34 @@ def test_shared_times_give_the_same_bits_as_per_run_intervals(monkeypatch):
     apart = run_ekf_batch(imus, sc.ekf, store="std")
     for name in ("euler", "gyro_bias", "std_", "innovation"):
         np.testing.assert_array_equal(getattr(apart, name), getattr(shared, name), err_msg=name)
+
+
+def test_batch_filter_object_steps_like_the_filterpy_object():
+    """BatchEKF's public predict/update (batch-first arrays) against AttitudeEKF, step by step,
+    with each run's own dt and an explicit R on some steps; x, P, y and S stay copies."""
+    from shipekf import EkfConfig
+    from shipekf.batch import BatchEKF
+    from shipekf.ekf import AttitudeEKF
+
+    rng = np.random.default_rng(7)
+    cfg = EkfConfig()
+    x0 = np.zeros((3, 6))
+    x0[:, :3] = rng.normal(scale=0.2, size=(3, 3))
+    bf = BatchEKF(cfg, x0)
+    refs = [AttitudeEKF(cfg, x0=x) for x in x0]
+    for step in range(40):
+        u, dt = rng.normal(scale=0.1, size=(3, 3)), rng.uniform(0.01, 0.03, size=3)
+        z = rng.normal(scale=0.2, size=(3, 3))
+        R = np.stack([np.diag(rng.uniform(1e-3, 1e-2, size=3)) for _ in range(3)]) if step % 3 else None
+        bf.predict(u, dt)
+        bf.update(z, R)
+        for i, ref in enumerate(refs):
+            ref.predict(u[i], dt[i])
+            ref.update_angles(z[i], None if R is None else R[i])
+            np.testing.assert_allclose(bf.x[i], ref.x[:, 0], rtol=0, atol=1e-12)
+            np.testing.assert_allclose(bf.P[i], ref.P, rtol=0, atol=1e-12)
+            np.testing.assert_allclose(bf.y[i], ref.y[:, 0], rtol=0, atol=1e-12)
+            np.testing.assert_allclose(bf.S[i], ref.S, rtol=0, atol=1e-12)
+    x = bf.x
+    x[:] = 99.0
+    assert not np.any(bf.x == 99.0)
