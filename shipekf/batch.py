@@ -77,7 +77,7 @@ class BatchEKF:
         self.singular = np.zeros(b, dtype=bool)
         self.mag = None      # (B, N, 3) readings when config.yaw_source == "magnetometer"
         self.scale = None    # (B, N) adaptive-R factors when config.adaptive_r > 0
-        self.prev_singular = np.abs(np.cos(self._X[1])) < SINGULAR_COS   # flags of the last sample
+        self.prev_singular = np.abs(self.trig()[1][1]) < SINGULAR_COS   # flags of the last sample
         self.yaw_offset = np.zeros(b)   # re-anchoring of the gyro-integrated yaw (shipekf.ekf)
 
     def _set_x(self, v):
@@ -157,9 +157,10 @@ BLOCK_ELEMENTS = 1 << 19
 class _Inputs:
     """The filter's inputs for all runs, run-last, made block by block as the filter goes.
 
-    Stacking the B records whole would make (N, 3, B) arrays whose first writes and strided
-    copies cost as much as the filter itself; a block of K samples stays in cache, and no
-    (N, B)-sized array is made.  Iterating gives, per block of samples s0 .. s0+K-1,
+    Stacking the B records whole makes (N, 3, B) arrays whose first writes and strided
+    copies took a large part of a whole run (measured at B = 2000, 30 s runs: 0.2-0.35 of
+    0.65-0.75 us per filter-step); a block of K samples stays in cache, and no (N, B)-sized
+    array is made.  Iterating gives, per block of samples s0 .. s0+K-1,
     ``(s0, gyro (K, 3, B), dt (K, B), z (K, m, B), mag (K, 3, B) or None)`` with
     ``dt[j] = t[s0+j+1] - t[s0+j]`` (unset for the last sample); when all runs have the same
     times, dt is (K,) and ``dt[j]`` one number for all runs (multiplying by it gives the
@@ -207,7 +208,9 @@ class _Inputs:
             np.stack([r.accel[s0:s1] for r in imus], axis=-1, out=acc)
             if mag:
                 np.stack([r.mag[s0:s1] for r in imus], axis=-1, out=mg)
-            if self.filters is not None:
+            if self.filters is not None and len(self.filters) == 1:
+                acc = self.filters[0](acc)
+            elif self.filters is not None:              # runs at different rates
                 for sel, lp in zip(self.groups, self.filters):
                     acc[:, :, sel] = lp(acc[:, :, sel])
             ax, ay, az = acc[:, 0], acc[:, 1], acc[:, 2]

@@ -37,7 +37,7 @@ with P positive definite (tested), r_std = 1e-9 rad gives eigenvalues of -3e-18 
 stay at +1e-18).  The Joseph form would need K itself and a second product the size of
 WW^T in every update.
 
-Cost.  A NumPy call costs about as much as a few hundred element operations, and a binary
+Cost.  A NumPy call costs about as much as a thousand element operations, and a binary
 operation on contiguous arrays runs at memory speed, so the step is written to do few
 element operations in calls on whole (B,) or (k, B) blocks, each intermediate in a buffer
 allocated once (:class:`Kernel`); ``python -m shipekf.bench`` measures the result.
