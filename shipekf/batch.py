@@ -158,8 +158,8 @@ class _Inputs:
     """The filter's inputs for all runs, run-last, made block by block as the filter goes.
 
     Stacking the B records whole makes (N, 3, B) arrays whose first writes and strided
-    copies took a large part of a whole run (measured at B = 2000, 30 s runs: 0.2-0.35 of
-    0.65-0.75 us per filter-step); a block of K samples stays in cache, and no (N, B)-sized
+    copies took a large part of a whole run (measured at B = 2000, 30 s runs: 0.18-0.35 of
+    0.66-0.74 us per filter-step); a block of K samples stays in cache, and no (N, B)-sized
     array is made.  Iterating gives, per block of samples s0 .. s0+K-1,
     ``(s0, gyro (K, 3, B), dt (K, B), z (K, m, B), mag (K, 3, B) or None)`` with
     ``dt[j] = t[s0+j+1] - t[s0+j]`` (unset for the last sample); when all runs have the same
