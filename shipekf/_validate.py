@@ -5,6 +5,8 @@ import math
 from collections.abc import Mapping
 from typing import Any, Iterable
 
+import numpy as np
+
 
 def check_range(name: str, value: Any, lo: float | None = None, hi: float | None = None,
                 *, lo_open: bool = False, hi_open: bool = False) -> float:
@@ -44,6 +46,20 @@ def check_vector(name: str, value: Any, length: int, lo: float | None = None,
     if len(items) != length:
         raise ValueError(f"{name} = {value!r} must have {length} elements, not {len(items)}")
     return tuple(check_range(f"{name}[{i}]", v, lo, hi, lo_open=lo_open) for i, v in enumerate(items))
+
+
+def real_array(name: str, value: Any) -> np.ndarray:
+    """``value`` as a float array, or a one-line ``ValueError`` naming ``name``."""
+    if value is None or isinstance(value, (str, bytes)):
+        raise ValueError(f"{name} must be an array of real numbers, got {type(value).__name__}")
+    try:
+        a = np.asarray(value)
+        if np.iscomplexobj(a):
+            raise ValueError(f"it has complex dtype {a.dtype}")
+        return a.astype(float, copy=False)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{name} must be an array of real numbers: "
+                         f"{str(exc).splitlines()[0] if str(exc) else type(exc).__name__}") from None
 
 
 def _describe(lo, hi, lo_open, hi_open) -> str:

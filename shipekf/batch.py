@@ -28,10 +28,11 @@ import numpy as np
 
 from . import batch_kernel as kernel
 from .conventions import wrap_angle
-from .ekf import (SINGULAR_COS, SINGULAR_YAW_R_FACTOR, _warn_singular, _wrap_large,
-                  adaptive_r_scale, canonicalize, default_config, desingularize)
+from ._validate import check_choice
+from .ekf import (SINGULAR_COS, SINGULAR_YAW_R_FACTOR, _accel_scale, _warn_singular, _wrap_large,
+                  canonicalize, default_config, desingularize)
 from .magnetometer import tilt_compensated_yaw
-from .measurements import LowpassStream, lowpass
+from .measurements import LowpassStream
 from .estimate import Estimate
 from .imu_data import ImuData
 from .tuning import EkfConfig
@@ -75,7 +76,6 @@ class BatchEKF:
         self._kernel.S[:] = self.R[..., None]
         self._y = np.full((self.m, b), np.nan)
         self.singular = np.zeros(b, dtype=bool)
-        self.mag = None      # (B, N, 3) readings when config.yaw_source == "magnetometer"
         self.scale = None    # (B, N) adaptive-R factors when config.adaptive_r > 0
         self.prev_singular = np.abs(self.trig()[1][1]) < SINGULAR_COS   # flags of the last sample
         self.yaw_offset = np.zeros(b)   # re-anchoring of the gyro-integrated yaw (shipekf.ekf)
@@ -128,9 +128,8 @@ class BatchEKF:
         m = self.m
         y = zT - self._X[:m]
         for i in (0, 2) if m == 3 else (0,):   # as shipekf.ekf; wrapping only where needed
-            big = np.abs(y[i]) > np.pi            # is cheaper and equal to rounding elsewhere
-            if np.count_nonzero(big):
-                y[i] = np.where(big, wrap_angle(y[i]), y[i])
+            if np.count_nonzero(np.abs(y[i]) > np.pi):   # is cheaper, and equal elsewhere
+                y[i] = _wrap_large(y[i])
         self._kernel.update(self._X, self._P, y, self._r2 if r2 is None else r2)
         self._y = y
         self._trig = None
@@ -172,18 +171,18 @@ class _Inputs:
     of one block stay valid while the next is made.
     """
 
-    def __init__(self, imus, n: int, cfg: EkfConfig, block: int | None = None):
+    def __init__(self, imus, n: int, cfg: EkfConfig):
         self.imus, self.n, self.b = imus, n, len(imus)
         self.cfg = cfg
         self.m = 2 if cfg.yaw_source == "none" else 3
-        self.block = int(block) if block else max(16, min(n, BLOCK_ELEMENTS // self.b))
+        self.block = max(16, min(n, BLOCK_ELEMENTS // self.b))
         t0 = imus[0].t
         # the runs of one scenario share their times: then dt is one number per step
         self.shared_t = all(i.t is t0 or np.array_equal(i.t, t0) for i in imus[1:])
         self._dt_shared = np.append(imus[0].dt, np.nan) if self.shared_t else None
         fs = np.array([i.fs for i in imus])
         rates = np.unique(fs)
-        self.groups = [slice(None)] if rates.size == 1 else [fs == r for r in rates]
+        self.groups = [fs == r for r in rates]   # runs of each rate, used when there are several
         self.filters = ([LowpassStream(float(r), cfg.lowpass_hz, cfg.lowpass_order) for r in rates]
                         if cfg.lowpass_hz > 0.0 else None)
 
@@ -268,24 +267,11 @@ def _steps(cfg, inputs, scale):
                 x0[:, :inputs.m] = z[0].T
                 f = BatchEKF(cfg, x0)
                 f.scale = scale
-                yield 0, f, np.abs(f.trig()[1][1]) < SINGULAR_COS
+                yield 0, f, f.prev_singular
             else:
                 f.predict_t(g_prev, d_prev)  # noqa: F821 (set at k - 1)
                 yield k, f, _update(f, z[j], None if mg is None else mg[j], k)
             g_prev, d_prev = g[j], d[j]
-
-
-def _lowpassed_accel(imus, cfg) -> np.ndarray:
-    """The low-passed accelerometer of all runs, shape (N, B, 3) (as in :func:`_measurements`)."""
-    fs = np.array([i.fs for i in imus])
-    acc = np.stack([i.accel for i in imus], axis=1)  # (N, B, 3)
-    if cfg.lowpass_hz > 0.0:
-        out = np.empty_like(acc)
-        for rate in np.unique(fs):
-            sel = fs == rate
-            out[:, sel] = lowpass(acc[:, sel], float(rate), cfg.lowpass_hz, cfg.lowpass_order)
-        acc = out
-    return acc
 
 
 def _accel_scales(imus, cfg):
@@ -295,7 +281,7 @@ def _accel_scales(imus, cfg):
     fs = {i.fs for i in imus}
     if len(fs) > 1 and cfg.adaptive_r_tau > 0.0:
         raise ValueError(f"ekf.adaptive_r_tau > 0 needs one sampling rate for all runs; got {sorted(fs)}")
-    return adaptive_r_scale(_lowpassed_accel(imus, cfg), cfg.adaptive_r, cfg.adaptive_r_tau, imus[0].fs).T
+    return np.stack([_accel_scale(i, cfg) for i in imus])
 
 
 def _update(f: BatchEKF, z: np.ndarray, mag: np.ndarray | None, k: int) -> np.ndarray:
@@ -379,8 +365,7 @@ def run_ekf_batch(imus: Sequence[ImuData], config: EkfConfig | None = None, stor
         With a leading batch axis: ``euler`` (B, N, 3), ``gyro_bias`` (B, N, 3), ...,
         ``singular`` (B, N); agrees with :func:`shipekf.run_ekf` run by run to rounding error.
     """
-    if store not in STORE:
-        raise ValueError(f"store = {store!r} is not allowed; choose one of {', '.join(map(repr, STORE))}")
+    check_choice("store", store, STORE)
     imus, n, cfg, inputs, scale = _prepare(imus, config)
     b, m = len(imus), inputs.m
     xs = _Blocked(n, b, (6,))
@@ -482,9 +467,8 @@ def ekf_batch_metrics(imus: Sequence[ImuData], truth_euler: np.ndarray, truth_bi
             np.stack([x[k:k1] for x in te], axis=-1, out=truth[:k1 - k, :3])
             np.stack([x[k:k1] for x in tb], axis=-1, out=truth[:k1 - k, 3:])
         np.subtract(f._X, truth[k % kb], out=e)
-        big = np.abs(e[2]) > np.pi
-        if np.count_nonzero(big):
-            e[2] = np.where(big, wrap_angle(e[2]), e[2])
+        if np.count_nonzero(np.abs(e[2]) > np.pi):
+            e[2] = _wrap_large(e[2])
         sq += e * e
         v, va = f._kernel.quad_forms(f._P, e, lead=2)
         nees += v

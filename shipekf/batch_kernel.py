@@ -118,9 +118,9 @@ class Kernel:
         self.S = np.empty((m, m, b))
         """Innovation covariances of the last update (m, m, B)."""
         self.v = np.empty((m, b))
+        """Whitened innovations of the last update, L^{-1} y (m, B)."""
         self._L = np.zeros((m, m, b))
         self._inv = np.empty((m, b))
-        """Whitened innovations of the last update, L^{-1} y (m, B)."""
         self._A = np.empty((21, b))                      # Cholesky workspace (quad forms)
         self._w = np.empty((N_STATE, b))
 

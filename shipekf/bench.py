@@ -26,6 +26,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .consistency import simulate_batch
+
 REPO = Path(__file__).resolve().parent.parent
 
 
@@ -37,19 +39,6 @@ def _best(fn, repeat: int) -> float:
         fn()
         out.append(time.perf_counter() - t)
     return min(out)
-
-
-def _runs(scenario, seeds):
-    """(imus, truth_euler, truth_bias) of ``seeds``, keeping only what the filters need."""
-    from .simulate import simulate
-
-    imus, te, tb = [], [], []
-    for s in seeds:
-        sim = simulate(scenario, s)
-        imus.append(sim.imu)
-        te.append(sim.euler)
-        tb.append(sim.gyro_bias)
-    return imus, np.stack(te), np.stack(tb)
 
 
 def throughput(n_loop: int, batch: int, duration: float, repeat: int = 1) -> dict:
@@ -66,8 +55,8 @@ def throughput(n_loop: int, batch: int, duration: float, repeat: int = 1) -> dic
 
     sc = Scenario.paper().replace(duration=duration)
     steps = sc.n_samples - 1
-    loop_imus, _, _ = _runs(sc, range(n_loop))
-    imus, te, tb = _runs(sc, range(10_000, 10_000 + batch))
+    loop_imus, _, _ = simulate_batch(sc, range(n_loop))
+    imus, te, tb = simulate_batch(sc, range(10_000, 10_000 + batch))
     # interleaved, so that a slow spell of this shared machine hits all three alike
     best = {"loop": np.inf, "metrics": np.inf, "batch": np.inf}
     for _ in range(repeat):
@@ -97,7 +86,7 @@ def _time_passes(kind, seeds, duration, repeat, barrier, results) -> None:
     from .scenario import Scenario
 
     sc = Scenario.paper().replace(duration=duration)
-    imus, _, _ = _runs(sc, seeds)
+    imus, _, _ = simulate_batch(sc, seeds)
     if kind == "batch":
         fn = lambda runs: run_ekf_batch(runs, sc.ekf, store="none")  # noqa: E731
     else:

@@ -71,17 +71,25 @@ def _add_scenario_flags(p: argparse.ArgumentParser, multi_beaufort: bool = False
         g.add_argument("--seed", metavar="S", type=_nonneg_int, default=0, help="random seed (default 0)")
 
 
-def scenario_from_args(args, beaufort: int | None = None) -> Scenario:
+def _file_scenario(args) -> Scenario:
+    return Scenario.load(args.scenario) if args.scenario is not None else Scenario.paper()
+
+
+def _with_overrides(s: Scenario, args) -> Scenario:
+    """``s`` with the --duration and --fs given on the command line."""
+    changes = {k: getattr(args, k) for k in ("duration", "fs") if getattr(args, k) is not None}
+    return s.replace(**changes) if changes else s
+
+
+def scenario_from_args(args) -> Scenario:
     """The scenario the flags describe: the file (or the paper's), then the overrides."""
-    s = Scenario.load(args.scenario) if args.scenario is not None else Scenario.paper()
-    if beaufort is None and args.beaufort is not None:
+    s = _file_scenario(args)
+    if args.beaufort is not None:
         if len(args.beaufort) != 1:
             raise UsageError(f"--beaufort takes one number here, got a range of {len(args.beaufort)}")
         beaufort = args.beaufort[0]
-    if beaufort is not None:
         s = s.replace(sea=Scenario.from_beaufort(beaufort).sea, name=f"beaufort{beaufort}")
-    changes = {k: getattr(args, k) for k in ("duration", "fs") if getattr(args, k) is not None}
-    return s.replace(**changes) if changes else s
+    return _with_overrides(s, args)
 
 
 def _cmd_simulate(args) -> int:
@@ -108,9 +116,7 @@ def _cmd_run(args) -> int:
 def _cmd_sweep(args) -> int:
     from .sweep import run_sweep
     beauforts = args.beaufort if args.beaufort is not None else [6]
-    base = Scenario.load(args.scenario) if args.scenario is not None else Scenario.paper()
-    changes = {k: getattr(args, k) for k in ("duration", "fs") if getattr(args, k) is not None}
-    base = base.replace(**changes) if changes else base
+    base = _with_overrides(_file_scenario(args), args)
     table = run_sweep(base, beauforts, n_seeds=args.seeds, first_seed=args.first_seed,
                       workers=args.workers, dask_address=args.dask, progress=not args.quiet)
     from .io_utils import atomic_path

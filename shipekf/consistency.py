@@ -171,14 +171,6 @@ def proposed_ekf_config(scenario, r_scale: float = PROPOSED_R_SCALE):
                        yaw_source="none")
 
 
-def _simulate_batch(scenario, seeds):
-    from .simulate import simulate
-
-    sims = [simulate(scenario, s) for s in seeds]
-    return ([x.imu for x in sims], np.stack([x.euler for x in sims]),
-            np.stack([x.gyro_bias for x in sims]))
-
-
 def batch_metrics(scenario, seeds: Iterable[int], config=None, data=None):
     """:func:`shipekf.batch.ekf_batch_metrics` of ``scenario`` on ``seeds``.
 
@@ -187,13 +179,22 @@ def batch_metrics(scenario, seeds: Iterable[int], config=None, data=None):
     """
     from .batch import ekf_batch_metrics
 
-    imus, te, tb = _simulate_batch(scenario, list(seeds)) if data is None else data
+    imus, te, tb = simulate_batch(scenario, seeds) if data is None else data
     return ekf_batch_metrics(imus, te, tb, scenario.ekf if config is None else config)
 
 
 def simulate_batch(scenario, seeds: Iterable[int]):
-    """``(imus, truth_euler (B, N, 3), truth_bias (B, N, 3))`` of ``scenario`` on ``seeds``."""
-    return _simulate_batch(scenario, list(seeds))
+    """``(imus, truth_euler (B, N, 3), truth_bias (B, N, 3))`` of ``scenario`` on ``seeds``,
+    keeping of each simulation only what the filters and metrics need."""
+    from .simulate import simulate
+
+    imus, te, tb = [], [], []
+    for s in seeds:
+        sim = simulate(scenario, s)
+        imus.append(sim.imu)
+        te.append(sim.euler)
+        tb.append(sim.gyro_bias)
+    return imus, np.stack(te), np.stack(tb)
 
 
 def calibrate_r_scale(scenario, seeds: Sequence[int] = CALIBRATION_SEEDS,

@@ -207,7 +207,7 @@ def _wrap_large(y):
     return np.where(np.abs(y) > np.pi, wrap_angle(y), y)
 
 
-def _ranges(flags) -> list:
+def flag_ranges(flags) -> list:
     """Contiguous runs of True in a 1-D boolean array, as (first, last) sample indices."""
     f = np.concatenate([[False], np.asarray(flags, dtype=bool), [False]])
     d = np.flatnonzero(np.diff(f.astype(np.int8)))
@@ -216,7 +216,7 @@ def _ranges(flags) -> list:
 
 def singular_message(flags, t=None) -> str:
     """Text naming the flagged sample ranges of one run (at most five, then a count)."""
-    rng = _ranges(flags)
+    rng = flag_ranges(flags)
     parts = [f"{a}-{b}" if b > a else f"{a}" for a, b in rng[:5]]
     if t is not None:
         parts = [f"{p} (t = {t[a]:.2f}-{t[b]:.2f} s)" for p, (a, b) in zip(parts, rng[:5])]

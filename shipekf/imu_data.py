@@ -5,6 +5,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ._validate import real_array
+
 
 @dataclass(frozen=True, eq=False)
 class ImuData:
@@ -28,7 +30,7 @@ class ImuData:
     mag: np.ndarray | None = None
 
     def __post_init__(self):
-        t = _as_float_array("t", self.t)
+        t = real_array("ImuData.t", self.t)
         if t.ndim != 1 or t.size < 2:
             raise ValueError(f"ImuData.t must be 1-D with at least 2 samples, got shape {t.shape}")
         n = t.size
@@ -36,7 +38,7 @@ class ImuData:
         if self.mag is not None:
             arrays["mag"] = self.mag
         for name, a in arrays.items():
-            a = _as_float_array(name, a)
+            a = real_array(f"ImuData.{name}", a)
             if a.shape != (n, 3):
                 raise ValueError(f"ImuData.{name} must have shape ({n}, 3), got {a.shape}")
             bad = np.flatnonzero(~np.isfinite(a).all(axis=1))
@@ -80,16 +82,3 @@ class ImuData:
         return ImuData(self.t[s], self.gyro[s], self.accel[s],
                        None if self.mag is None else self.mag[s])
 
-
-def _as_float_array(name: str, value) -> np.ndarray:
-    """``value`` as a float array, or a one-line ``ValueError`` naming ``ImuData.<name>``."""
-    if value is None or isinstance(value, (str, bytes)):
-        raise ValueError(f"ImuData.{name} must be an array of real numbers, got {type(value).__name__}")
-    try:
-        a = np.asarray(value)
-        if np.iscomplexobj(a):
-            raise ValueError(f"it has complex dtype {a.dtype}")
-        return a.astype(float, copy=False)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"ImuData.{name} must be an array of real numbers: "
-                         f"{str(exc).splitlines()[0] if str(exc) else type(exc).__name__}") from None

@@ -123,7 +123,8 @@ class XsensImu(ImuData):
 def _broad_arrays(path: Path) -> dict:
     suffix = path.suffix.lower()
     try:
-        head = path.read_bytes()[:8]
+        with open(path, "rb") as fh:
+            head = fh.read(8)
     except OSError as exc:
         raise ValueError(f"cannot read {str(path)!r}: {exc.strerror or exc}") from None
     if suffix == ".npz" or head.startswith(b"PK"):

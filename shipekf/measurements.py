@@ -34,7 +34,7 @@ from __future__ import annotations
 import numpy as np
 from scipy import signal
 
-from ._validate import check_range
+from ._validate import check_range, real_array
 from .imu_data import ImuData
 
 MAX_ORDER = 8
@@ -51,16 +51,7 @@ def _check_filter(fs, cutoff_hz, order):
 
 def _finite_array(name: str, value) -> np.ndarray:
     """``value`` as a float array of finite numbers, or a one-line ``ValueError`` naming it."""
-    if value is None or isinstance(value, (str, bytes)):
-        raise ValueError(f"{name} must be an array of real numbers, got {type(value).__name__}")
-    try:
-        a = np.asarray(value)
-        if np.iscomplexobj(a):
-            raise ValueError(f"it has complex dtype {a.dtype}")
-        a = a.astype(float, copy=False)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"{name} must be an array of real numbers: "
-                         f"{str(exc).splitlines()[0] if str(exc) else type(exc).__name__}") from None
+    a = real_array(name, value)
     bad = ~np.isfinite(a)
     if bad.any():
         where = np.unravel_index(int(np.flatnonzero(bad)[0]), a.shape)

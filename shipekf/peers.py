@@ -41,6 +41,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ._validate import check_choice, check_range
 from .conventions import euler_from_quat
 from .estimate import Estimate
 from .imu_data import ImuData
@@ -70,11 +71,6 @@ class PeerEstimate(Estimate):
 def _check(imu) -> None:
     if not isinstance(imu, ImuData):
         raise ValueError(f"imu must be an ImuData, got {type(imu).__name__}")
-
-
-def _check_engine(engine: str) -> None:
-    if engine not in ENGINES:
-        raise ValueError(f"engine = {engine!r} is not allowed; choose one of {', '.join(map(repr, ENGINES))}")
 
 
 def _estimate(imu, q, bias, name, bias_sigma=None) -> PeerEstimate:
@@ -196,10 +192,9 @@ def run_madgwick(imu: ImuData, beta: float = BROAD_MADGWICK_BETA, engine: str = 
     PeerEstimate
         ``euler``, ``quat``; ``gyro_bias`` zeros (not estimated).
     """
-    from ._validate import check_range
 
     _check(imu)
-    _check_engine(engine)
+    check_choice("engine", engine, ENGINES)
     beta = check_range("beta", beta, 0.0, None, lo_open=True)
     gyr, acc, dt = imu.gyro, imu.accel, imu.dt
     n = len(imu)
@@ -239,10 +234,9 @@ def run_mahony(imu: ImuData, kp: float = BROAD_MAHONY_KP, ki: float = BROAD_MAHO
         ``euler``, ``quat``; ``gyro_bias`` the filter's bias estimate ``b`` after each step
         (rad/s).
     """
-    from ._validate import check_range
 
     _check(imu)
-    _check_engine(engine)
+    check_choice("engine", engine, ENGINES)
     kp = check_range("kp", kp, 0.0, None, lo_open=True)
     ki = check_range("ki", ki, 0.0, None)
     gyr, acc, dt = imu.gyro, imu.accel, imu.dt

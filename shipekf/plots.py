@@ -60,10 +60,12 @@ def welch_psd(x: np.ndarray, fs: float, nperseg: int | None = None) -> tuple[np.
 
     ``nperseg`` defaults to half the record, so a short record still gives three segments.
     """
+    from .metrics import error_psd
+
     x = np.asarray(x, dtype=float)
     if nperseg is None:
         nperseg = max(16, x.size // 2)
-    return signal.welch(x, fs=fs, window="hann", nperseg=min(nperseg, x.size), detrend="constant")
+    return error_psd(x, fs, nperseg=min(nperseg, x.size))
 
 
 def wave_figure(sim, sea=None, long_sim=None, dnv_gamma: float | None = None,
@@ -275,9 +277,9 @@ def tilt_figure(sim, force=None, label: str = "accelerometer tilt"):
     :math:`\\phi = \\operatorname{atan2}(f_y, f_z)`,
     :math:`\\theta = \\operatorname{atan2}(-f_x, \\sqrt{f_y^2+f_z^2})`.
     """
-    fb = sim.imu.accel if force is None else np.asarray(force)
-    tilt = np.degrees(np.stack([np.arctan2(fb[:, 1], fb[:, 2]),
-                                np.arctan2(-fb[:, 0], np.hypot(fb[:, 1], fb[:, 2]))], axis=-1))
+    from .measurements import accel_angles
+
+    tilt = np.degrees(accel_angles(sim.imu.accel if force is None else force))
     true = np.degrees(sim.euler[:, :2])
     fig, axes = _subplots(2, 1, height=4.4, sharex=True)
     for i, name in enumerate(("roll", "pitch")):
@@ -636,10 +638,10 @@ def _peer_color(label: str, k: int) -> str:
 
 def _shade(ax, t, flags, color, label=None, alpha=0.25):
     """Shade the time spans where ``flags`` is True."""
-    f = np.concatenate([[False], np.asarray(flags, dtype=bool), [False]])
-    d = np.flatnonzero(np.diff(f.astype(np.int8)))
-    for j, (a, b) in enumerate(zip(d[::2], d[1::2])):
-        ax.axvspan(t[a], t[b - 1], color=color, alpha=alpha, lw=0, label=label if j == 0 else None)
+    from .ekf import flag_ranges
+
+    for j, (a, b) in enumerate(flag_ranges(flags)):
+        ax.axvspan(t[a], t[b], color=color, alpha=alpha, lw=0, label=label if j == 0 else None)
 
 
 def recorded_estimate_figure(est, title: str | None = None, nsigma: float = 1.0):

@@ -198,16 +198,14 @@ def filter_log(log, output, plot=None) -> Estimate:
         For a missing or malformed log, or a bad output path (before any work is done).
     """
     from .ekf import run_ekf
-    from .io_utils import atomic_path
+    from .io_utils import atomic_path, check_output
 
-    output = Path(output)
-    if not output.parent.is_dir() and str(output.parent):
-        raise ValueError(f"output folder {str(output.parent)!r} does not exist")
+    output = check_output(output)
     if plot is not None:
         plot = Path(plot)
         if plot.suffix.lower() not in PLOT_FORMATS:
             raise ValueError(f"--plot {str(plot)!r}: allowed formats {', '.join(PLOT_FORMATS)}")
-        if str(plot.parent) and not plot.parent.is_dir():
+        if not plot.parent.is_dir():
             raise ValueError(f"plot folder {str(plot.parent)!r} does not exist")
     imu, _ = read_log(log)
     est = run_ekf(imu)

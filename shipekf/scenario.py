@@ -62,15 +62,15 @@ class Scenario:
             if not isinstance(value, cls) and not (key == "ekf" and value is None):
                 raise ValueError(f"scenario.{key} must be a {cls.__name__}, got {type(value).__name__}")
         fs = check_range("fs", self.fs, 0.0, 1e4, lo_open=True)
+        object.__setattr__(self, "fs", fs)
         for key in ("ekf", "cf"):
             cfg = getattr(self, key)
-            if cfg is not None and hasattr(cfg, "lowpass_hz") and cfg.lowpass_hz >= fs / 2.0:
+            if cfg is not None and cfg.lowpass_hz >= fs / 2.0:
                 raise ValueError(f"{key}.lowpass_hz = {cfg.lowpass_hz:g} must be below fs/2 = {fs / 2.0:g} Hz "
                                  f"(0 disables the low-pass)")
         if self.ekf is None:
             object.__setattr__(self, "ekf", _paper_ekf())
             object.__setattr__(self, "ekf", ekf_config_for(self))
-        object.__setattr__(self, "fs", check_range("fs", self.fs, 0.0, 1e4, lo_open=True))
         object.__setattr__(self, "duration", check_range("duration", self.duration, 0.0, 86400.0, lo_open=True))
         if self.n_samples < 2:
             raise ValueError(f"duration * fs = {self.duration * self.fs:g} gives fewer than 2 samples")
@@ -107,8 +107,8 @@ class Scenario:
         if unknown:
             raise ValueError(f"unknown scenario field {sorted(unknown)[0]!r}; known: {', '.join(sorted(names))}")
         new = dataclasses.replace(self, **top)
-        if self.r_is_derived and "r_std" not in nested.get("ekf", {}) and \
-                not ("ekf" in top and "ekf" not in nested):
+        if "r_std" not in nested.get("ekf", {}) and not ("ekf" in top and "ekf" not in nested) \
+                and self.r_is_derived:
             new = dataclasses.replace(new, ekf=ekf_config_for(new))
         return new
 
@@ -140,7 +140,7 @@ class Scenario:
         if not isinstance(data, dict):
             raise ValueError("a scenario must be a table of fields")
         kw = {}
-        derive_r = "ekf" not in data
+        derive_r = False   # without an [ekf] table, __post_init__ derives R itself
         known = {f.name for f in dataclasses.fields(cls)}
         for key, value in data.items():
             if key not in known:
@@ -159,14 +159,12 @@ class Scenario:
     def save(self, path) -> Path:
         """Write the scenario as TOML (atomically: a temporary file, then a rename)."""
         path = _as_path(path)
-        parent = path.parent if str(path.parent) else Path(".")
-        if not parent.is_dir():
-            raise ValueError(f"cannot save scenario to {str(path)!r}: folder {str(parent)!r} does not exist")
-        if path.is_dir():
-            raise ValueError(f"cannot save scenario to {str(path)!r}: it is a folder")
         text = tomli_w.dumps(self.to_dict())
-        with atomic_path(path, suffix=".tmp") as tmp:
-            tmp.write_text(text)
+        try:
+            with atomic_path(path, suffix=".tmp") as tmp:
+                tmp.write_text(text)
+        except ValueError as exc:   # the folder checks of atomic_path
+            raise ValueError(f"cannot save scenario to {str(path)!r}: {exc}") from None
         return path
 
     @classmethod

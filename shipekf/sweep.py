@@ -33,7 +33,7 @@ import numpy as np
 import pandas as pd
 
 from .complementary import run_complementary
-from .conventions import wrap_angle
+from . import metrics
 from .measurements import accel_angles, gyro_integrated_yaw
 from .scenario import Scenario
 from .simulate import simulate
@@ -60,13 +60,6 @@ class Chunk:
     estimators: tuple = ESTIMATORS
 
 
-def _rmse_deg(est: np.ndarray, truth: np.ndarray) -> np.ndarray:
-    """Per-run RMSE (deg) of roll, pitch, yaw (yaw wrapped): est, truth (..., N, 3)."""
-    err = est - truth
-    err[..., 2] = wrap_angle(err[..., 2])
-    return np.degrees(np.sqrt(np.mean(err**2, axis=-2)))
-
-
 def run_chunk(chunk: Chunk) -> pd.DataFrame:
     """Simulate the chunk's runs, score the estimators, return its rows (unsorted).
 
@@ -88,15 +81,15 @@ def run_chunk(chunk: Chunk) -> pd.DataFrame:
         rmse["ekf"] = np.degrees(bm.rmse)
         nees = {"nees": bm.nees, "nees_att": bm.nees_att, "nis": bm.nis}
     if "cf" in chunk.estimators:
-        rmse["cf"] = np.stack([_rmse_deg(run_complementary(x.imu, sc.cf).euler, x.euler) for x in sims])
+        rmse["cf"] = np.degrees([metrics.rmse(run_complementary(x.imu, sc.cf).euler, x.euler) for x in sims])
     if "accel" in chunk.estimators:
         lp = sc.ekf
         rows = []
         for x in sims:
             rp = accel_angles(x.imu.accel, x.imu.fs, lp.lowpass_hz, lp.lowpass_order)
             est = np.column_stack([rp, gyro_integrated_yaw(x.imu, rp)])
-            rows.append(_rmse_deg(est, x.euler))
-        rmse["accel"] = np.stack(rows)
+            rows.append(metrics.rmse(est, x.euler))
+        rmse["accel"] = np.degrees(rows)
     out = []
     for name in chunk.estimators:
         for i, seed in enumerate(chunk.seeds):

@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from shipekf import EkfConfig, ImuData, Scenario, run_ekf, simulate
+from shipekf import EkfConfig, Scenario, run_ekf, simulate
 from shipekf.batch import ekf_batch_metrics, run_ekf_batch
 from shipekf.conventions import G
 from shipekf.ekf import adaptive_r_scale
@@ -68,11 +68,11 @@ def rigid_metrics():
     s = Scenario.paper().replace(**RIGID)
     sims = [simulate(s, k) for k in range(3)]
     args = ([x.imu for x in sims], np.stack([x.euler for x in sims]), np.stack([x.gyro_bias for x in sims]))
-    return {c: ekf_batch_metrics(*args, s.ekf.replace(adaptive_r=c)) for c in (0.0, 1e4)}, args, s
+    return {c: ekf_batch_metrics(*args, s.ekf.replace(adaptive_r=c)) for c in (0.0, 1e4)}
 
 
 def test_smoothed_adaptive_r_helps_under_ship_accelerations(rigid_metrics):
-    m, _, _ = rigid_metrics
+    m = rigid_metrics
     base, adapt = m[0.0], m[1e4]
     assert base.rmse[:, 0].mean() > 0.5 * np.pi / 180           # the rigid-body accelerations hurt
     assert adapt.rmse[:, 0].mean() < 0.85 * base.rmse[:, 0].mean()

@@ -87,10 +87,6 @@ def _parse(page: Path) -> _PageParser:
 # the other ``book`` tests; ``book_html`` is its HTML folder.
 
 
-def _pages(html: Path) -> list[Path]:
-    return sorted(p for p in html.rglob("*.html") if "_static" not in p.parts)
-
-
 def test_build_succeeds(book_html: Path):
     assert book_html.is_dir()
 
@@ -108,20 +104,20 @@ def test_notebook_page_has_no_error_output(book_html: Path, name: str):
     assert not found, f"{page.name} shows error output: {found}"
 
 
-def test_mathjax_is_not_loaded_from_a_cdn(book_html: Path):
+def test_mathjax_is_not_loaded_from_a_cdn(book_html: Path, book_build):
     cdn = re.compile(r"cdn\.jsdelivr|cdnjs", re.IGNORECASE)
     offenders = []
-    for page in _pages(book_html):
+    for page in book_build.pages():
         for url in _parse(page).urls:
             if cdn.search(url) and "mathjax" in url.lower():
                 offenders.append(f"{page.relative_to(book_html)}: {url}")
     assert not offenders, "MathJax loaded from a CDN:\n" + "\n".join(offenders)
 
 
-def test_mathjax_is_bundled(book_html: Path):
+def test_mathjax_is_bundled(book_html: Path, book_build):
     assert (book_html / "_static" / "mathjax" / "tex-chtml.js").is_file()
     # Sphinx adds the MathJax <script> only to pages that contain math.
-    math_pages = [p for p in _pages(book_html) if 'class="math' in p.read_text(encoding="utf-8")]
+    math_pages = [p for p in book_build.pages() if 'class="math' in p.read_text(encoding="utf-8")]
     assert math_pages, "no page of the book contains math"
     for page in math_pages:
         urls = _parse(page).urls
@@ -130,9 +126,9 @@ def test_mathjax_is_bundled(book_html: Path):
         )
 
 
-def test_relative_images_exist(book_html: Path):
+def test_relative_images_exist(book_html: Path, book_build):
     missing = []
-    for page in _pages(book_html):
+    for page in book_build.pages():
         for src in _parse(page).img_srcs:
             parts = urlsplit(src)
             if parts.scheme or parts.netloc or src.startswith("data:"):

@@ -359,9 +359,8 @@ def test_every_image_loads(reports):
 
 
 def _static_ids(path: Path) -> set[str]:
-    ids = set(re.findall(r"""\sid=["']([^"']+)["']""", path.read_text(encoding="utf-8", errors="replace")))
-    return ids | set(re.findall(r"""<a\s[^>]*name=["']([^"']+)["']""", path.read_text(encoding="utf-8",
-                                                                                        errors="replace")))
+    text = path.read_text(encoding="utf-8", errors="replace")
+    return set(re.findall(r"""\sid=["']([^"']+)["']""", text)) | set(re.findall(r"""<a\s[^>]*name=["']([^"']+)["']""", text))
 
 
 def test_every_internal_link_resolves(reports, book_build):

@@ -1,4 +1,5 @@
 """The command line: good runs, and a table of bad input (exit 2, one line, nothing written)."""
+import re
 import subprocess
 import sys
 
@@ -88,7 +89,7 @@ def test_bad_input_exits_2_with_one_line(tmp_path, capsys, args, message):
     lines = err.strip().splitlines()
     assert len(lines) == 1, err
     assert lines[0].startswith("shipekf: error:")
-    assert __import__("re").search(message, lines[0]), lines[0]
+    assert re.search(message, lines[0]), lines[0]
     assert "Traceback" not in err
     assert sorted(p.name for p in tmp_path.iterdir()) == before  # nothing written
 

@@ -11,7 +11,6 @@ from shipekf.imu_data import ImuData
 from shipekf.measurements import (accel_angles, gyro_integrated_yaw, lowpass, lowpass_delay)
 from shipekf.metrics import rmse
 
-DEG = np.pi / 180.0
 G = 9.80665
 ZERO_SENSOR = se.SensorSpec(gyro_noise_density=0.0, gyro_bias_stability=0.0, gyro_turn_on_bias=0.0,
                             accel_noise_density=0.0, accel_bias=0.0)

@@ -1,6 +1,5 @@
 """shipekf.io: Xsens MT Manager exports (synthetic fixtures) and BROAD trials."""
 import math
-import warnings
 from pathlib import Path
 
 import numpy as np

@@ -4,7 +4,7 @@ import math
 import numpy as np
 import pytest
 
-from shipekf import EkfConfig, ImuData, Scenario, SensorSpec, run_ekf, simulate, tuning
+from shipekf import EkfConfig, Scenario, SensorSpec, run_ekf, simulate, tuning
 from shipekf.batch import run_ekf_batch
 from shipekf.conventions import rotation_matrix, wrap_angle
 from shipekf.magnetometer import (MTI300_MAG_NOISE_UT, earth_field, mag_yaw_r_std, measure_mag,

@@ -8,8 +8,6 @@ from shipekf import ImuData, Scenario, simulate
 from shipekf.conventions import G, quat_from_euler
 from shipekf.peers import PeerEstimate, run_all, run_madgwick, run_mahony, run_vqf
 
-DEG = math.pi / 180
-
 
 def _static(roll_deg, pitch_deg, n=3000, fs=100.0, bias=(0.0, 0.0, 0.0), seed=0):
     r, p = math.radians(roll_deg), math.radians(pitch_deg)
