@@ -25,9 +25,11 @@ book: venv
 		bash scripts/build_book.sh
 
 test: venv
+	$(VENV)/bin/lint-imports
 	MPLBACKEND=Agg $(VENV)/bin/python -m pytest -q
 
 test-fast: venv
+	$(VENV)/bin/lint-imports
 	MPLBACKEND=Agg $(VENV)/bin/python -m pytest -q -m "not book and not slow"
 
 bench: venv

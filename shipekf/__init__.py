@@ -1,24 +1,45 @@
 """shipekf: the EKF ship-attitude paper of Nguyen Ha Giang (IJSTATE 2026), executable.
 
-Public API
-----------
-Scenario, simulate, Simulation, ImuData and the modules ``waves``, ``ship``, ``sensor``,
-``conventions``, ``tuning``.  SI units and radians throughout; degrees only in plots and
-column names that say so.
+The package is built in layers; each imports only from the layers below it (checked by
+import-linter in ``make test``):
+
+=====================  ===============================================================
+``shipekf.cli``        the ``shipekf`` command line (and ``shipekf.bench``, ``make bench``)
+``shipekf.book``       notebook set-up and glue, the figures, book variants, the runner
+``shipekf.study``      scenarios, simulation runs, metrics, consistency tests, tuning on
+                       training seeds, sweeps, scores against recorded references
+``shipekf.filters``    the paper's EKF (filterpy), the batched EKF, the complementary
+``shipekf.logs``       filter, peer filters, kinematics, measurement functions, configs;
+                       readers of recorded logs (BROAD, Xsens)
+``shipekf.sea``        wave spectra and synthesis, the Beaufort scale, ship response;
+``shipekf.sensors``    the IMU and magnetometer models, the datasheet, ``ImuData``
+``shipekf.core``       frames and rotations, validation, atomic file output
+=====================  ===============================================================
+
+The filters never import ``shipekf.sea``: a filter knows the IMU samples, the datasheet and
+the mounting, never the sea state.  SI units and radians throughout; degrees only in plots
+and in column names that say so.  The names below are the user-facing API.
 """
-from .complementary import run_complementary
-from .ekf import AttitudeEKF, run_ekf
-from .estimate import Estimate
-from .imu_data import ImuData
-from .scenario import Scenario
-from .sensor import SensorSpec
-from .ship import ShipResponse
-from .simulate import Simulation, simulate
-from .tuning import CfConfig, EkfConfig
-from .waves import SeaState
+from shipekf.filters.batch import run_ekf_batch
+from shipekf.filters.complementary import run_complementary
+from shipekf.filters.config import CfConfig, EkfConfig
+from shipekf.filters.ekf import AttitudeEKF, run_ekf
+from shipekf.filters.estimate import Estimate
+from shipekf.filters.measurements import accel_angles
+from shipekf.logs.broad import Recording, read_broad
+from shipekf.logs.read import read_log
+from shipekf.logs.xsens import read_xsens
+from shipekf.sea.ship import ShipResponse
+from shipekf.sea.waves import SeaState
+from shipekf.sensors.imu import SensorSpec
+from shipekf.sensors.imu_data import ImuData
+from shipekf.study.scenario import Scenario
+from shipekf.study.simulation import Simulation, simulate
 
 __version__ = "0.1.0"
+"""The package version: the one place it is written (``pyproject.toml`` reads it from here)."""
 
 __all__ = ["Scenario", "SeaState", "ShipResponse", "SensorSpec", "EkfConfig", "CfConfig",
-           "ImuData", "Simulation", "simulate", "Estimate", "AttitudeEKF", "run_ekf",
-           "run_complementary", "__version__"]
+           "ImuData", "Simulation", "simulate", "Estimate", "AttitudeEKF", "run_ekf", "run_ekf_batch",
+           "run_complementary", "accel_angles", "read_broad", "read_xsens", "read_log", "Recording",
+           "__version__"]

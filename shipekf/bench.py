@@ -5,8 +5,8 @@ here, one after the other, so they say more than the absolute figures.  Nothing 
 
 * Throughput of the EKF in filter-steps per second (one step = one predict + update of one run):
   the filterpy loop (:func:`shipekf.run_ekf`, a few runs one after the other) against the
-  batched filter (:func:`shipekf.batch.ekf_batch_metrics` and
-  :func:`shipekf.batch.run_ekf_batch` on B runs at once), their ratio and the cost per
+  batched filter (:func:`shipekf.filters.batch.ekf_batch_metrics` and
+  :func:`shipekf.filters.batch.run_ekf_batch` on B runs at once), their ratio and the cost per
   filter-step in microseconds.
 * The same two throughputs for the whole machine: two processes at once, each with its own
   runs, as ``shipekf sweep`` uses the cores.
@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .consistency import simulate_batch
+from shipekf.study.simulation import simulate_batch
 
 REPO = Path(__file__).resolve().parent.parent
 
@@ -49,9 +49,9 @@ def throughput(n_loop: int, batch: int, duration: float, repeat: int = 1) -> dic
     keeping the fastest.  The batched times include stacking the inputs and the
     measurements, as the loop's include its own.
     """
-    from .batch import ekf_batch_metrics, run_ekf_batch
-    from .ekf import run_ekf
-    from .scenario import Scenario
+    from shipekf.filters.batch import ekf_batch_metrics, run_ekf_batch
+    from shipekf.filters.ekf import run_ekf
+    from shipekf.study.scenario import Scenario
 
     sc = Scenario.paper().replace(duration=duration)
     steps = sc.n_samples - 1
@@ -81,9 +81,9 @@ def _timed_worker(kind: str, seeds, duration: float, repeat: int, barrier, resul
 
 
 def _time_passes(kind, seeds, duration, repeat, barrier, results) -> None:
-    from .batch import run_ekf_batch
-    from .ekf import run_ekf
-    from .scenario import Scenario
+    from shipekf.filters.batch import run_ekf_batch
+    from shipekf.filters.ekf import run_ekf
+    from shipekf.study.scenario import Scenario
 
     sc = Scenario.paper().replace(duration=duration)
     imus, _, _ = simulate_batch(sc, seeds)
@@ -107,11 +107,11 @@ def two_processes(n_loop: int, batch: int, duration: float, workers: int = 2, re
     Each process runs its own ``n_loop`` filterpy runs, or its own ``batch`` runs through
     :func:`run_ekf_batch`, started together (a barrier); the rate is all their steps over
     the slowest one's time, best of ``repeat`` passes.  This is how
-    :func:`shipekf.sweep.run_sweep` uses the cores.
+    :func:`shipekf.study.sweep.run_sweep` uses the cores.
     """
     import multiprocessing
 
-    from .scenario import Scenario
+    from shipekf.study.scenario import Scenario
 
     steps = Scenario.paper().replace(duration=duration).n_samples - 1
     ctx = multiprocessing.get_context("spawn")
@@ -136,25 +136,21 @@ def two_processes(n_loop: int, batch: int, duration: float, workers: int = 2, re
 
 def single_run(duration: float, repeat: int = 3) -> dict:
     """Wall time (s) of one run of each estimator and of the simulation, paper scenario."""
-    from .batch import run_ekf_batch
-    from .complementary import run_complementary
-    from .ekf import run_ekf
-    from .measurements import accel_angles, gyro_integrated_yaw
-    from .scenario import Scenario
-    from .simulate import simulate
+    from shipekf.filters.batch import run_ekf_batch
+    from shipekf.filters.complementary import run_complementary
+    from shipekf.filters.ekf import run_ekf
+    from shipekf.filters.measurements import angle_measurements
+    from shipekf.study.scenario import Scenario
+    from shipekf.study.simulation import simulate
 
     sc = Scenario.paper().replace(duration=duration)
     imu = simulate(sc, 0).imu
     lp = sc.ekf
 
-    def accel():
-        rp = accel_angles(imu.accel, imu.fs, lp.lowpass_hz, lp.lowpass_order)
-        return gyro_integrated_yaw(imu, rp)
-
     return {"simulate": _best(lambda: simulate(sc, 1), repeat),
             "EKF (filterpy loop)": _best(lambda: run_ekf(imu, sc.ekf), repeat),
             "complementary filter": _best(lambda: run_complementary(imu, sc.cf), repeat),
-            "accelerometer angles": _best(accel, repeat),
+            "accelerometer angles": _best(lambda: angle_measurements(imu, lp.lowpass_hz, lp.lowpass_order), repeat),
             "batched EKF, B = 1": _best(lambda: run_ekf_batch([imu], sc.ekf, store="full"), repeat)}
 
 

@@ -10,7 +10,8 @@ import argparse
 import sys
 from pathlib import Path
 
-from .scenario import Scenario
+from shipekf.filters.estimate import Estimate
+from shipekf.study.scenario import Scenario
 
 EXIT_USAGE = 2
 
@@ -25,14 +26,17 @@ class _Parser(argparse.ArgumentParser):
 
 
 def _beaufort(text: str):
-    """``N`` or an inclusive range ``A-B`` of Beaufort numbers (0-12)."""
+    """``N`` or an inclusive range ``A-B`` of Beaufort numbers (each checked by
+    :func:`shipekf.sea.beaufort.check_beaufort`)."""
+    from shipekf.sea.beaufort import check_beaufort
+
     parts = text.split("-")
+    if len(parts) not in (1, 2):
+        raise argparse.ArgumentTypeError(f"--beaufort {text!r} must be an integer 0-12 or a range A-B")
     try:
-        nums = [int(p) for p in parts]
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"--beaufort {text!r} must be an integer 0-12 or a range A-B") from None
-    if len(nums) not in (1, 2) or any(not 0 <= n <= 12 for n in nums):
-        raise argparse.ArgumentTypeError(f"--beaufort {text!r} is out of range; allowed: 0-12 or A-B within 0-12")
+        nums = [check_beaufort(p, from_text=True) for p in parts]
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"--beaufort {text!r}: {exc}") from None
     if len(nums) == 2 and nums[0] > nums[1]:
         raise argparse.ArgumentTypeError(f"--beaufort {text!r} is an inverted range; write {nums[1]}-{nums[0]}")
     return list(range(nums[0], nums[-1] + 1))
@@ -87,14 +91,13 @@ def scenario_from_args(args) -> Scenario:
     if args.beaufort is not None:
         if len(args.beaufort) != 1:
             raise UsageError(f"--beaufort takes one number here, got a range of {len(args.beaufort)}")
-        beaufort = args.beaufort[0]
-        s = s.replace(sea=Scenario.from_beaufort(beaufort).sea, name=f"beaufort{beaufort}")
+        s = s.at_beaufort(args.beaufort[0])
     return _with_overrides(s, args)
 
 
 def _cmd_simulate(args) -> int:
-    from .io_utils import atomic_path
-    from .simulate import simulate
+    from shipekf.core.files import atomic_path
+    from shipekf.study.simulation import simulate
     sim = simulate(scenario_from_args(args), args.seed)
     with atomic_path(args.output) as tmp:
         sim.to_frame().to_csv(tmp, index=False, float_format="%.10g")
@@ -103,7 +106,7 @@ def _cmd_simulate(args) -> int:
 
 
 def _cmd_run(args) -> int:
-    from .runner import run_notebook
+    from shipekf.book.runner import run_notebook
     nb = Path(args.notebook)
     if not nb.is_file():
         raise UsageError(f"notebook {str(nb)!r} does not exist")
@@ -114,12 +117,12 @@ def _cmd_run(args) -> int:
 
 
 def _cmd_sweep(args) -> int:
-    from .sweep import run_sweep
+    from shipekf.study.sweep import run_sweep
     beauforts = args.beaufort if args.beaufort is not None else [6]
     base = _with_overrides(_file_scenario(args), args)
     table = run_sweep(base, beauforts, n_seeds=args.seeds, first_seed=args.first_seed,
                       workers=args.workers, dask_address=args.dask, progress=not args.quiet)
-    from .io_utils import atomic_path
+    from shipekf.core.files import atomic_path
     with atomic_path(args.output) as tmp:
         table.to_csv(tmp, index=False, float_format="%.8g")
     print(f"wrote {len(table)} rows to {args.output}")
@@ -127,10 +130,68 @@ def _cmd_sweep(args) -> int:
 
 
 def _cmd_filter(args) -> int:
-    from .recorded import filter_log
     filter_log(args.log, args.output, plot=args.plot)
     print(f"wrote estimates to {args.output}")
     return 0
+
+
+PLOT_FORMATS = (".png", ".pdf", ".svg")
+
+
+def filter_log(log, output, plot=None) -> Estimate:
+    """``shipekf filter LOG -o OUT.csv [--plot OUT.png]``: the EKF on a recorded log.
+
+    The log is read by :func:`shipekf.logs.read.read_log` and filtered by
+    :func:`shipekf.run_ekf` with **no** configuration, so the defaults follow the data
+    (:func:`shipekf.filters.ekf.default_config`: the accelerometer low-pass at
+    min(5 Hz, 0.4 fs); BROAD is sampled at 285.7 Hz).
+
+    Parameters
+    ----------
+    log : path
+        A BROAD trial (``.mat``, ``.npz``) or an Xsens MT Manager export (text).
+    output : path
+        CSV written atomically: ``t_s``, ``roll_rad``, ``pitch_rad``, ``yaw_rad``,
+        ``bias_p_rad_s``.., the standard deviations ``roll_std_rad``..
+        ``bias_r_std_rad_s`` and ``singular`` (1 where pitch was near +-90 deg).
+    plot : path, optional
+        Also save :func:`shipekf.book.plots.recorded_estimate_figure` (``.png``, ``.pdf`` or
+        ``.svg``), atomically.
+
+    Returns
+    -------
+    Estimate
+
+    Raises
+    ------
+    ValueError
+        For a missing or malformed log, or a bad output path (before any work is done).
+    """
+    from shipekf.core.files import atomic_path, check_output
+    from shipekf.filters.ekf import run_ekf
+    from shipekf.logs.read import read_log
+
+    output = check_output(output)
+    if plot is not None:
+        plot = Path(plot)
+        if plot.suffix.lower() not in PLOT_FORMATS:
+            raise ValueError(f"--plot {str(plot)!r}: allowed formats {', '.join(PLOT_FORMATS)}")
+        if not plot.parent.is_dir():
+            raise ValueError(f"plot folder {str(plot.parent)!r} does not exist")
+    imu, _ = read_log(log)
+    est = run_ekf(imu)
+    df = est.to_frame()
+    df["singular"] = est.singular.astype(int)
+    with atomic_path(output) as tmp:
+        df.to_csv(tmp, index=False, float_format="%.10g")
+    if plot is not None:
+        from shipekf.book import plots
+
+        fig = plots.recorded_estimate_figure(est, title=Path(log).name)
+        with atomic_path(plot) as tmp:
+            fig.savefig(tmp, format=plot.suffix.lower().lstrip("."))
+        plots.close_all()
+    return est
 
 
 def build_parser() -> argparse.ArgumentParser:

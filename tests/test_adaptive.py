@@ -3,9 +3,9 @@ import numpy as np
 import pytest
 
 from shipekf import EkfConfig, Scenario, run_ekf, simulate
-from shipekf.batch import ekf_batch_metrics, run_ekf_batch
-from shipekf.conventions import G
-from shipekf.ekf import adaptive_r_scale
+from shipekf.core.conventions import G
+from shipekf.filters.batch import ekf_batch_metrics, run_ekf_batch
+from shipekf.filters.ekf import adaptive_r_scale
 
 RIGID = {"ship.model": "rao", "sensor.accel_model": "rigid-body", "sensor.lever_arm": (0.0, 0.0, 10.0)}
 

@@ -1,20 +1,20 @@
-"""The batched EKF (shipekf.batch) against the filterpy loop (shipekf.run_ekf), run by run."""
+"""The batched EKF (shipekf.filters.batch) against the filterpy loop (shipekf.run_ekf), run by run."""
 import warnings
 
 import numpy as np
 import pytest
 
 from shipekf import ImuData, Scenario, run_ekf, simulate
-from shipekf.batch import ekf_batch_metrics, run_ekf_batch
-from shipekf.conventions import wrap_angle
-from shipekf.metrics import rmse
+from shipekf.core.conventions import wrap_angle
+from shipekf.filters.batch import ekf_batch_metrics, run_ekf_batch
+from shipekf.study.metrics import rmse
 
 DURATION = 12.0
 SEEDS = (0, 1, 2)
 
 
 def _sims(beaufort, seeds=SEEDS, duration=DURATION):
-    sc = Scenario.from_beaufort(beaufort).replace(duration=duration)
+    sc = Scenario.paper().at_beaufort(beaufort).replace(duration=duration)
     return sc, [simulate(sc, s) for s in seeds]
 
 
@@ -97,7 +97,7 @@ def test_batch_metrics_nees_nis_equal_a_direct_computation():
 def test_results_do_not_depend_on_the_block_size(monkeypatch, yaw_source):
     """Inputs and outputs are made in blocks of samples (batch._Inputs, batch._Blocked);
     blocks of 16 samples give bit for bit what one block for the whole record gives."""
-    from shipekf import batch
+    from shipekf.filters import batch
 
     mag = {"sensor.mag_model": "earth"} if yaw_source == "magnetometer" else {}
     sc = Scenario.paper().replace(duration=10.0, **mag)
@@ -136,7 +136,7 @@ def _spd(rng, b, n=6):
 
 
 def test_kernel_packing_and_quadratic_forms():
-    from shipekf import batch_kernel as k
+    from shipekf.filters import batch_kernel as k
 
     rng = np.random.default_rng(3)
     P = _spd(rng, 5)
@@ -155,7 +155,7 @@ def test_kernel_packing_and_quadratic_forms():
 @pytest.mark.parametrize("m", [2, 3])
 def test_kernel_update_is_the_kalman_update(m):
     """x + K y and P - K S K^T (= the Joseph form) with K = P H^T S^-1, and y^T S^-1 y."""
-    from shipekf import batch_kernel as k
+    from shipekf.filters import batch_kernel as k
 
     rng = np.random.default_rng(4)
     b = 4
@@ -176,7 +176,7 @@ def test_kernel_update_is_the_kalman_update(m):
 
 
 def test_streamed_lowpass_equals_one_call():
-    from shipekf.measurements import LowpassStream, lowpass
+    from shipekf.filters.measurements import LowpassStream, lowpass
 
     x = np.random.default_rng(5).normal(size=(257, 3, 4))
     lp = LowpassStream(50.0, 5.0, 4)
@@ -195,7 +195,7 @@ def test_imu_intervals_are_computed_once_and_read_only():
 
 
 def test_half_angle_sincos_matches_numpy():
-    from shipekf.batch_kernel import sincos
+    from shipekf.filters.batch_kernel import sincos
 
     x = np.concatenate([np.random.default_rng(6).uniform(-np.pi, np.pi, 10**6),
                         [np.pi, -np.pi, 0.0, np.pi / 2, -np.pi / 2, 1e-300, np.nextafter(np.pi, 0)]])
@@ -222,7 +222,7 @@ def test_readings_with_no_lateral_or_vertical_force_agree():
 
 def test_shared_times_give_the_same_bits_as_per_run_intervals(monkeypatch):
     """Runs with equal times take dt as one number per step (batch._Inputs.shared_t)."""
-    from shipekf import batch
+    from shipekf.filters import batch
 
     sc = Scenario.paper().replace(duration=8.0)
     imus = [simulate(sc, s).imu for s in (0, 1, 2)]
@@ -244,8 +244,8 @@ def test_batch_filter_object_steps_like_the_filterpy_object():
     """BatchEKF's public predict/update (batch-first arrays) against AttitudeEKF, step by step,
     with each run's own dt and an explicit R on some steps; x, P, y and S stay copies."""
     from shipekf import EkfConfig
-    from shipekf.batch import BatchEKF
-    from shipekf.ekf import AttitudeEKF
+    from shipekf.filters.batch import BatchEKF
+    from shipekf.filters.ekf import AttitudeEKF
 
     rng = np.random.default_rng(7)
     cfg = EkfConfig()

@@ -14,7 +14,6 @@ from pathlib import Path
 import nbformat
 import pytest
 import yaml
-
 from conftest import build_env
 
 pytestmark = pytest.mark.book

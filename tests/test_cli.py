@@ -22,7 +22,7 @@ def test_simulate_writes_csv_equal_to_api(tmp_path, capsys):
     code, _, err = run(["simulate", "--beaufort", "8", "--seed", "3", "--duration", "20", "-o", str(out)], capsys)
     assert code == 0, err
     df = pd.read_csv(out)
-    sim = simulate(Scenario.from_beaufort(8).replace(duration=20.0), 3)
+    sim = simulate(Scenario.paper().at_beaufort(8).replace(duration=20.0), 3)
     assert len(df) == 1000
     np.testing.assert_allclose(df["roll_rad"], sim.euler[:, 0], rtol=1e-9, atol=1e-12)
     np.testing.assert_allclose(df["gyro_z_rad_s"], sim.imu.gyro[:, 2], rtol=1e-9, atol=1e-12)
@@ -50,7 +50,7 @@ BAD = [
     ([], "required"),
     (["simulate", "--beaufort", "13"], "out of range"),
     (["simulate", "--beaufort", "-1"], "--beaufort"),
-    (["simulate", "--beaufort", "x"], "must be an integer"),
+    (["simulate", "--beaufort", "x"], "not an integer"),
     (["simulate", "--beaufort", "2-5"], "one number"),
     (["simulate", "--duration", "0"], "positive"),
     (["simulate", "--duration", "-5"], "--duration"),
@@ -116,7 +116,7 @@ def test_run_executes_a_notebook_with_the_scenario_as_data(tmp_path, capsys, rep
     assert len(injected) == 1
     src = "".join(injected[0]["source"])
     assert "seed = 4" in src and "waves-b8.ipynb.scenario.toml" in src
-    assert Scenario.load(str(out) + ".scenario.toml").sea == Scenario.from_beaufort(8).sea
+    assert Scenario.load(str(out) + ".scenario.toml").sea == Scenario.paper().at_beaufort(8).sea
     glued = {}
     for c in nb["cells"]:
         for o in c.get("outputs", []):
@@ -124,4 +124,4 @@ def test_run_executes_a_notebook_with_the_scenario_as_data(tmp_path, capsys, rep
             if name:
                 glued[name] = o["data"]
     hs = float(next(iter(glued["waves_hs"].values())))
-    assert hs == pytest.approx(Scenario.from_beaufort(8).sea.Hs, rel=1e-9)
+    assert hs == pytest.approx(Scenario.paper().at_beaufort(8).sea.Hs, rel=1e-9)

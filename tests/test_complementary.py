@@ -3,8 +3,10 @@ import numpy as np
 import pytest
 
 import shipekf as se
-from shipekf.complementary import run_complementary, tune_cf_tau
-from shipekf.imu_data import ImuData
+from shipekf.core.conventions import specific_force
+from shipekf.filters.complementary import run_complementary
+from shipekf.sensors.imu_data import ImuData
+from shipekf.study.tuning import tune_cf_tau
 
 G = 9.80665
 
@@ -12,7 +14,7 @@ G = 9.80665
 def static_imu(euler, gyro, n=3000, fs=50.0, first_level=False):
     """A motionless sensor at ``euler`` (rad) reading ``gyro`` (rad/s); optionally the
     first accelerometer sample reads level, to start the filter wrong."""
-    f = se.conventions.specific_force(np.asarray(euler, dtype=float))
+    f = specific_force(np.asarray(euler, dtype=float))
     acc = np.tile(f, (n, 1))
     if first_level:
         acc[0] = [0.0, 0.0, G]

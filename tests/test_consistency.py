@@ -1,11 +1,13 @@
-"""Chi-square consistency tests (shipekf.consistency) and the proposed tuning."""
+"""Chi-square consistency tests (shipekf.study.consistency) and the proposed tuning."""
 import numpy as np
 import pytest
 from scipy import stats
 
 from shipekf import Scenario
-from shipekf import consistency as C
-from shipekf.batch import BatchMetrics
+from shipekf.filters.batch import BatchMetrics
+from shipekf.study import consistency as C
+from shipekf.study import tuning as T
+from shipekf.study.simulation import simulate_batch
 
 
 def _metrics(nees_t, att_t, nis_t, m=3):
@@ -61,21 +63,21 @@ def test_a_consistent_linear_filter_passes():
 
 def test_proposed_config():
     sc = Scenario.paper()
-    cfg = C.proposed_ekf_config(sc, r_scale=0.5)
+    cfg = T.proposed_ekf_config(sc, r_scale=0.5)
     assert cfg.yaw_source == "none"
     assert cfg.q_psd[:3] == pytest.approx((sc.sensor.gyro_noise_density**2,) * 3)
     assert cfg.q_psd[3:] == pytest.approx(sc.ekf.q_psd[3:])
     assert cfg.p0_std[3:] == pytest.approx((sc.sensor.gyro_turn_on_bias,) * 3)
     assert cfg.r_std[:2] == pytest.approx(tuple(0.5 * np.asarray(sc.ekf.r_std[:2])), rel=1e-9)
     with pytest.raises(ValueError):
-        C.proposed_ekf_config(sc, r_scale=0.0)
+        T.proposed_ekf_config(sc, r_scale=0.0)
 
 
 def test_paper_filter_is_pessimistic_in_roll_pitch_and_proposed_is_closer():
     sc = Scenario.paper().replace(duration=30.0)
-    data = C.simulate_batch(sc, range(6))
-    paper = C.consistency_tests(C.batch_metrics(sc, range(6), data=data))
-    prop = C.consistency_tests(C.batch_metrics(sc, range(6), C.proposed_ekf_config(sc), data=data))
+    data = simulate_batch(sc, range(6))
+    paper = C.consistency_tests(T.batch_metrics(sc, range(6), data=data))
+    prop = C.consistency_tests(T.batch_metrics(sc, range(6), T.proposed_ekf_config(sc), data=data))
     assert paper["nees_att"]["ratio"] < 0.5
     assert paper["nees"]["ratio"] > 5.0
     assert abs(np.log(prop["nees_att"]["ratio"])) < abs(np.log(paper["nees_att"]["ratio"]))
@@ -85,9 +87,9 @@ def test_paper_filter_is_pessimistic_in_roll_pitch_and_proposed_is_closer():
 
 def test_calibrate_r_scale_brackets_and_interpolates():
     sc = Scenario.paper().replace(duration=20.0)
-    scale, grid = C.calibrate_r_scale(sc, seeds=range(1000, 1004), scales=(0.1, 0.3, 3.0))
+    scale, grid = T.calibrate_r_scale(sc, seeds=range(1000, 1004), scales=(0.1, 0.3, 3.0))
     assert list(grid.columns) == ["r_scale", "nees_att", "rmse_roll_deg", "rmse_pitch_deg"]
     assert grid["nees_att"].is_monotonic_decreasing
     assert 0.1 < scale < 3.0
     with pytest.raises(ValueError):
-        C.calibrate_r_scale(sc, seeds=range(2), scales=(0.5, 0.4))
+        T.calibrate_r_scale(sc, seeds=range(2), scales=(0.5, 0.4))

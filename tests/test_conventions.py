@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from shipekf import conventions as cv
+from shipekf.core import conventions as cv
 
 
 @pytest.fixture

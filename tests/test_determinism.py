@@ -19,7 +19,6 @@ import sys
 from pathlib import Path
 
 import pytest
-
 from conftest import build_env, source_digest
 
 _EXECUTE = r"""
@@ -107,7 +106,8 @@ def test_glued_values_are_identical_in_a_second_execution(book_build, reexecuted
 _DIGESTS = r"""
 import hashlib, json, sys
 import numpy as np
-from shipekf import Scenario, simulate
+from shipekf import Scenario
+from shipekf import simulate
 
 def digest(sim):
     h = hashlib.sha256()
@@ -121,7 +121,7 @@ def digest(sim):
 
 CASES = {
     "paper-seed-3": (Scenario.paper(), 3),
-    "beaufort-9-seed-0": (Scenario.from_beaufort(9).replace(duration=120.0), 0),
+    "beaufort-9-seed-0": (Scenario.paper().at_beaufort(9).replace(duration=120.0), 0),
     "rao-speed-rigid-body": (Scenario.paper().replace(**{"ship.model": "rao", "ship.speed": 6.0,
         "sensor.accel_model": "rigid-body", "sensor.lever_arm": (10.0, -2.0, 15.0), "duration": 60.0}), 11),
 }

@@ -3,13 +3,16 @@ import numpy as np
 import pytest
 
 import shipekf as se
-from shipekf import tuning
-from shipekf.complementary import run_complementary
-from shipekf.ekf import AttitudeEKF, run_ekf
-from shipekf.estimate import Estimate
-from shipekf.imu_data import ImuData
-from shipekf.measurements import (accel_angles, gyro_integrated_yaw, lowpass, lowpass_delay)
-from shipekf.metrics import rmse
+from shipekf.core.conventions import specific_force
+from shipekf.filters import config
+from shipekf.filters.complementary import run_complementary
+from shipekf.filters.ekf import AttitudeEKF, run_ekf
+from shipekf.filters.estimate import Estimate
+from shipekf.filters.kinematics import jacobian
+from shipekf.filters.measurements import accel_angles, gyro_integrated_yaw, lowpass, lowpass_delay
+from shipekf.sensors.imu_data import ImuData
+from shipekf.study import noise_model
+from shipekf.study.metrics import rmse
 
 G = 9.80665
 ZERO_SENSOR = se.SensorSpec(gyro_noise_density=0.0, gyro_bias_stability=0.0, gyro_turn_on_bias=0.0,
@@ -20,7 +23,7 @@ ZERO_SENSOR = se.SensorSpec(gyro_noise_density=0.0, gyro_bias_stability=0.0, gyr
 def paper_runs():
     """Seeds 0-2 of the paper scenario: (sim, ekf estimate) with the scenario's derived R."""
     sc = se.Scenario.paper()
-    cfg = tuning.ekf_config_for(sc)
+    cfg = noise_model.ekf_config_for(sc)
     out = []
     for seed in range(3):
         sim = se.simulate(sc, seed)
@@ -37,7 +40,7 @@ def test_accel_angles_at_rest_level_are_zero():
 
 def test_accel_angles_recover_a_static_tilt():
     euler = np.array([[0.3, -0.4, 1.2]])
-    f = se.conventions.specific_force(euler)
+    f = specific_force(euler)
     np.testing.assert_allclose(accel_angles(f), euler[:, :2], rtol=1e-12)
 
 
@@ -121,7 +124,7 @@ def _reference_step(x, P, u, dt, z, q_psd, r_std):
     f = np.array([p + (q * np.sin(phi) + r * np.cos(phi)) * np.tan(th),
                   q * np.cos(phi) - r * np.sin(phi),
                   (q * np.sin(phi) + r * np.cos(phi)) / np.cos(th), 0, 0, 0])
-    F = np.eye(6) + dt * se.kinematics.jacobian(x, u)
+    F = np.eye(6) + dt * jacobian(x, u)
     x_pred = x + dt * f
     P_pred = F @ P @ F.T + np.diag(q_psd) * dt
     H = np.eye(3, 6)
@@ -210,7 +213,7 @@ def test_noise_free_case_converges_to_truth():
     """
     sc = se.Scenario.paper().replace(sensor=ZERO_SENSOR)
     sim = se.simulate(sc, 3)
-    est = run_ekf(sim.imu, tuning.ekf_config_for(sc).replace(lowpass_hz=0.0))
+    est = run_ekf(sim.imu, noise_model.ekf_config_for(sc).replace(lowpass_hz=0.0))
     late = sim.t > 30.0
     err = np.degrees(est.euler[late, :2] - sim.euler[late, :2])
     rate_rms = np.degrees(sim.euler_rate[late, :2].std(axis=0))
@@ -240,8 +243,8 @@ def test_yaw_bias_is_not_estimated_with_gyro_integrated_yaw(paper_runs):
 
 @pytest.mark.parametrize("beaufort", [6, 8])
 def test_ekf_beats_accelerometer_and_complementary_filter(beaufort):
-    sc = se.Scenario.from_beaufort(beaufort)
-    cfg = tuning.ekf_config_for(sc)
+    sc = se.Scenario.paper().at_beaufort(beaufort)
+    cfg = noise_model.ekf_config_for(sc)
     for seed in range(3):
         sim = se.simulate(sc, seed)
         ekf = rmse(run_ekf(sim.imu, cfg).euler, sim.euler)[:2]
@@ -255,7 +258,7 @@ def test_ekf_beats_accelerometer_and_complementary_filter(beaufort):
 # ----------------------------------------------------------------------------- R derivation
 def test_accel_angle_sigma_predicts_the_accelerometer_rmse():
     sc = se.Scenario.paper()
-    predicted = tuning.accel_angle_sigma(sc)
+    predicted = noise_model.accel_angle_sigma(sc)
     measured = []
     for seed in range(1000, 1006):
         sim = se.simulate(sc, seed)
@@ -265,8 +268,8 @@ def test_accel_angle_sigma_predicts_the_accelerometer_rmse():
 
 
 def test_default_r_is_the_derived_value_of_the_paper_scenario():
-    r = np.degrees(tuning.accel_angle_r_std(se.Scenario.paper()))
-    np.testing.assert_allclose(r, tuning.PAPER_ACCEL_R_STD_DEG, atol=0.006)
+    r = np.degrees(noise_model.accel_angle_r_std(se.Scenario.paper()))
+    np.testing.assert_allclose(r, config.PAPER_ACCEL_R_STD_DEG, atol=0.006)
     assert se.Scenario.paper().ekf.r_std[:2] == pytest.approx(se.EkfConfig().r_std[:2], rel=2e-3)
     # rougher sea: faster motion and a narrower band, so a larger R
-    assert (tuning.accel_angle_r_std(se.Scenario.from_beaufort(8)) > 1.5 * np.radians(r)).all()
+    assert (noise_model.accel_angle_r_std(se.Scenario.paper().at_beaufort(8)) > 1.5 * np.radians(r)).all()

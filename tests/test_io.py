@@ -1,4 +1,4 @@
-"""shipekf.io: Xsens MT Manager exports (synthetic fixtures) and BROAD trials."""
+"""shipekf.logs.broad: Xsens MT Manager exports (synthetic fixtures) and BROAD trials."""
 import math
 from pathlib import Path
 
@@ -7,7 +7,8 @@ import pytest
 from scipy import io as sio
 
 from shipekf import ImuData
-from shipekf.io import (WRAP, Recording, XsensImu, read_broad, read_xsens, save_broad)
+from shipekf.logs.broad import Recording, read_broad, save_broad
+from shipekf.logs.xsens import WRAP, XsensImu, read_xsens
 
 REPO = Path(__file__).resolve().parent.parent
 DATA = REPO / "data" / "broad"

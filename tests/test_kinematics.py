@@ -2,9 +2,14 @@
 import numpy as np
 import pytest
 
-from shipekf import conventions as cv
-from shipekf.kinematics import (PAPER_JACOBIAN_ERRORS, euler_rates, jacobian, paper_jacobian,
-                                symbolic_jacobian)
+from shipekf.core import conventions as cv
+from shipekf.filters.kinematics import (
+    PAPER_JACOBIAN_ERRORS,
+    euler_rates,
+    jacobian,
+    paper_jacobian,
+    symbolic_jacobian,
+)
 
 
 def random_states(n, seed=0):

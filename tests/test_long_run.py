@@ -1,6 +1,6 @@
 """One hour in a Beaufort 9 sea: the EKF stays finite, consistent in form and bounded.
 
-``Scenario.from_beaufort(9).replace(duration=3600, fs=100)``, seed 0: 360 000 steps of the
+``Scenario.paper().at_beaufort(9).replace(duration=3600, fs=100)``, seed 0: 360 000 steps of the
 paper's EKF (:func:`shipekf.run_ekf`, filterpy's Joseph-form update) with P stored at every
 step.  Checked at every step: the state is finite and P is symmetric (to 1e-12 of its
 largest entry) and positive definite (smallest eigenvalue > 0).  Bounds, and why:
@@ -14,10 +14,10 @@ largest entry) and positive definite (smallest eigenvalue > 0).  Bounds, and why
   yaw "measurement" integrates the same raw gyro, so b_r is unobservable and the yaw drifts
   (notebook 05).
 
-The batched EKF (:func:`shipekf.batch.run_ekf_batch`, store="full") gets the same checks on
+The batched EKF (:func:`shipekf.filters.batch.run_ekf_batch`, store="full") gets the same checks on
 the same sea at 50 Hz, in a second process at the same time (2 cores: the wall time stays
 about that of ``run_ekf``).  Its covariance update is ``P - W W^T`` through the Cholesky
-factor of S (:mod:`shipekf.batch_kernel`), equal to the Joseph form in exact arithmetic; an
+factor of S (:mod:`shipekf.filters.batch_kernel`), equal to the Joseph form in exact arithmetic; an
 earlier form expanded as ``P - KC - (KC)^T + KSK^T`` cancelled to a non-positive yaw, then
 pitch, variance after ~40 minutes of this sea and the state diverged, which this test caught.
 """
@@ -48,10 +48,10 @@ def _summarise(fs: float, batched: bool) -> dict:
 
     Runs in a worker process; returns plain Python values (no 100 MB arrays)."""
     from shipekf import Scenario, run_ekf, simulate
-    from shipekf.batch import run_ekf_batch
-    from shipekf.conventions import wrap_angle
+    from shipekf.core.conventions import wrap_angle
+    from shipekf.filters.batch import run_ekf_batch
 
-    sc = Scenario.from_beaufort(BEAUFORT).replace(duration=DURATION, fs=fs)
+    sc = Scenario.paper().at_beaufort(BEAUFORT).replace(duration=DURATION, fs=fs)
     sim = simulate(sc, SEED)
     out = {"fs": fs, "batched": batched, "n": len(sim.t)}
     try:

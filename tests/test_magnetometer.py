@@ -4,11 +4,17 @@ import math
 import numpy as np
 import pytest
 
-from shipekf import EkfConfig, Scenario, SensorSpec, run_ekf, simulate, tuning
-from shipekf.batch import run_ekf_batch
-from shipekf.conventions import rotation_matrix, wrap_angle
-from shipekf.magnetometer import (MTI300_MAG_NOISE_UT, earth_field, mag_yaw_r_std, measure_mag,
-                                  tilt_compensated_yaw)
+from shipekf import EkfConfig, Scenario, SensorSpec, run_ekf, simulate
+from shipekf.core.conventions import rotation_matrix, wrap_angle
+from shipekf.filters.batch import run_ekf_batch
+from shipekf.filters.config import YAW_R_STD_DEG
+from shipekf.sensors.magnetometer import (
+    MTI300_MAG_NOISE_UT,
+    earth_field,
+    mag_yaw_r_std,
+    measure_mag,
+    tilt_compensated_yaw,
+)
 
 DEG = math.pi / 180
 
@@ -87,7 +93,7 @@ def test_scenario_derives_the_mag_r_and_declination_and_round_trips(tmp_path):
     s = mag_scenario(**{"sensor.mag_declination": 0.1})
     assert s.ekf.r_std[2] == pytest.approx(mag_yaw_r_std(s.sensor))
     assert s.ekf.mag_declination == 0.1 and s.r_is_derived
-    assert Scenario.paper().ekf.r_std[2] == pytest.approx(tuning.YAW_R_STD_DEG * DEG)
+    assert Scenario.paper().ekf.r_std[2] == pytest.approx(YAW_R_STD_DEG * DEG)
     p = s.save(tmp_path / "m.toml")
     assert Scenario.load(p) == s
 

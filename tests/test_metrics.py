@@ -3,8 +3,8 @@ import numpy as np
 import pytest
 
 import shipekf as se
-from shipekf.estimate import Estimate
-from shipekf.metrics import compare, error_psd, mean_ci, psd_slope_db_per_decade, rmse
+from shipekf.filters.estimate import Estimate
+from shipekf.study.metrics import compare, error_psd, mean_ci, psd_slope_db_per_decade, rmse
 
 
 def test_rmse_per_axis_wraps_yaw():

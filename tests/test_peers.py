@@ -1,12 +1,12 @@
-"""Peer filters (VQF, Madgwick, Mahony) through shipekf.peers: conventions, rates, accuracy."""
+"""Peer filters (VQF, Madgwick, Mahony) through shipekf.filters.peers: conventions, rates, accuracy."""
 import math
 
 import numpy as np
 import pytest
 
 from shipekf import ImuData, Scenario, simulate
-from shipekf.conventions import G, quat_from_euler
-from shipekf.peers import PeerEstimate, run_all, run_madgwick, run_mahony, run_vqf
+from shipekf.core.conventions import G, quat_from_euler
+from shipekf.filters.peers import PeerEstimate, run_all, run_madgwick, run_mahony, run_vqf
 
 
 def _static(roll_deg, pitch_deg, n=3000, fs=100.0, bias=(0.0, 0.0, 0.0), seed=0):

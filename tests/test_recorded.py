@@ -1,4 +1,4 @@
-"""shipekf.recorded: BROAD's error measures and `shipekf filter` on recorded logs."""
+"""shipekf.study.scores: BROAD's error measures and `shipekf filter` on recorded logs."""
 import math
 from pathlib import Path
 
@@ -7,11 +7,10 @@ import pandas as pd
 import pytest
 
 from shipekf import run_ekf
-from shipekf.cli import main
-from shipekf.conventions import quat_from_euler
-from shipekf.io import Recording, read_broad, save_broad
-from shipekf.recorded import (broad_scores, error_angles, filter_log, inclination_error, quat_conj,
-                              quat_mult, rmse_over)
+from shipekf.cli import filter_log, main
+from shipekf.core.conventions import quat_conj, quat_from_euler, quat_mult
+from shipekf.logs.broad import Recording, read_broad, save_broad
+from shipekf.study.scores import broad_scores, error_angles, inclination_error, rmse_over
 
 REPO = Path(__file__).resolve().parent.parent
 TRIAL_10 = REPO / "data" / "broad" / "10_undisturbed_slow_translation_A.npz"
@@ -85,7 +84,7 @@ def test_filter_log_on_an_xsens_export_writes_the_ekf_estimate(tmp_path):
     assert df["roll_rad"].iloc[-1] == pytest.approx(10 * DEG, abs=0.2 * DEG)
     assert df["pitch_rad"].iloc[-1] == pytest.approx(-5 * DEG, abs=0.2 * DEG)
     assert png.stat().st_size > 10_000 and png.read_bytes()[:4] == b"\x89PNG"
-    from shipekf.io import read_xsens
+    from shipekf.logs.xsens import read_xsens
     ref = run_ekf(read_xsens(log))                                   # no config: defaults from the data
     np.testing.assert_array_equal(est.euler, ref.euler)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["est.csv", "est.png", "rest.txt"]
@@ -137,8 +136,8 @@ def test_cli_filter_good_log(tmp_path, capsys):
 
 
 def test_batched_records_of_different_lengths_equal_single_runs():
-    from shipekf.io import shipped_broad
-    from shipekf.recorded import run_ekf_records
+    from shipekf.filters.batch import run_ekf_records
+    from shipekf.logs.broad import shipped_broad
     recs = shipped_broad()
     assert list(recs) == sorted(recs) and len(recs) == 4
     imus = [recs[name].imu.slice(1000, 1000 + n) for name, n in zip(sorted(recs)[:3], (1500, 900, 1200))]

@@ -14,11 +14,21 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from shipekf import (CfConfig, EkfConfig, ImuData, Scenario, SeaState, SensorSpec, ShipResponse,
-                     run_complementary, run_ekf, simulate)
-from shipekf import measurements
-from shipekf.batch import run_ekf_batch
+from shipekf import (
+    CfConfig,
+    EkfConfig,
+    ImuData,
+    Scenario,
+    SeaState,
+    SensorSpec,
+    ShipResponse,
+    run_complementary,
+    run_ekf,
+    simulate,
+)
 from shipekf.cli import main
+from shipekf.filters import measurements
+from shipekf.filters.batch import run_ekf_batch
 
 N = 200
 FS = 50.0
@@ -88,9 +98,9 @@ CASES = [
     _case("Scenario.name-empty", lambda c: Scenario(name=""), r"name = ''"),
     _case("Scenario.name-slash", lambda c: Scenario(name="a/b"), r"name = 'a/b'"),
     _case("Scenario.lowpass-above-nyquist", lambda c: Scenario(fs=8.0, ekf=EkfConfig()), r"ekf\.lowpass_hz"),
-    _case("Scenario.from_beaufort-13", lambda c: Scenario.from_beaufort(13), r"beaufort = 13"),
-    _case("Scenario.from_beaufort-str", lambda c: Scenario.from_beaufort("6"), r"beaufort = '6'"),
-    _case("Scenario.from_beaufort-float", lambda c: Scenario.from_beaufort(6.5), r"beaufort = 6\.5"),
+    _case("Scenario.from_beaufort-13", lambda c: Scenario.paper().at_beaufort(13), r"beaufort = 13"),
+    _case("Scenario.from_beaufort-str", lambda c: Scenario.paper().at_beaufort("6"), r"beaufort = '6'"),
+    _case("Scenario.from_beaufort-float", lambda c: Scenario.paper().at_beaufort(6.5), r"beaufort = 6\.5"),
     _case("Scenario.from_dict-list", lambda c: Scenario.from_dict([1, 2]), r"table of fields"),
     _case("Scenario.from_dict-unknown", lambda c: Scenario.from_dict({"speed": 3}), r"'speed'"),
     # ---------------------------------------------------------------- Scenario.replace
@@ -141,7 +151,7 @@ CASES = [
     _case("SeaState.alpha", lambda c: SeaState(alpha=0.5), r"sea\.alpha = 0\.5"),
     _case("SeaState.hs", lambda c: SeaState(hs=-1.0), r"sea\.hs = -1"),
     _case("SeaState.tp", lambda c: SeaState(tp="long"), r"sea\.tp = 'long'"),
-    _case("SeaState.from_beaufort", lambda c: SeaState.from_beaufort(-1), r"beaufort = -1"),
+    _case("SeaState.from_beaufort", lambda c: SeaState().at_beaufort(-1), r"beaufort = -1"),
     _case("ShipResponse.model", lambda c: ShipResponse(model="rigid"), r"ship\.model = 'rigid'"),
     _case("ShipResponse.amplitudes-short", lambda c: ShipResponse(amplitudes_deg=(8.0, 5.0)), r"ship\.amplitudes_deg"),
     _case("ShipResponse.amplitudes-none", lambda c: ShipResponse(amplitudes_deg=None), r"ship\.amplitudes_deg = None"),

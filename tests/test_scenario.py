@@ -4,6 +4,7 @@ import pytest
 
 import shipekf
 from shipekf import Scenario
+from shipekf.study import noise_model
 
 
 def test_paper_settings():
@@ -13,11 +14,11 @@ def test_paper_settings():
     assert s.ship.model == "eq38" and s.ship.amplitudes_deg == (8.0, 5.0, 2.0)
     assert s.sensor.accel_model == "gravity"
     assert s.ekf.lowpass_hz == 5.0 and s.ekf.lowpass_order == 4
-    assert Scenario.from_beaufort(6).sea == s.sea
+    assert Scenario.paper().at_beaufort(6).sea == s.sea
 
 
 def test_from_beaufort_wind_speed_and_rest_as_paper():
-    s = Scenario.from_beaufort(8)
+    s = Scenario.paper().at_beaufort(8)
     assert s.sea.u10 == 20.7
     p = Scenario.paper()
     assert dataclasses.replace(s, sea=p.sea, name="paper", ekf=p.ekf) == p
@@ -26,13 +27,12 @@ def test_from_beaufort_wind_speed_and_rest_as_paper():
 
 
 def test_r_follows_the_scenario_unless_set():
-    from shipekf import tuning
     p = Scenario.paper()
     assert p.r_is_derived
-    # the rounded default in tuning.py is the derived value of the paper scenario
-    assert tuning.EkfConfig().r_std[:2] == pytest.approx(tuning.accel_angle_r_std(p), rel=2e-3)
+    # the rounded default in filters/config.py is the derived value of the paper scenario
+    assert shipekf.EkfConfig().r_std[:2] == pytest.approx(noise_model.accel_angle_r_std(p), rel=2e-3)
     rough = p.replace(**{"sea.u10": 20.7})
-    assert rough.ekf.r_std == tuning.ekf_config_for(rough).r_std != p.ekf.r_std
+    assert rough.ekf.r_std == noise_model.ekf_config_for(rough).r_std != p.ekf.r_std
     fixed = p.replace(**{"ekf.r_std": (0.01, 0.01, 0.02)}).replace(**{"sea.u10": 20.7})
     assert fixed.ekf.r_std == (0.01, 0.01, 0.02)
 
@@ -61,7 +61,7 @@ def test_bad_values_raise_naming_the_field(changes, match):
 
 
 def test_toml_round_trip(tmp_path):
-    s = Scenario.from_beaufort(3).replace(duration=30.0, **{"ship.model": "rao", "sensor.lever_arm": (1.0, 0.0, 5.0)})
+    s = Scenario.paper().at_beaufort(3).replace(duration=30.0, **{"ship.model": "rao", "sensor.lever_arm": (1.0, 0.0, 5.0)})
     p = s.save(tmp_path / "s.toml")
     assert Scenario.load(p) == s
     assert list(tmp_path.iterdir()) == [p]  # no temporary file left behind

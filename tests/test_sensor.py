@@ -3,8 +3,8 @@ import math
 import numpy as np
 import pytest
 
-from shipekf import datasheet
-from shipekf.sensor import SensorSpec, measure
+from shipekf.sensors import datasheet
+from shipekf.sensors.imu import SensorSpec, measure
 
 DEG = math.pi / 180
 

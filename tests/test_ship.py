@@ -1,10 +1,10 @@
 import numpy as np
 import pytest
 
-from shipekf import ship as shipmod
-from shipekf import waves
-from shipekf.ship import ShipResponse
-from shipekf.waves import SeaState
+from shipekf.sea import ship as shipmod
+from shipekf.sea import waves
+from shipekf.sea.ship import ShipResponse
+from shipekf.sea.waves import SeaState
 
 
 def _sig_amp_deg(ship, sea):
@@ -22,8 +22,8 @@ def test_gains_calibrated_on_paper_sea(model):
 @pytest.mark.parametrize("model", ["eq38", "rao"])
 def test_gains_fixed_so_rougher_sea_moves_ship_more(model):
     ship = ShipResponse(model=model)
-    calm = _sig_amp_deg(ship, SeaState.from_beaufort(4))
-    rough = _sig_amp_deg(ship, SeaState.from_beaufort(8))
+    calm = _sig_amp_deg(ship, SeaState().at_beaufort(4))
+    rough = _sig_amp_deg(ship, SeaState().at_beaufort(8))
     assert np.all(rough > calm)
     assert np.all(rough > np.array([8.0, 5.0, 2.0]))
 

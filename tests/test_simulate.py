@@ -2,7 +2,8 @@ import numpy as np
 import pytest
 
 import shipekf
-from shipekf import Scenario, conventions as cv, simulate
+from shipekf import Scenario, simulate
+from shipekf.core import conventions as cv
 
 
 @pytest.fixture(scope="module")
@@ -41,7 +42,7 @@ def test_kinematics_round_trip(sim):
 
 
 def test_eq38_angles_proportional_to_eta(sim):
-    k = shipekf.ship.angle_gains(sim.scenario.ship)
+    k = shipekf.sea.ship.angle_gains(sim.scenario.ship)
     np.testing.assert_allclose(sim.euler[:, 0], k[0] * sim.eta, atol=1e-12)
     np.testing.assert_allclose(sim.euler[:, 1], k[1] * sim.eta, atol=1e-12)
 

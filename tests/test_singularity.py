@@ -8,12 +8,12 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from shipekf import Estimate, ImuData, Scenario, run_ekf, simulate
-from shipekf.batch import ekf_batch_metrics, run_ekf_batch
-from shipekf.conventions import G, euler_from_matrix, quat_from_euler, rotation_matrix
-from shipekf.ekf import SINGULAR_COS, canonicalize, desingularize
-from shipekf.io import read_broad
-from shipekf.kinematics import jacobian
-from shipekf.recorded import broad_scores, inclination_error
+from shipekf.core.conventions import G, euler_from_matrix, quat_from_euler, rotation_matrix
+from shipekf.filters.batch import ekf_batch_metrics, run_ekf_batch
+from shipekf.filters.ekf import SINGULAR_COS, canonicalize, desingularize
+from shipekf.filters.kinematics import jacobian
+from shipekf.logs.broad import read_broad
+from shipekf.study.scores import broad_scores, inclination_error
 
 TRIAL_02 = Path(__file__).resolve().parent.parent / "data" / "broad" / "02_undisturbed_slow_rotation_B.npz"
 DEG = math.pi / 180
@@ -143,6 +143,6 @@ def test_broad_trial_02_passes_near_90_deg():
     ref = rec.quat_ref[s]
     pitch_ref = np.degrees(np.abs(np.arcsin(np.clip(2 * (ref[:, 0] * ref[:, 2] - ref[:, 3] * ref[:, 1]), -1, 1))))
     assert np.nanmax(pitch_ref) > 87.0
-    from shipekf.io import Recording
+    from shipekf.logs.broad import Recording
     sub = Recording(imu=imu, quat_ref=ref, movement=rec.movement[s], fs=rec.fs)
     assert broad_scores(est, sub)["inclination"] < 6 * DEG

@@ -4,10 +4,10 @@ import pandas as pd
 import pytest
 
 from shipekf import Scenario, run_complementary, simulate
-from shipekf import sweep as sw
 from shipekf.cli import main
-from shipekf.measurements import accel_angles, gyro_integrated_yaw
-from shipekf.metrics import rmse
+from shipekf.filters.measurements import accel_angles, gyro_integrated_yaw
+from shipekf.study import sweep as sw
+from shipekf.study.metrics import rmse
 
 BASE = Scenario.paper().replace(duration=8.0)
 
@@ -29,12 +29,12 @@ def test_table_rows_and_columns(local_table):
     assert t.loc[ekf, ["nees", "nees_att", "nis"]].notna().all().all()
     assert t.loc[~ekf, ["nees", "nees_att", "nis"]].isna().all().all()
     assert (t["duration_s"] == 8.0).all() and (t["fs"] == 50.0).all()
-    assert t.loc[t["beaufort"] == 7, "hs"].iloc[0] == pytest.approx(Scenario.from_beaufort(7).sea.Hs)
-    assert t.loc[t["beaufort"] == 3, "u10"].iloc[0] == pytest.approx(Scenario.from_beaufort(3).sea.u10)
+    assert t.loc[t["beaufort"] == 7, "hs"].iloc[0] == pytest.approx(Scenario.paper().at_beaufort(7).sea.Hs)
+    assert t.loc[t["beaufort"] == 3, "u10"].iloc[0] == pytest.approx(Scenario.paper().at_beaufort(3).sea.u10)
 
 
 def test_rows_equal_the_single_run_estimators(local_table):
-    sc = sw.scenario_for(BASE, 7)
+    sc = BASE.at_beaufort(7)
     assert sc.ekf.r_std != BASE.ekf.r_std          # R re-derived for the new sea
     sim = simulate(sc, 6)
     row = local_table.set_index(["beaufort", "seed", "estimator"]).loc[(7, 6)]
@@ -81,7 +81,7 @@ def test_bad_arguments(kw, match):
 
 
 def test_estimator_subset_and_ekf_config():
-    from shipekf.consistency import proposed_ekf_config
+    from shipekf.study.tuning import proposed_ekf_config
     t = sw.run_sweep(BASE, [4], n_seeds=2, workers=1, progress=False, estimators=("ekf",),
                      ekf_config=proposed_ekf_config)
     assert list(t["estimator"]) == ["ekf", "ekf"]

@@ -3,8 +3,8 @@ import math
 import numpy as np
 import pytest
 
-from shipekf import waves
-from shipekf.waves import SeaState
+from shipekf.sea import waves
+from shipekf.sea.waves import SeaState
 
 
 def test_paper_sea_reproduces_reported_hs_and_fp():
@@ -33,7 +33,7 @@ def test_spectrum_zero_at_nonpositive_frequency():
 
 
 def test_hs_grows_with_beaufort():
-    hs = [SeaState.from_beaufort(n).Hs for n in range(13)]
+    hs = [SeaState().at_beaufort(n).Hs for n in range(13)]
     assert all(b > a for a, b in zip(hs, hs[1:]))
 
 
@@ -96,4 +96,4 @@ def test_bad_sea_values(kw, field):
 @pytest.mark.parametrize("n", [-1, 13, 6.5, "6", True])
 def test_bad_beaufort(n):
     with pytest.raises(ValueError, match="beaufort"):
-        SeaState.from_beaufort(n)
+        SeaState().at_beaufort(n)

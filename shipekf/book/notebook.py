@@ -1,0 +1,87 @@
+"""Glue between the book's notebooks and :mod:`shipekf`: parameter resolution and ``glue``.
+
+Every chapter starts with a papermill ``parameters`` cell (``scenario_file``, ``beaufort``,
+``seed``, all ``None`` by default) followed by ``scenario, seed = setup(scenario_file,
+beaufort, seed)``.
+"""
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+from shipekf.sea.beaufort import check_beaufort
+from shipekf.study.scenario import Scenario
+
+ENV_SCENARIO = "SHIPEKF_SCENARIO"
+ENV_BEAUFORT = "SHIPEKF_BEAUFORT"
+ENV_SEED = "SHIPEKF_SEED"
+
+
+def _seed(value) -> int:
+    """A seed from a parameter or an environment variable: a non-negative integer."""
+    try:
+        v = int(str(value).strip()) if isinstance(value, str) else value
+    except ValueError:
+        v = None
+    if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 0:
+        raise ValueError(f"seed = {value!r} is out of range; allowed: integers >= 0")
+    return int(v)
+
+
+def _inline_figures() -> None:
+    """In IPython, show figures inline whatever MPLBACKEND says (``make book`` sets Agg)."""
+    try:
+        from IPython import get_ipython
+    except ImportError:
+        return
+    ip = get_ipython()
+    if ip is not None:
+        ip.run_line_magic("matplotlib", "inline")
+
+
+def setup(scenario_file=None, beaufort=None, seed=None) -> tuple[Scenario, int]:
+    """Resolve a chapter's parameters and apply the plot style.
+
+    In IPython it also switches matplotlib to the inline backend, so a plotting cell shows its
+    figure once.  Each argument, when ``None``, falls back to an environment variable: ``SHIPEKF_SCENARIO``
+    (path of a scenario TOML file), ``SHIPEKF_BEAUFORT`` (0-12) and ``SHIPEKF_SEED``
+    (a non-negative integer); then to :meth:`Scenario.paper` and seed 0.  A Beaufort number
+    is applied with :meth:`Scenario.at_beaufort`, the rule the CLI and the sweep use too.
+
+    Returns
+    -------
+    scenario : Scenario
+    seed : int
+    """
+    _inline_figures()
+    from shipekf.book import plots
+
+    scenario_file = scenario_file if scenario_file is not None else os.environ.get(ENV_SCENARIO) or None
+    beaufort = beaufort if beaufort is not None else os.environ.get(ENV_BEAUFORT) or None
+    seed = seed if seed is not None else os.environ.get(ENV_SEED) or None
+
+    scenario = Scenario.load(scenario_file) if scenario_file is not None else Scenario.paper()
+    if beaufort is not None:
+        scenario = scenario.at_beaufort(check_beaufort(beaufort, from_text=True))
+    seed = 0 if seed is None else _seed(seed)
+    plots.set_style()
+    return scenario, seed
+
+
+def glue(name: str, value, fmt: str | None = None):
+    """``myst_nb.glue(name, value, display=False)`` for numbers that print cleanly.
+
+    NumPy scalars become Python ``float``/``int``/``bool`` (NumPy 2 would print
+    ``np.float64(...)`` and break ``{glue:text}`key:.2f```); with ``fmt`` the formatted string
+    ``format(value, fmt)`` is glued instead.  MyST-NB re-reads a glued string that looks like a
+    number (``"5.20"`` shows as ``5.2``), so for fixed decimals prefer gluing the float and
+    putting the format in the role.  Returns ``None``, so a glue call never prints.
+    """
+    from myst_nb import glue as _glue
+
+    if isinstance(value, np.generic):
+        value = value.item()
+    if fmt is not None:
+        value = format(value, fmt)
+    _glue(name, value, display=False)

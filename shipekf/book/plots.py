@@ -1,0 +1,775 @@
+"""Figures of the book: the only module of :mod:`shipekf` that imports matplotlib.
+
+Every function takes simulation results in SI units (rad, rad/s, m/s^2), converts to degrees
+only for display, and returns a :class:`matplotlib.figure.Figure` made with
+:func:`matplotlib.pyplot.subplots` at a fixed size and resolution.  Call :func:`set_style`
+once (``shipekf.book.notebook.setup`` does) for the book's look.  Nothing here draws random
+numbers or reads the clock, so a figure depends only on its inputs.
+"""
+from __future__ import annotations
+
+import matplotlib as mpl
+import matplotlib.pyplot as plt
+import numpy as np
+
+from shipekf.core.conventions import wrap_angle
+from shipekf.sea import ship as shipmod
+from shipekf.sea import waves
+
+DPI = 110
+WIDTH = 7.5  # inches: the text width of the book's theme at DPI
+COLORS = {"truth": "#1f4e79", "measured": "#d1495b", "model": "#1f4e79", "alt": "#edae49",
+          "data": "#00798c", "long": "#8a8a8a", "band1": "#d1495b", "band2": "#30638e",
+          "heave": "#66a182"}
+
+_STYLE = {
+    "figure.dpi": DPI,
+    "savefig.dpi": DPI,
+    "figure.figsize": (WIDTH, 4.0),
+    "font.size": 9.5,
+    "axes.titlesize": 10,
+    "axes.labelsize": 9.5,
+    "legend.fontsize": 8.5,
+    "xtick.labelsize": 8.5,
+    "ytick.labelsize": 8.5,
+    "axes.grid": True,
+    "grid.alpha": 0.3,
+    "grid.linewidth": 0.6,
+    "axes.spines.top": False,
+    "axes.spines.right": False,
+    "lines.linewidth": 1.2,
+    "legend.frameon": False,
+    "axes.prop_cycle": mpl.cycler(color=["#1f4e79", "#d1495b", "#edae49", "#00798c", "#66a182"]),
+    "svg.hashsalt": "shipekf",
+}
+
+
+def set_style() -> None:
+    """Apply the book's matplotlib style (rcParams) and NumPy print options."""
+    mpl.rcParams.update(_STYLE)
+    np.set_printoptions(precision=4, suppress=True)
+
+
+def _subplots(nrows: int, ncols: int = 1, height: float = 4.0, **kw):
+    return plt.subplots(nrows, ncols, figsize=(WIDTH, height), dpi=DPI, **kw)
+
+
+def welch_psd(x: np.ndarray, fs: float, nperseg: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """One-sided Welch PSD of ``x`` (unit^2/Hz) at frequencies (Hz); Hann window, 50 % overlap.
+
+    ``nperseg`` defaults to half the record, so a short record still gives three segments.
+    """
+    from shipekf.study.metrics import error_psd
+
+    x = np.asarray(x, dtype=float)
+    if nperseg is None:
+        nperseg = max(16, x.size // 2)
+    return error_psd(x, fs, nperseg=min(nperseg, x.size))
+
+
+def wave_figure(sim, sea=None, long_sim=None, dnv_gamma: float | None = None,
+                fmax: float = 0.4):
+    """The paper's Figure 2: wave elevation record and its JONSWAP spectrum.
+
+    Parameters
+    ----------
+    sim : shipekf.Simulation
+        Supplies the record ``eta`` (m) and its sampling rate.
+    sea : shipekf.SeaState, optional
+        The sea whose spectrum is drawn (default: the simulation's).
+    long_sim : shipekf.Simulation, optional
+        A longer record of the same sea; its Welch estimate is drawn too.
+    dnv_gamma : float, optional
+        Peak factor of the overlaid DNV-RP-C205 form (default: ``sea.gamma``); the DNV form
+        takes the eq. (37) spectrum's Hs and Tp.
+    fmax : float
+        Upper frequency limit of the spectrum panel (Hz).
+    """
+    sea = sim.scenario.sea if sea is None else sea
+    fs = sim.scenario.fs
+    fig, (ax1, ax2) = _subplots(2, 1, height=5.6, gridspec_kw={"height_ratios": [1, 1.25]})
+    hs, fp = sea.Hs, sea.fp
+
+    ax1.plot(sim.t, sim.eta, color=COLORS["model"], lw=1.0)
+    for s in (-1, 1):
+        ax1.axhline(s * hs / 2, color=COLORS["band1"], ls="--", lw=0.9)
+    ax1.text(sim.t[-1], hs / 2, r"$\pm H_s/2$", color=COLORS["band1"], ha="right", va="bottom",
+             fontsize=8.5)
+    ax1.set_xlim(sim.t[0], sim.t[-1])
+    ax1.set_xlabel("time (s)")
+    ax1.set_ylabel(r"elevation $\eta$ (m)")
+    ax1.set_title(f"Wave elevation, U10 = {sea.u10:.1f} m/s "
+                  f"(record: 4 std = {4 * np.std(sim.eta):.2f} m)")
+
+    f = np.linspace(0.0, fmax, 2001)
+    S = waves.spectrum(sea, f)
+    ax2.plot(f, S, color=COLORS["model"], lw=1.8,
+             label=f"{'eq. (37)' if sea.form == 'eq37' else 'DNV'}, $\\gamma$ = {sea.gamma:g}")
+    hs_d, tp_d = waves.dnv_parameters(sea.replace(form="dnv"))
+    g_d = sea.gamma if dnv_gamma is None else dnv_gamma
+    ax2.plot(f, waves.jonswap_dnv(f, hs_d, tp_d, g_d), color=COLORS["alt"], ls="--", lw=1.4,
+             label=f"DNV-RP-C205, same $H_s$, $T_p$; $\\gamma$ = {g_d:.2f}")
+    fw, Pw = welch_psd(sim.eta, fs)
+    keep = fw <= fmax
+    ax2.plot(fw[keep], Pw[keep], color=COLORS["data"], marker="o", ms=3.5, lw=1.0,
+             label=f"Welch, this {sim.t[-1] - sim.t[0] + 1 / fs:.0f} s record")
+    if long_sim is not None:
+        fl, Pl = welch_psd(long_sim.eta, long_sim.scenario.fs,
+                           nperseg=int(round(200.0 * long_sim.scenario.fs)))
+        keep = fl <= fmax
+        dur = long_sim.t[-1] - long_sim.t[0] + 1 / long_sim.scenario.fs
+        ax2.plot(fl[keep], Pl[keep], color=COLORS["long"], lw=1.0,
+                 label=f"Welch, a {dur / 60:.0f} min record")
+    ax2.axvline(fp, color=COLORS["band1"], ls=":", lw=1.0)
+    smax = float(S.max())
+    ax2.annotate(f"$f_p$ = {fp:.3f} Hz ($T_p$ = {1 / fp:.1f} s)\n$H_s = 4\\sqrt{{m_0}}$ = {hs:.2f} m",
+                 xy=(fp, smax), xytext=(fp + 0.06, 0.8 * smax), fontsize=8.5,
+                 arrowprops={"arrowstyle": "->", "lw": 0.8, "color": "0.3"})
+    ax2.set_xlim(0.0, fmax)
+    ax2.set_ylim(0.0, 1.25 * max(smax, float(Pw[fw <= fmax].max())))
+    ax2.set_xlabel("frequency f (Hz)")
+    ax2.set_ylabel(r"S(f) (m$^2$/Hz)")
+    ax2.set_title("JONSWAP spectrum")
+    ax2.legend(loc="upper right", bbox_to_anchor=(1.0, 0.62))
+    fig.tight_layout()
+    return fig
+
+
+def _angle_panels(axes, t, angles_deg, text_amp, fig3_amp, color, label):
+    names = ("roll", "pitch", "yaw")
+    for i, ax in enumerate(axes):
+        ax.plot(t, angles_deg[:, i], color=color, lw=1.0, label=label)
+        if text_amp is not None:
+            a = text_amp[i]
+            ax.axhspan(-a, a, color=COLORS["band1"], alpha=0.07, lw=0)
+            for s in (-1, 1):
+                ax.axhline(s * a, color=COLORS["band1"], ls="--", lw=0.9)
+        if fig3_amp is not None:
+            for s in (-1, 1):
+                ax.axhline(s * fig3_amp[i], color=COLORS["band2"], ls=":", lw=1.1)
+        lim = max(np.abs(angles_deg[:, i]).max(), text_amp[i] if text_amp is not None else 0.0)
+        ax.set_ylim(-1.25 * lim, 1.25 * lim)
+        sym = (r"$\phi$", r"$\theta$", r"$\psi-\bar\psi$")[i]
+        ax.set_ylabel(f"{names[i]} {sym} (deg)")
+    axes[-1].set_xlabel("time (s)")
+    axes[0].set_xlim(t[0], t[-1])
+
+
+def _slash(values) -> str:
+    return "/".join(f"{v:g}" for v in values)
+
+
+def motion_figure(sim, text_amplitudes_deg=shipmod.PAPER_AMPLITUDES_DEG,
+                  figure3_amplitudes_deg=shipmod.FIGURE3_AMPLITUDES_DEG, label: str | None = None):
+    """The paper's Figure 3: roll, pitch and yaw (deg) against time, three panels.
+
+    The shaded band with dashed edges is +- the text's amplitudes (8/5/2 deg), the dotted lines
+    +- the amplitudes read off the paper's Figure 3 (5/2/1 deg).  Yaw is drawn about its mean
+    ``ship.mean_yaw_deg``.  ``label`` names the curve (default: the ship model).
+    """
+    fig, axes = _subplots(3, 1, height=5.8, sharex=True)
+    ang = np.degrees(sim.euler)
+    ang[:, 2] -= sim.scenario.ship.mean_yaw_deg
+    if label is None:
+        label = "simulated, " + ("eq. (38)" if sim.scenario.ship.model == "eq38" else "RAO model")
+    _angle_panels(axes, sim.t, ang, text_amplitudes_deg, figure3_amplitudes_deg,
+                  COLORS["truth"], label)
+    handles = [mpl.lines.Line2D([], [], color=COLORS["truth"], lw=1.0, label=label)]
+    if text_amplitudes_deg is not None:
+        handles.append(mpl.lines.Line2D([], [], color=COLORS["band1"], ls="--", lw=0.9,
+                                        label=f"± text amplitudes ({_slash(text_amplitudes_deg)} deg)"))
+    if figure3_amplitudes_deg is not None:
+        handles.append(mpl.lines.Line2D([], [], color=COLORS["band2"], ls=":", lw=1.1,
+                                        label=f"± Figure 3 amplitudes ({_slash(figure3_amplitudes_deg)} deg)"))
+    axes[0].legend(handles=handles, loc="lower left", bbox_to_anchor=(0.0, 1.0), ncol=3,
+                   borderaxespad=0.2)
+    fig.tight_layout()
+    return fig
+
+
+def rao_figure(ship, sea, speed: float = 5.0, headings_deg=(0.0, 45.0, 90.0, 135.0, 180.0),
+               fmax: float = 0.4):
+    """RAO magnitudes over the wave spectrum (left) and the encounter frequency (right).
+
+    Parameters
+    ----------
+    ship : shipekf.ShipResponse
+        Drawn at its own speed and heading; roll and pitch in deg per metre of wave
+        amplitude, heave in m/m.
+    sea : shipekf.SeaState
+        The spectrum drawn behind the RAOs.
+    speed : float
+        Ship speed (m/s) of the encounter-frequency panel.
+    headings_deg : sequence of float
+        Wave headings of the encounter-frequency panel (deg; 180 = head seas).
+    """
+    fig, (ax1, ax2) = _subplots(1, 2, height=3.6, gridspec_kw={"width_ratios": [1.5, 1]})
+    f = np.linspace(1e-4, fmax, 2001)
+    H = shipmod.transfer(ship, f)
+    ax1.plot(f, np.degrees(np.abs(H[0])), color=COLORS["truth"], label="|roll| (deg/m)")
+    ax1.plot(f, np.degrees(np.abs(H[1])), color=COLORS["measured"], label="|pitch| (deg/m)")
+    ax1.plot(f, np.abs(H[5]), color=COLORS["heave"], label="|heave| (m/m)")
+    ax1.set_xlabel("wave frequency f (Hz)")
+    ax1.set_ylabel("|H(f)|")
+    ax1.set_xlim(0.0, fmax)
+    ax1.set_ylim(bottom=0.0)
+    ax1.set_title(f"RAOs at U = {ship.speed:g} m/s, heading {ship.heading_deg:g} deg")
+    axs = ax1.twinx()
+    axs.fill_between(f, waves.spectrum(sea, f), color=COLORS["long"], alpha=0.25, lw=0,
+                     label="S(f)")
+    axs.set_ylim(bottom=0.0)
+    axs.set_ylabel(r"S(f) (m$^2$/Hz)", color="0.4")
+    axs.grid(False)
+    axs.spines["right"].set_visible(True)
+    ax1.set_zorder(axs.get_zorder() + 1)
+    ax1.patch.set_visible(False)
+    h1, l1 = ax1.get_legend_handles_labels()
+    h2, l2 = axs.get_legend_handles_labels()
+    ax1.legend(h1 + h2, l1 + l2, loc="upper right")
+
+    for i, b in enumerate(headings_deg):
+        fe = shipmod.encounter_frequency(f, speed, b)
+        ax2.plot(f, fe, lw=1.1, color=plt.cm.viridis(i / max(1, len(headings_deg) - 1)),
+                 label=f"{b:g} deg")
+    ax2.axvline(sea.fp, color=COLORS["band1"], ls=":", lw=1.0)
+    ax2.set_xlim(0.0, fmax)
+    ax2.set_xlabel("wave frequency f (Hz)")
+    ax2.set_ylabel(r"encounter frequency $f_e$ (Hz)")
+    ax2.set_title(f"encounter frequency, U = {speed:g} m/s")
+    ax2.legend(title="heading", loc="upper left", fontsize=7.5, title_fontsize=7.5)
+    fig.tight_layout()
+    return fig
+
+
+def rates_figure(sim):
+    """The paper's Figure 4: true and measured body rates p, q, r (deg/s), three rows.
+
+    Left: the rates; right: measured minus true, with the true gyro bias.
+    """
+    fig, axes = _subplots(3, 2, height=6.0, sharex=True, gridspec_kw={"width_ratios": [1.6, 1]})
+    true = np.degrees(sim.omega)
+    meas = np.degrees(sim.imu.gyro)
+    bias = np.degrees(sim.gyro_bias)
+    for i, name in enumerate("pqr"):
+        a, b = axes[i]
+        a.plot(sim.t, meas[:, i], color=COLORS["measured"], lw=0.8, label="measured (gyro)")
+        a.plot(sim.t, true[:, i], color=COLORS["truth"], lw=1.1, label="true")
+        a.set_ylabel(f"{name} (deg/s)")
+        b.plot(sim.t, meas[:, i] - true[:, i], color=COLORS["measured"], lw=0.5,
+               label="measured - true")
+        b.plot(sim.t, bias[:, i], color="k", lw=1.3, label="true bias")
+        b.set_ylabel(f"error in {name} (deg/s)")
+    axes[0, 0].legend(loc="lower left", bbox_to_anchor=(0.0, 1.0), ncol=2, borderaxespad=0.2)
+    axes[0, 1].legend(loc="lower left", bbox_to_anchor=(0.0, 1.0), ncol=2, borderaxespad=0.2,
+                      fontsize=7.5)
+    for ax in axes[-1]:
+        ax.set_xlabel("time (s)")
+    axes[0, 0].set_xlim(sim.t[0], sim.t[-1])
+    fig.tight_layout()
+    return fig
+
+
+def tilt_figure(sim, force=None, label: str = "accelerometer tilt"):
+    """Roll and pitch from the accelerometer against the truth (deg), two rows.
+
+    ``force`` (N, 3) m/s^2 defaults to the simulated accelerometer readings; the tilt is
+    :math:`\\phi = \\operatorname{atan2}(f_y, f_z)`,
+    :math:`\\theta = \\operatorname{atan2}(-f_x, \\sqrt{f_y^2+f_z^2})`.
+    """
+    from shipekf.filters.measurements import accel_angles
+
+    tilt = np.degrees(accel_angles(sim.imu.accel if force is None else force))
+    true = np.degrees(sim.euler[:, :2])
+    fig, axes = _subplots(2, 1, height=4.4, sharex=True)
+    for i, name in enumerate(("roll", "pitch")):
+        ax = axes[i]
+        ax.plot(sim.t, tilt[:, i], color=COLORS["measured"], lw=0.9, label=label)
+        ax.plot(sim.t, true[:, i], color=COLORS["truth"], lw=1.2, label="true")
+        ax.set_ylabel(f"{name} (deg)")
+    axes[0].legend(loc="lower left", bbox_to_anchor=(0.0, 1.0), ncol=2, borderaxespad=0.2)
+    axes[-1].set_xlabel("time (s)")
+    axes[0].set_xlim(sim.t[0], sim.t[-1])
+    fig.tight_layout()
+    return fig
+
+
+# ------------------------------------------------------------------ estimation chapters
+EKF_COLOR = "#2a9134"
+"""Colour of EKF estimates (the paper draws them green)."""
+
+
+def _time_axis(axes, t):
+    axes[-1].set_xlabel("time (s)")
+    axes[0].set_xlim(t[0], t[-1])
+
+
+def bias_figure(sim, est, nsigma: float = 1.0, skip_s: float = 2.0):
+    """The paper's Figure 5: true gyro bias and the EKF estimate (deg/s), three rows.
+
+    Parameters
+    ----------
+    sim : shipekf.Simulation
+        Supplies the true bias ``gyro_bias`` (N, 3) rad/s.
+    est : shipekf.Estimate
+        EKF estimate with ``P``; the shaded band is ``nsigma`` posterior standard deviations.
+    nsigma : float
+        Width of the band in standard deviations.
+    skip_s : float
+        The y-range is fitted to the curves after ``skip_s`` seconds, so the start-up band
+        (P0 = 1 deg/s) does not flatten them; the band is clipped to that range.
+    """
+    fig, axes = _subplots(3, 1, height=5.8, sharex=True)
+    true = np.degrees(sim.gyro_bias)
+    b = np.degrees(est.gyro_bias)
+    s = nsigma * np.degrees(est.std[:, 3:])
+    late = est.t >= est.t[0] + skip_s
+    for i, name in enumerate("pqr"):
+        ax = axes[i]
+        ax.fill_between(est.t, b[:, i] - s[:, i], b[:, i] + s[:, i], color=EKF_COLOR, alpha=0.18,
+                        lw=0, label=f"EKF ±{nsigma:g}σ")
+        ax.plot(sim.t, true[:, i], color=COLORS["truth"], lw=1.8, label="true bias")
+        ax.plot(est.t, b[:, i], color=EKF_COLOR, lw=1.1, label="EKF estimate")
+        ax.axhline(0.0, color="0.5", lw=0.6)
+        vals = np.concatenate([true[late, i], b[late, i] - s[late, i], b[late, i] + s[late, i], [0.0]])
+        lo, hi = vals.min(), vals.max()
+        pad = 0.15 * max(hi - lo, 0.02)
+        ax.set_ylim(lo - pad, hi + pad)
+        ax.set_ylabel(f"$b_{name}$ (deg/s)")
+    axes[0].legend(loc="lower left", bbox_to_anchor=(0.0, 1.0), ncol=3, borderaxespad=0.2)
+    _time_axis(axes, est.t)
+    fig.tight_layout()
+    return fig
+
+
+def angle_estimate_figure(sim, est, acc, axis: int, acc_label: str = "accelerometer",
+                          claim_deg: float | None = None, claim_label: str | None = None):
+    """The paper's Figures 6 (roll, ``axis=0``) and 7 (pitch, ``axis=1``).
+
+    Top: true angle, accelerometer angle and EKF estimate (deg).  Bottom: the errors of the
+    accelerometer angle and of the EKF (deg), with dashed lines at ``±claim_deg`` if given.
+
+    Parameters
+    ----------
+    sim : shipekf.Simulation
+    est : shipekf.Estimate
+    acc : array_like, shape (N, 2)
+        Accelerometer roll and pitch (rad), e.g. the EKF's (low-passed) measurements.
+    axis : {0, 1}
+    acc_label : str
+        Legend text of the accelerometer curve.
+    claim_deg : float, optional
+        A claimed error bound to draw in the error panel (deg).
+    claim_label : str, optional
+        Its legend text.
+    """
+    name = ("roll", "pitch")[axis]
+    sym = (r"$\phi$", r"$\theta$")[axis]
+    fig, (ax1, ax2) = _subplots(2, 1, height=5.4, sharex=True, gridspec_kw={"height_ratios": [1.3, 1]})
+    true = np.degrees(sim.euler[:, axis])
+    a = np.degrees(np.asarray(acc)[:, axis])
+    e = np.degrees(est.euler[:, axis])
+    ax1.plot(sim.t, true, color=COLORS["truth"], lw=2.0, label="true")
+    ax1.plot(sim.t, a, color=COLORS["measured"], lw=1.0, ls="--", label=acc_label)
+    ax1.plot(est.t, e, color=EKF_COLOR, lw=1.0, label="EKF")
+    ax1.set_ylabel(f"{name} {sym} (deg)")
+    ax1.legend(loc="lower left", bbox_to_anchor=(0.0, 1.0), ncol=3, borderaxespad=0.2)
+    ax2.plot(sim.t, a - true, color=COLORS["measured"], lw=0.8, label=f"{acc_label} − true")
+    ax2.plot(est.t, e - true, color=EKF_COLOR, lw=1.0, label="EKF − true")
+    if claim_deg is not None:
+        for sgn in (-1, 1):
+            ax2.axhline(sgn * claim_deg, color="k", ls=":", lw=1.0,
+                        label=claim_label if sgn > 0 else None)
+    ax2.axhline(0.0, color="0.5", lw=0.6)
+    ax2.set_ylabel(f"error in {name} (deg)")
+    ax2.legend(loc="upper right", ncol=3, fontsize=7.5)
+    lim = max(np.abs(a - true).max(), np.abs(e - true).max(), claim_deg or 0.0)
+    ax2.set_ylim(-1.35 * lim, 1.35 * lim)
+    _time_axis((ax1, ax2), sim.t)
+    fig.tight_layout()
+    return fig
+
+
+def yaw_figure(sim, estimates: dict, nsigma: float = 3.0):
+    """Yaw error and yaw-rate-bias error of EKF variants, with their ``±nsigma`` bands.
+
+    One column per estimate (``estimates``: column title -> `Estimate` with ``P``); top row
+    the yaw error (deg, wrapped), bottom row the :math:`b_r` error (deg/s).  Each band is the
+    filter's own ``nsigma`` standard deviation about zero: where the error leaves it, the
+    filter is overconfident.
+    """
+    n = len(estimates)
+    fig, axes = _subplots(2, n, height=5.0, sharex=True, squeeze=False)
+    for j, (title, est) in enumerate(estimates.items()):
+        err = np.degrees(wrap_angle(est.euler[:, 2] - sim.euler[:, 2]))
+        berr = np.degrees(est.gyro_bias[:, 2] - sim.gyro_bias[:, 2])
+        sd = np.degrees(est.std)
+        for i, (e, s, lab) in enumerate(((err, sd[:, 2], "yaw error (deg)"),
+                                         (berr, sd[:, 5], r"$b_r$ error (deg/s)"))):
+            ax = axes[i, j]
+            ax.fill_between(est.t, -nsigma * s, nsigma * s, color=EKF_COLOR, alpha=0.2, lw=0,
+                            label=f"filter's ±{nsigma:g}σ")
+            ax.plot(est.t, e, color=COLORS["measured"], lw=1.2, label="actual error")
+            ax.axhline(0.0, color="0.5", lw=0.6)
+            late = est.t >= est.t[0] + 2.0
+            lim = max(np.abs(e).max(), nsigma * s[late].max())
+            ax.set_ylim(-1.15 * lim, 1.15 * lim)
+            ax.set_ylabel(lab)
+        axes[0, j].set_title(title)
+        axes[1, j].set_xlabel("time (s)")
+        axes[0, j].set_xlim(est.t[0], est.t[-1])
+    axes[0, 0].legend(loc="lower left", fontsize=7.5)
+    fig.tight_layout()
+    return fig
+
+
+def cf_tuning_figure(grids: dict, ekf_rmse: dict | None = None):
+    """Complementary-filter RMSE against its time constant, roll and pitch panels.
+
+    Parameters
+    ----------
+    grids : dict of str -> pandas.DataFrame
+        Label -> output of :func:`shipekf.study.tuning.tune_cf_tau`; the curve is the mean
+        over seeds (deg), the marker its minimum (on ``rmse_sum_rad``).
+    ekf_rmse : dict of str -> (float, float), optional
+        Label (as in ``grids``) -> EKF roll and pitch RMSE (rad), drawn as dashed lines.
+    """
+    fig, axes = _subplots(1, 2, height=3.4, sharey=False)
+    colors = [COLORS["truth"], COLORS["measured"], COLORS["alt"], COLORS["data"]]
+    for k, (label, grid) in enumerate(grids.items()):
+        c = colors[k % len(colors)]
+        m = grid.groupby("tau_s")[["rmse_roll_rad", "rmse_pitch_rad", "rmse_sum_rad"]].mean()
+        best = m["rmse_sum_rad"].idxmin()
+        for i, col in enumerate(("rmse_roll_rad", "rmse_pitch_rad")):
+            ax = axes[i]
+            ax.plot(m.index, np.degrees(m[col]), color=c, marker="o", ms=3.0, lw=1.2,
+                    label=f"CF, {label}")
+            ax.plot([best], [np.degrees(m.loc[best, col])], marker="*", ms=11, color=c,
+                    mec="k", mew=0.6, ls="none")
+            if ekf_rmse is not None and label in ekf_rmse:
+                ax.axhline(np.degrees(ekf_rmse[label][i]), color=c, ls="--", lw=1.0,
+                           label=f"EKF, {label}")
+    plain = mpl.ticker.FuncFormatter(lambda v, _: f"{v:g}")
+    minor = mpl.ticker.FuncFormatter(
+        lambda v, _: f"{v:g}" if round(v / 10 ** np.floor(np.log10(v)), 6) in (2.0, 3.0, 5.0) else "")
+    for i, name in enumerate(("roll", "pitch")):
+        ax = axes[i]
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.xaxis.set_major_formatter(plain)
+        ax.yaxis.set_major_formatter(plain)
+        ax.yaxis.set_minor_formatter(minor)
+        ax.set_xlabel(r"CF time constant $\tau$ (s)")
+        ax.set_ylabel(f"{name} RMSE (deg)")
+        ax.set_title(name)
+    axes[0].legend(loc="upper left", fontsize=7.5)
+    fig.tight_layout()
+    return fig
+
+
+def error_psd_figure(f, P, band, slopes, floor=None, labels=("roll", "pitch", "yaw")):
+    """The paper's Figure 8: PSD of the attitude errors (dB re 1 deg²/Hz) against frequency.
+
+    Parameters
+    ----------
+    f : array_like, shape (F,)
+        Frequencies (Hz); f = 0 is not drawn.
+    P : array_like, shape (F, k)
+        One-sided PSDs of the k errors (rad²/Hz).
+    band : (float, float)
+        Fit band (Hz), shaded; the least-squares line of each curve is drawn over it.
+    slopes : sequence of float
+        The fitted slopes (dB/decade) printed in the legend.
+    floor : (array_like, array_like), optional
+        A reference PSD (f, rad²/Hz) drawn dashed, e.g. integrated gyro noise.
+    """
+    f = np.asarray(f, dtype=float)
+    P = np.asarray(P, dtype=float) * np.degrees(1.0) ** 2
+    keep = f > 0
+    fig, ax = _subplots(1, 1, height=4.2)
+    colors = [COLORS["truth"], COLORS["measured"], COLORS["alt"]]
+    inb = (f >= band[0]) & (f <= band[1])
+    for i, lab in enumerate(labels):
+        db = 10 * np.log10(P[:, i])
+        ax.plot(f[keep], db[keep], color=colors[i], lw=1.1, label=f"{lab} ({slopes[i]:.1f} dB/decade)")
+        k, b = np.polyfit(np.log10(f[inb]), db[inb], 1)
+        ax.plot(f[inb], b + k * np.log10(f[inb]), color=colors[i], lw=2.2, alpha=0.5, ls="-")
+    if floor is not None:
+        ff, pf = floor
+        ff = np.asarray(ff, dtype=float)
+        pf = np.asarray(pf, dtype=float) * np.degrees(1.0) ** 2
+        k2 = ff > 0
+        ax.plot(ff[k2], 10 * np.log10(pf[k2]), color="k", ls="--", lw=1.0, label="integrated gyro noise")
+    # -20 dB/decade reference through the roll curve at the band's lower edge
+    i0 = np.argmin(np.abs(f - band[0]))
+    fr = np.array([band[0], band[1]])
+    ref0 = 10 * np.log10(P[i0, 0]) + 6.0
+    ax.plot(fr, ref0 - 20.0 * np.log10(fr / band[0]), color="0.4", ls=":", lw=1.3,
+            label="−20 dB/decade reference")
+    ax.axvspan(band[0], band[1], color="0.85", alpha=0.35, lw=0)
+    ax.set_xscale("log")
+    ax.xaxis.set_major_formatter(mpl.ticker.FuncFormatter(lambda v, _: f"{v:g}"))
+    ax.set_xlim(f[keep][0], f[-1])
+    ax.set_xlabel("frequency (Hz)")
+    ax.set_ylabel("error PSD (dB re 1 deg²/Hz)")
+    ax.legend(loc="lower left", fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
+def close_all() -> None:
+    """Close every open figure (for scripts that make many)."""
+    plt.close("all")
+
+
+__all__ = ["set_style", "welch_psd", "wave_figure", "motion_figure", "rao_figure",
+           "rates_figure", "tilt_figure", "bias_figure", "angle_estimate_figure", "yaw_figure",
+           "cf_tuning_figure", "error_psd_figure", "close_all", "DPI", "WIDTH", "EKF_COLOR"]
+
+
+# ---------------------------------------------------------------------------- sea states (07)
+SEA_ESTIMATORS = {"ekf": ("EKF", "#1f4e79"), "cf": ("complementary filter", "#d1495b"),
+                  "accel": ("accelerometer", "#edae49")}
+
+
+def sea_state_rmse_figure(table, axes_names=("roll", "pitch"), level: float = 0.95):
+    """RMSE of each estimator against the Beaufort number, one panel per axis.
+
+    Parameters
+    ----------
+    table : pandas.DataFrame
+        :func:`shipekf.study.sweep.run_sweep`'s table (``beaufort``, ``estimator``,
+        ``rmse_<axis>_deg``, one row per run).
+    axes_names : sequence of str
+        Axes to draw ("roll", "pitch", "yaw").
+    level : float
+        Confidence level of the Student-t interval of the mean drawn as error bars.
+
+    Every run is a small dot (spread sideways by estimator); the marker with error bars is
+    the mean over seeds and its interval (:func:`shipekf.study.metrics.mean_ci`).  Log scale.
+    """
+    from shipekf.study.metrics import mean_ci
+
+    fig, axes = _subplots(1, len(axes_names), height=3.8, sharey=False, squeeze=False)
+    axes = axes[0]
+    names = [e for e in SEA_ESTIMATORS if e in set(table["estimator"])]
+    offsets = np.linspace(-0.22, 0.22, len(names)) if len(names) > 1 else np.zeros(1)
+    for ax, axis in zip(axes, axes_names):
+        col = f"rmse_{axis}_deg"
+        for off, name in zip(offsets, names):
+            label, color = SEA_ESTIMATORS[name]
+            sub = table[table["estimator"] == name]
+            bft = np.array(sorted(sub["beaufort"].unique()))
+            ax.plot(sub["beaufort"] + off, sub[col], ls="none", marker=".", ms=2.5, color=color, alpha=0.35)
+            stats = np.array([mean_ci(sub.loc[sub["beaufort"] == b, col], level) for b in bft])
+            ax.errorbar(bft + off, stats[:, 0], yerr=[stats[:, 0] - stats[:, 1], stats[:, 2] - stats[:, 0]],
+                        color=color, marker="o", ms=3.5, lw=1.0, capsize=2.0, label=label)
+        ax.set_yscale("log")
+        ax.yaxis.set_major_formatter(mpl.ticker.FuncFormatter(lambda v, _: f"{v:g}"))
+        ax.yaxis.set_minor_formatter(mpl.ticker.FuncFormatter(
+            lambda v, _: f"{v:g}" if round(v / 10 ** np.floor(np.log10(v)), 6) in (2.0, 3.0, 5.0) else ""))
+        ax.set_xlabel("Beaufort number")
+        ax.set_ylabel(f"{axis} RMSE (deg)")
+        ax.set_title(f"{axis}: runs (dots), mean and {100 * level:.0f} % interval")
+        ax.set_xticks(sorted(table["beaufort"].unique()))
+    axes[0].legend(loc="upper left", fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
+def consistency_figure(t, series: dict, level: float = 0.95):
+    """M-run average NEES and NIS per time step against their chi-square bounds.
+
+    Parameters
+    ----------
+    t : array_like, shape (N,)
+        Time (s).
+    series : dict of str -> dict
+        Tuning label -> ``{"nees": (N,), "nees_att": (N,), "nis": (N,), "tests": dict}``:
+        per-step M-run averages (:func:`shipekf.study.consistency.per_step`) and the output of
+        :func:`shipekf.study.consistency.consistency_tests` (for the dof and the bounds).
+    level : float
+        The bounds' probability, for the legend.
+
+    Three panels (full state, roll and pitch, innovations), each average divided by its
+    degrees of freedom (1 = consistent), log scale, the bounds shaded per tuning.
+    """
+    t = np.asarray(t, dtype=float)
+    fig, axes = _subplots(3, 1, height=7.2, sharex=True)
+    colors = [COLORS["truth"], COLORS["measured"], COLORS["data"], COLORS["alt"]]
+    titles = {"nees": "NEES, full state", "nees_att": "NEES, roll and pitch", "nis": "NIS"}
+    for ax, key in zip(axes, titles):
+        for k, (label, s) in enumerate(series.items()):
+            c = colors[k % len(colors)]
+            tst = s["tests"][key]
+            dof = tst["dof"]
+            ax.fill_between(t[[0, -1]], tst["lo"] / dof, tst["hi"] / dof, color=c, alpha=0.15, lw=0)
+            ax.plot(t, np.asarray(s[key], dtype=float) / dof, color=c, lw=1.0,
+                    label=f"{label}: {100 * tst['inside']:.0f} % of steps inside")
+        ax.axhline(1.0, color="0.4", lw=0.8, ls=":")
+        ax.set_yscale("log")
+        vals = np.concatenate([np.asarray(s[key], dtype=float) / s["tests"][key]["dof"] for s in series.values()])
+        vals = vals[np.isfinite(vals) & (vals > 0)]
+        lows = [s["tests"][key]["lo"] / s["tests"][key]["dof"] for s in series.values()]
+        if vals.size:
+            ax.set_ylim(bottom=0.5 * min(min(lows), np.percentile(vals, 1)))
+        ax.set_ylabel("average / dof")
+        ax.set_title(f"{titles[key]} (shaded: {100 * level:.0f} % bounds)")
+        ax.legend(loc="center right" if key == "nis" else "best", fontsize=7.5)
+    axes[-1].set_xlabel("time (s)")
+    axes[-1].set_xlim(t[0], t[-1])
+    fig.tight_layout()
+    return fig
+
+
+__all__ += ["sea_state_rmse_figure", "consistency_figure", "SEA_ESTIMATORS"]
+
+
+# ------------------------------------------------------------------- beyond the paper (08)
+PEER_COLORS = {"EKF": "#1f4e79", "CF": "#d1495b", "VQF": "#00798c", "Madgwick": "#edae49",
+               "Mahony": "#66a182", "EKF, adaptive R": "#7b3294"}
+"""Colours of the estimators compared in the "Beyond the paper" chapter."""
+
+
+def _peer_color(label: str, k: int) -> str:
+    extra = ["#8a8a8a", "#b15928", "#6a3d9a", "#e7298a"]
+    return PEER_COLORS.get(label, extra[k % len(extra)])
+
+
+def _shade(ax, t, flags, color, label=None, alpha=0.25):
+    """Shade the time spans where ``flags`` is True."""
+    from shipekf.filters.ekf import flag_ranges
+
+    for j, (a, b) in enumerate(flag_ranges(flags)):
+        ax.axvspan(t[a], t[b], color=color, alpha=alpha, lw=0, label=label if j == 0 else None)
+
+
+def recorded_estimate_figure(est, title: str | None = None, nsigma: float = 1.0):
+    """An EKF estimate of a recorded log: roll, pitch, yaw (deg) and the gyro biases (deg/s).
+
+    Each angle panel shows the estimate and its ``±nsigma`` band (when the estimate has P);
+    samples flagged ``est.singular`` (pitch near ±90 deg) are shaded.
+    """
+    fig, axes = _subplots(4, 1, height=7.0, sharex=True)
+    std = est.std
+    for i, name in enumerate(("roll", "pitch", "yaw")):
+        ax = axes[i]
+        e = np.degrees(est.euler[:, i])
+        if std is not None:
+            s = nsigma * np.degrees(std[:, i])
+            ax.fill_between(est.t, e - s, e + s, color=EKF_COLOR, alpha=0.2, lw=0, label=f"±{nsigma:g}σ")
+        ax.plot(est.t, e, color=EKF_COLOR, lw=0.9, label="EKF")
+        ax.set_ylabel(f"{name} (deg)")
+        if est.singular is not None and est.singular.any():
+            _shade(ax, est.t, est.singular, COLORS["measured"], "pitch near ±90 deg")
+    for i, name in enumerate("pqr"):
+        axes[3].plot(est.t, np.degrees(est.gyro_bias[:, i]), lw=1.0, label=f"$b_{name}$")
+    axes[3].set_ylabel("gyro bias (deg/s)")
+    axes[3].legend(loc="upper left", ncol=3, fontsize=7.5)
+    axes[0].legend(loc="lower left", bbox_to_anchor=(0.0, 1.0), ncol=3, borderaxespad=0.2)
+    if title:
+        fig.suptitle(title, fontsize=10)
+    _time_axis(axes, est.t)
+    fig.tight_layout()
+    return fig
+
+
+def peer_error_figure(sim, estimates: dict, skip_s: float = 0.0):
+    """Roll and pitch errors (deg) of several estimators on one simulated run, and the error
+    of their roll- and pitch-rate bias estimate (deg/s) where they estimate one.
+
+    ``estimates``: label -> `Estimate`; an estimate whose ``gyro_bias`` is all zero has no
+    bias curve.  The y-ranges are fitted after ``skip_s`` seconds.
+    """
+    fig, axes = _subplots(3, 1, height=7.0, sharex=True)
+    late = sim.t >= sim.t[0] + skip_s
+    for k, (label, est) in enumerate(estimates.items()):
+        c = _peer_color(label, k)
+        err = np.degrees(est.euler[:, :2] - sim.euler[:, :2])
+        for i in range(2):
+            axes[i].plot(sim.t, err[:, i], color=c, lw=0.9, label=label)
+        if np.any(est.gyro_bias != 0.0):
+            be = np.degrees(np.hypot(*(est.gyro_bias[:, :2] - sim.gyro_bias[:, :2]).T))
+            axes[2].plot(sim.t, be, color=c, lw=1.0, label=label)
+    for i, name in enumerate(("roll", "pitch")):
+        ax = axes[i]
+        ax.axhline(0.0, color="0.5", lw=0.6)
+        lim = max(np.abs(np.degrees(est.euler[late, i] - sim.euler[late, i])).max()
+                  for est in estimates.values())
+        ax.set_ylim(-1.1 * lim, 1.1 * lim)
+        ax.set_ylabel(f"{name} error (deg)")
+    axes[2].set_ylabel(r"$|(b_p, b_q)|$ error (deg/s)")
+    axes[2].set_yscale("log")
+    axes[0].legend(loc="lower left", bbox_to_anchor=(0.0, 1.0), ncol=len(estimates), borderaxespad=0.2,
+                   fontsize=7.5)
+    axes[2].legend(loc="upper right", fontsize=7.5)
+    _time_axis(axes, sim.t)
+    fig.tight_layout()
+    return fig
+
+
+def grouped_bar_figure(table, ylabel: str, title: str | None = None, log: bool = False,
+                       height: float = 3.8, fmt: str = "{:.2f}"):
+    """Grouped bars: one group per row of ``table`` (a DataFrame), one bar per column.
+
+    Columns named in :data:`PEER_COLORS` get their colours; each bar is labelled with its
+    value (``fmt``).  ``log`` draws a logarithmic value axis.
+    """
+    fig, ax = _subplots(1, 1, height=height)
+    groups, names = list(table.index), list(table.columns)
+    width = 0.8 / len(names)
+    x = np.arange(len(groups))
+    for k, name in enumerate(names):
+        v = table[name].to_numpy(dtype=float)
+        bars = ax.bar(x + (k - (len(names) - 1) / 2) * width, v, width * 0.92, label=name,
+                      color=_peer_color(name, k))
+        for b_, val in zip(bars, v):
+            if np.isfinite(val):
+                ax.text(b_.get_x() + b_.get_width() / 2, val, fmt.format(val), ha="center",
+                        va="bottom", fontsize=6.5, rotation=90 if len(names) * len(groups) > 16 else 0)
+    ax.set_xticks(x)
+    ax.set_xticklabels([str(g) for g in groups], fontsize=8)
+    ax.set_ylabel(ylabel)
+    if log:
+        ax.set_yscale("log")
+        ax.yaxis.set_major_formatter(mpl.ticker.FuncFormatter(lambda v, _: f"{v:g}"))
+    top = np.nanmax(table.to_numpy(dtype=float))
+    ax.set_ylim(top=top * (3.0 if log else 1.25))
+    ax.grid(axis="x", visible=False)
+    ax.legend(loc="upper left", ncol=min(len(names), 6), fontsize=7.5)
+    if title:
+        ax.set_title(title)
+    fig.tight_layout()
+    return fig
+
+
+def inclination_figure(t, errors: dict, movement, singular=None, title: str | None = None):
+    """Inclination error (deg) over time of several estimators on one recorded trial.
+
+    ``errors``: label -> inclination error (rad), shape (N,) (NaN where there is no
+    reference).  Grey: samples outside the scored movement phase; red: samples the EKF
+    flagged near pitch ±90 deg (``singular``, optional).  Log scale.
+    """
+    t = np.asarray(t, dtype=float)
+    fig, ax = _subplots(1, 1, height=3.6)
+    _shade(ax, t, ~np.asarray(movement, dtype=bool), "0.6", "not scored (rest)", alpha=0.15)
+    if singular is not None and np.any(singular):
+        _shade(ax, t, singular, COLORS["measured"], "EKF: pitch near ±90 deg", alpha=0.35)
+    step = max(1, t.size // 4000)   # enough points for the eye, a light figure
+    for k, (label, e) in enumerate(errors.items()):
+        ax.plot(t[::step], np.degrees(np.asarray(e, dtype=float))[::step], color=_peer_color(label, k),
+                lw=0.8, label=label)
+    ax.set_yscale("log")
+    ax.yaxis.set_major_formatter(mpl.ticker.FuncFormatter(lambda v, _: f"{v:g}"))
+    ax.set_ylim(0.01, 180.0)
+    ax.set_xlim(t[0], t[-1])
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("inclination error (deg)")
+    ax.legend(loc="upper left", ncol=4, fontsize=7.0)
+    if title:
+        ax.set_title(title)
+    fig.tight_layout()
+    return fig
+
+
+__all__ += ["recorded_estimate_figure", "peer_error_figure", "grouped_bar_figure",
+            "inclination_figure", "PEER_COLORS"]

@@ -1,0 +1,3 @@
+"""The sea and the hull: the Beaufort scale (:mod:`~shipekf.sea.beaufort`), JONSWAP spectra and
+random wave synthesis (:mod:`~shipekf.sea.waves`), and the ship's response (:mod:`~shipekf.sea.ship`).
+"""

@@ -1,0 +1,199 @@
+r"""Ship response to waves: the paper's eq. (38) and a frequency-dependent RAO model.
+
+``model="eq38"`` (the paper)
+    Each angle is the wave elevation times a constant gain,
+    :math:`\phi = k_\phi\eta,\ \theta = k_\theta\eta,\ \psi = k_\psi\eta` (38).  The paper
+    gives amplitudes 8/5/2 deg but no gains.  We read "amplitude" as the *significant
+    amplitude* :math:`2\sigma` (the angle counterpart of :math:`H_s/2`) and calibrate the gains
+    **once**, on the paper's sea (Beaufort 6, :math:`U_{10}=13.8` m/s), then keep them fixed:
+    :math:`k = a / (H_s^{paper}/2)`.  A rougher sea then moves the ship more.  There is no
+    heave or sway in this model.
+
+``model="rao"``
+    Linear second-order responses in the encounter frequency
+    :math:`\omega_e = \omega - \omega^2 U\cos\beta/g` (wave heading :math:`\beta`, ship speed
+    :math:`U`; conventions in :mod:`shipekf.core.conventions`).  A deep-water wave travelling at
+    :math:`\beta` from the bow, :math:`\eta = a\cos(\omega t - k(x\cos\beta + y\sin\beta))`,
+    has surface slopes and horizontal particle displacement a quarter period behind the
+    elevation at the origin; a hull that follows the surface exactly therefore has
+
+    .. math::
+        \phi = -i\,k\sin\beta\;\eta, \qquad \theta = +i\,k\cos\beta\;\eta,\qquad
+        (x, y) = -i(\cos\beta, \sin\beta)\;\eta, \qquad z = \eta,
+
+    (roll is the slope towards port, pitch is bow *down*, :math:`k=\omega^2/g`).  A real hull
+    filters this: each angle gets a second-order dynamic factor and the translations the heave
+    one,
+
+    .. math::
+        H_\phi &= -i\,G_\phi\, k\sin\beta\; E\; D(\omega_e; T_\phi, \zeta_\phi),\qquad
+        H_\theta = +i\,G_\theta\, k\cos\beta\; E\; D(\omega_e; T_\theta, \zeta_\theta),\\
+        H_\psi &= -i\,G_\psi\, k\sin 2\beta\; E\; D(\omega_e; T_\psi, \zeta_\psi),\qquad
+        H_z = E\,D(\omega_e; T_z, \zeta_z),\\
+        H_x &= -i\cos\beta\; E\,D(\omega_e; T_z, \zeta_z),\qquad
+        H_y = -i\sin\beta\; E\,D(\omega_e; T_z, \zeta_z),\\
+        D(\omega_e; T, \zeta) &= \frac{\omega_n^2}{\omega_n^2 - \omega_e^2 + 2i\zeta\omega_n\omega_e},
+        \quad \omega_n = \frac{2\pi}{T},\qquad E = e^{-k d},
+
+    where :math:`E` is the Smith factor: the wave pressure decays with depth, so a hull of
+    draught :math:`d` averages out waves much shorter than itself and the response falls off
+    at high frequency.  At low frequency the hull follows the surface (heave 1 m/m,
+    slope-following roll and pitch); near :math:`T_\phi` the roll resonates.  For such a
+    surface follower the specific force is normal to the surface, so an accelerometer's tilt
+    reads *zero*: with the rigid-body accelerometer the gravity direction is unobservable
+    exactly where the hull follows the waves.  The angle gains :math:`G` are calibrated like
+    eq. (38)'s, once, on the paper's sea at heading 135 deg and zero speed, to the same 8/5/2
+    deg significant amplitudes; heave, sway and surge (earth-frame translations, m) are used
+    only by the rigid-body accelerometer model.
+"""
+from __future__ import annotations
+
+import functools
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from shipekf.core.conventions import G
+from shipekf.core.validate import check_choice, check_range, check_vector
+from shipekf.sea.waves import SeaState, spectrum
+
+SHIP_MODELS = ("eq38", "rao")
+PAPER_AMPLITUDES_DEG = (8.0, 5.0, 2.0)
+"""Roll, pitch, yaw amplitudes stated in the paper's text (deg)."""
+FIGURE3_AMPLITUDES_DEG = (5.0, 2.0, 1.0)
+"""Roll, pitch, yaw amplitudes read off the paper's Figure 3 (deg)."""
+CALIBRATION_SPEED = 0.0
+CALIBRATION_HEADING_DEG = 135.0
+"""Speed (m/s) and wave heading (deg) at which the gains are calibrated on the paper's sea."""
+
+
+@dataclass(frozen=True)
+class ShipResponse:
+    """How the hull answers the waves.
+
+    Parameters
+    ----------
+    model : {"eq38", "rao"}
+        See the module docstring.
+    amplitudes_deg : (float, float, float)
+        Significant amplitudes (2 sigma) of roll, pitch, yaw on the *paper's* sea (deg), used to
+        calibrate the gains; each in [0, 45].
+    speed : float
+        Ship speed U (m/s), in [0, 20] (``rao`` only).
+    heading_deg : float
+        Wave heading beta (deg), in [0, 360): 0 following, 90 beam (from starboard), 180 head.
+    mean_yaw_deg : float
+        Mean heading of the ship (deg), in [-180, 180]; the yaw oscillates about it.
+    roll_period, pitch_period, yaw_period, heave_period : float
+        Natural periods (s), each in [1, 60] (``rao`` only).
+    roll_damping, pitch_damping, yaw_damping, heave_damping : float
+        Damping ratios, each in (0, 2] (``rao`` only).
+    draught : float
+        Draught d of the Smith factor exp(-k d) (m), in [0, 30] (``rao`` only).
+    """
+
+    model: str = "eq38"
+    amplitudes_deg: tuple = PAPER_AMPLITUDES_DEG
+    speed: float = 0.0
+    heading_deg: float = 135.0
+    mean_yaw_deg: float = 0.0
+    roll_period: float = 10.0
+    roll_damping: float = 0.1
+    pitch_period: float = 7.5
+    pitch_damping: float = 0.35
+    yaw_period: float = 12.0
+    yaw_damping: float = 0.7
+    heave_period: float = 7.0
+    heave_damping: float = 0.35
+    draught: float = 6.0
+
+    def __post_init__(self):
+        check_choice("ship.model", self.model, SHIP_MODELS)
+        object.__setattr__(self, "amplitudes_deg",
+                           check_vector("ship.amplitudes_deg", self.amplitudes_deg, 3, 0.0, 45.0))
+        object.__setattr__(self, "speed", check_range("ship.speed", self.speed, 0.0, 20.0))
+        object.__setattr__(self, "heading_deg",
+                           check_range("ship.heading_deg", self.heading_deg, 0.0, 360.0, hi_open=True))
+        object.__setattr__(self, "mean_yaw_deg",
+                           check_range("ship.mean_yaw_deg", self.mean_yaw_deg, -180.0, 180.0))
+        object.__setattr__(self, "draught", check_range("ship.draught", self.draught, 0.0, 30.0))
+        for axis in ("roll", "pitch", "yaw", "heave"):
+            object.__setattr__(self, f"{axis}_period",
+                               check_range(f"ship.{axis}_period", getattr(self, f"{axis}_period"), 1.0, 60.0))
+            object.__setattr__(self, f"{axis}_damping",
+                               check_range(f"ship.{axis}_damping", getattr(self, f"{axis}_damping"),
+                                           0.0, 2.0, lo_open=True))
+
+    def replace(self, **changes) -> "ShipResponse":
+        return replace(self, **changes)
+
+
+def encounter_frequency(f, speed: float, heading_deg: float) -> np.ndarray:
+    """Encounter frequency (Hz) of deep-water waves of frequency ``f`` (Hz)."""
+    w = 2.0 * np.pi * np.asarray(f, dtype=float)
+    return (w - w**2 * speed * math.cos(math.radians(heading_deg)) / G) / (2.0 * np.pi)
+
+
+def _second_order(we: np.ndarray, period: float, zeta: float) -> np.ndarray:
+    wn = 2.0 * np.pi / period
+    return wn**2 / (wn**2 - we**2 + 2j * zeta * wn * we)
+
+
+def unit_transfer(ship: ShipResponse, f) -> np.ndarray:
+    """Transfer functions with unit angle gains, shape (6, K), complex.
+
+    Rows: roll, pitch, yaw (rad/m, before calibration), surge x, sway y, heave z (m/m).  For
+    ``eq38`` the angle rows are 1 and the translations 0.
+    """
+    f = np.asarray(f, dtype=float)
+    H = np.zeros((6, f.size), dtype=complex)
+    if ship.model == "eq38":
+        H[:3] = 1.0
+        return H
+    w = 2.0 * np.pi * f
+    we = 2.0 * np.pi * encounter_frequency(f, ship.speed, ship.heading_deg)
+    k = w**2 / G
+    b = math.radians(ship.heading_deg)
+    E = np.exp(-k * ship.draught)
+    D_heave = E * _second_order(we, ship.heave_period, ship.heave_damping)
+    H[0] = -1j * math.sin(b) * k * E * _second_order(we, ship.roll_period, ship.roll_damping)
+    H[1] = 1j * math.cos(b) * k * E * _second_order(we, ship.pitch_period, ship.pitch_damping)
+    H[2] = -1j * math.sin(2 * b) * k * E * _second_order(we, ship.yaw_period, ship.yaw_damping)
+    H[3] = -1j * math.cos(b) * D_heave
+    H[4] = -1j * math.sin(b) * D_heave
+    H[5] = D_heave
+    return H
+
+
+@functools.lru_cache(maxsize=64)
+def _calibration(ship: ShipResponse) -> tuple[float, float, float]:
+    from shipekf.sea.beaufort import BEAUFORT_U10
+    paper_sea = SeaState(u10=BEAUFORT_U10[6])
+    fp = paper_sea.fp
+    f = np.linspace(fp * 0.05, fp * 40.0, 40001)
+    S = spectrum(paper_sea, f)
+    reference = replace(ship, amplitudes_deg=(1.0, 1.0, 1.0), speed=CALIBRATION_SPEED,
+                        heading_deg=CALIBRATION_HEADING_DEG)
+    H = unit_transfer(reference, f)[:3]
+    sigma = np.sqrt(np.trapezoid(np.abs(H) ** 2 * S, f, axis=-1))
+    gains = []
+    for a, s in zip(ship.amplitudes_deg, sigma):
+        gains.append(0.0 if s == 0.0 else math.radians(a) / (2.0 * s))
+    return tuple(gains)
+
+
+def angle_gains(ship: ShipResponse) -> np.ndarray:
+    """Calibrated angle gains (k_phi, k_theta, k_psi) for eq. (38) in rad/m, or G for ``rao``.
+
+    Fixed once from the paper's sea: the significant amplitude 2 sigma of each angle on that
+    sea equals ``ship.amplitudes_deg``.
+    """
+    return np.array(_calibration(ship))
+
+
+def transfer(ship: ShipResponse, f) -> np.ndarray:
+    """Calibrated transfer functions, shape (6, K): roll, pitch, yaw (rad/m), x, y, z (m/m)."""
+    H = unit_transfer(ship, f)
+    H[:3] *= angle_gains(ship)[:, None]
+    return H

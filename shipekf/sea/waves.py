@@ -1,0 +1,277 @@
+r"""JONSWAP wave spectra and random wave-elevation synthesis.
+
+Two spectral forms are offered, both one-sided in frequency :math:`f` (Hz), in m^2/Hz.
+
+``"eq37"``, the paper's eq. (37), wind-driven (Hasselmann et al. 1973):
+
+.. math:: S(f) = \alpha g^2 (2\pi)^{-4} f^{-5}
+          \exp\!\left[-\tfrac54 (f_p/f)^4\right] \gamma^{r(f)},\qquad
+          r(f) = \exp\!\left[-\frac{(f-f_p)^2}{2\sigma^2 f_p^2}\right],
+
+with :math:`\sigma = 0.07` for :math:`f \le f_p` and 0.09 above.  The paper states only
+:math:`\gamma = 3.3`; it reports :math:`H_s \approx 5.2` m and :math:`f_p \approx 0.09` Hz at
+:math:`U_{10} = 13.8` m/s.  We close the form with Phillips' constant
+:math:`\alpha = 0.0081` and the Pierson-Moskowitz fully developed peak
+(Stewart 2008, eqs. 16.29-16.33):
+
+.. math:: \omega_p = 0.877\, g / U_{19.5}, \qquad U_{19.5} = 1.026\, U_{10},
+
+which gives :math:`H_s = 5.28` m and :math:`f_p = 0.097` Hz at 13.8 m/s (see the book's
+wave-spectrum chapter for the alternatives and why this one was chosen).
+
+``"dnv"``, DNV-RP-C205's normalised form, given :math:`H_s`, :math:`T_p` and :math:`\gamma`:
+
+.. math:: S(f) = A_\gamma \tfrac{5}{16} H_s^2 f_p^4 f^{-5}
+          \exp\!\left[-\tfrac54 (f/f_p)^{-4}\right]\gamma^{r(f)}, \qquad
+          A_\gamma = 1 - 0.287\ln\gamma .
+
+It integrates to :math:`H_s` only approximately (:math:`A_\gamma` is a fit), whereas eq. (37)'s
+:math:`H_s` is whatever its :math:`\alpha` and :math:`\gamma` make it.
+
+The significant wave height is :math:`H_s = 4\sqrt{m_0}` with :math:`m_0 = \int S\,df`.
+"""
+from __future__ import annotations
+
+import functools
+import math
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+from scipy import fft as sfft
+from scipy import integrate
+
+from shipekf.core.conventions import G
+from shipekf.core.validate import check_choice, check_range
+from shipekf.sea.beaufort import BEAUFORT_U10, check_beaufort
+
+PHILLIPS_ALPHA = 0.0081
+SPECTRUM_FORMS = ("eq37", "dnv")
+
+
+@dataclass(frozen=True)
+class SeaState:
+    """A JONSWAP sea.
+
+    Parameters
+    ----------
+    u10 : float
+        Wind speed at 10 m (m/s), in (0, 60].
+    gamma : float
+        Peak enhancement factor, in [1, 10]; the paper's 3.3.
+    form : {"eq37", "dnv"}
+        Spectral form, see the module docstring.
+    alpha : float
+        Phillips' constant of eq. (37), in (0, 0.1].
+    hs, tp : float or None
+        For ``form="dnv"``: significant height (m) and peak period (s).  ``None`` takes
+        them from the eq. (37) spectrum at the same ``u10``.
+    """
+
+    u10: float = BEAUFORT_U10[6]
+    gamma: float = 3.3
+    form: str = "eq37"
+    alpha: float = PHILLIPS_ALPHA
+    hs: float | None = None
+    tp: float | None = None
+
+    def __post_init__(self):
+        object.__setattr__(self, "u10", check_range("sea.u10", self.u10, 0.0, 60.0, lo_open=True))
+        object.__setattr__(self, "gamma", check_range("sea.gamma", self.gamma, 1.0, 10.0))
+        check_choice("sea.form", self.form, SPECTRUM_FORMS)
+        object.__setattr__(self, "alpha", check_range("sea.alpha", self.alpha, 0.0, 0.1, lo_open=True))
+        if self.hs is not None:
+            object.__setattr__(self, "hs", check_range("sea.hs", self.hs, 0.0, 30.0, lo_open=True))
+        if self.tp is not None:
+            object.__setattr__(self, "tp", check_range("sea.tp", self.tp, 0.5, 30.0))
+
+    def at_beaufort(self, n) -> "SeaState":
+        """This sea at Beaufort ``n`` (0-12, :func:`shipekf.sea.beaufort.check_beaufort`).
+
+        Only the wind changes: ``u10`` becomes the top of the WMO band, and the spectral form,
+        ``gamma`` and ``alpha`` stay.  A DNV sea's explicit ``hs`` and ``tp`` are dropped (set
+        to ``None``), because the Beaufort number sets them through ``u10``.
+        """
+        return replace(self, u10=BEAUFORT_U10[check_beaufort(n)], hs=None, tp=None)
+
+    @property
+    def fp(self) -> float:
+        """Peak frequency (Hz)."""
+        if self.form == "dnv" and self.tp is not None:
+            return 1.0 / self.tp
+        return pm_peak_frequency(self.u10)
+
+    @property
+    def Tp(self) -> float:
+        """Peak period (s)."""
+        return 1.0 / self.fp
+
+    @property
+    def Hs(self) -> float:
+        """Significant wave height 4 sqrt(m0) of this spectrum (m)."""
+        return 4.0 * math.sqrt(spectral_moment(self, 0))
+
+    def replace(self, **changes) -> "SeaState":
+        return replace(self, **changes)
+
+
+def pm_peak_frequency(u10: float) -> float:
+    """Pierson-Moskowitz peak frequency (Hz): omega_p = 0.877 g / U19.5, U19.5 = 1.026 U10."""
+    return 0.877 * G / (1.026 * u10) / (2.0 * math.pi)
+
+
+def _peak_shape(f: np.ndarray, fp: float, gamma: float) -> np.ndarray:
+    sigma = np.where(f <= fp, 0.07, 0.09)
+    return gamma ** np.exp(-((f - fp) ** 2) / (2.0 * sigma**2 * fp**2))
+
+
+def jonswap_eq37(f, u10: float, gamma: float = 3.3, alpha: float = PHILLIPS_ALPHA,
+                 fp: float | None = None) -> np.ndarray:
+    """The paper's eq. (37), S(f) in m^2/Hz for f in Hz (0 where f <= 0).
+
+    ``fp`` defaults to :func:`pm_peak_frequency` of ``u10``.
+    """
+    f = np.asarray(f, dtype=float)
+    fp = pm_peak_frequency(u10) if fp is None else fp
+    out = np.zeros_like(f)
+    pos = f > 0
+    fpos = f[pos]
+    out[pos] = (alpha * G**2 * (2 * np.pi) ** -4 * fpos**-5
+                * np.exp(-1.25 * (fp / fpos) ** 4) * _peak_shape(fpos, fp, gamma))
+    return out
+
+
+def jonswap_dnv(f, hs: float, tp: float, gamma: float = 3.3) -> np.ndarray:
+    """DNV-RP-C205 JONSWAP, S(f) in m^2/Hz for f in Hz, given Hs (m), Tp (s) and gamma."""
+    f = np.asarray(f, dtype=float)
+    fp = 1.0 / tp
+    out = np.zeros_like(f)
+    pos = f > 0
+    fpos = f[pos]
+    a_gamma = 1.0 - 0.287 * math.log(gamma)
+    out[pos] = (a_gamma * 5.0 / 16.0 * hs**2 * fp**4 * fpos**-5
+                * np.exp(-1.25 * (fpos / fp) ** -4) * _peak_shape(fpos, fp, gamma))
+    return out
+
+
+def spectrum(sea: SeaState, f) -> np.ndarray:
+    """Wave spectrum S(f) of ``sea`` in m^2/Hz at frequencies ``f`` (Hz), any shape."""
+    if sea.form == "eq37":
+        return jonswap_eq37(f, sea.u10, sea.gamma, sea.alpha)
+    hs, tp = dnv_parameters(sea)
+    return jonswap_dnv(f, hs, tp, sea.gamma)
+
+
+@functools.lru_cache(maxsize=256)
+def dnv_parameters(sea: SeaState) -> tuple[float, float]:
+    """(Hs, Tp) used by the DNV form: the given ones, else those of eq. (37) at ``u10``."""
+    base = replace(sea, form="eq37", hs=None, tp=None)
+    return (base.Hs if sea.hs is None else sea.hs, base.Tp if sea.tp is None else sea.tp)
+
+
+def spectral_moment(sea: SeaState, n: int = 0) -> float:
+    """Spectral moment m_n = integral of f^n S(f) df (m^2 Hz^n), by adaptive quadrature."""
+    fp = sea.fp
+    fn = lambda f: f**n * float(spectrum(sea, np.array([f]))[0])  # noqa: E731
+    pieces = [(fp * 0.2, fp), (fp, fp * 3.0), (fp * 3.0, fp * 50.0)]
+    return float(sum(integrate.quad(fn, a, b, limit=200)[0] for a, b in pieces))
+
+
+@dataclass(frozen=True)
+class WaveComponents:
+    """A random realisation of a sea as a sum of harmonic components.
+
+    ``eta(t) = sum_k amp[k] * cos(2 pi f[k] t + phase[k])`` at the centre of rotation.
+
+    Attributes
+    ----------
+    f : ndarray, shape (K,)
+        Component frequencies (Hz), uniformly spaced by ``df`` starting at ``df``.
+    amp : ndarray, shape (K,)
+        Amplitudes sqrt(2 S(f) df) (m).
+    phase : ndarray, shape (K,)
+        Random phases, uniform in [0, 2 pi) (rad).
+    period : float
+        The record repeats after ``period = 1/df`` seconds, never earlier.
+    """
+
+    f: np.ndarray
+    amp: np.ndarray
+    phase: np.ndarray
+    period: float = field(default=0.0)
+
+    @property
+    def df(self) -> float:
+        return float(self.f[1] - self.f[0]) if self.f.size > 1 else 1.0 / self.period
+
+
+MIN_PERIOD_S = 600.0
+"""Shortest repeat period of a synthesised record (s): fixes the frequency resolution."""
+
+
+def fft_length(n_samples: int, fs: float) -> int:
+    """Even FFT length >= both the record and ``MIN_PERIOD_S`` seconds at ``fs``."""
+    m = max(int(n_samples), int(math.ceil(MIN_PERIOD_S * fs)))
+    m = sfft.next_fast_len(m, real=True)
+    return m + (m % 2)
+
+
+def wave_components(sea: SeaState, n_samples: int, fs: float,
+                    rng: np.random.Generator) -> WaveComponents:
+    """Draw the random phases of a sea for a record of ``n_samples`` at ``fs`` Hz.
+
+    The frequency grid is that of an inverse FFT of length :func:`fft_length`, so the record
+    does not repeat within its duration; amplitudes are deterministic, sqrt(2 S df), and the
+    phases come from ``rng`` (uniform in [0, 2 pi)).  Components up to the Nyquist frequency
+    (exclusive) are kept.
+    """
+    m = fft_length(n_samples, fs)
+    period = m / fs
+    k = np.arange(1, m // 2)
+    f = k / period
+    amp = np.sqrt(2.0 * spectrum(sea, f) / period)
+    phase = rng.uniform(0.0, 2.0 * np.pi, size=f.size)
+    return WaveComponents(f=f, amp=amp, phase=phase, period=period)
+
+
+def synthesize(comp: WaveComponents, transfer: np.ndarray, n_samples: int, fs: float,
+               freq_e: np.ndarray | None = None, derivatives: int = 0) -> np.ndarray:
+    """Time series of responses to a wave realisation, and their time derivatives.
+
+    Parameters
+    ----------
+    comp : WaveComponents
+    transfer : ndarray, shape (C, K), complex
+        Response per metre of wave amplitude of each of C channels at each component
+        (1 for the elevation itself).
+    n_samples, fs : int, float
+        Record length and sampling rate (Hz); ``t = arange(n_samples) / fs``.
+    freq_e : ndarray, shape (K,), optional
+        Encounter frequencies (Hz).  ``None`` (zero speed) means ``comp.f`` and uses the
+        inverse FFT; otherwise the components are summed directly.
+    derivatives : int
+        Also return derivatives up to this order (0-2).
+
+    Returns
+    -------
+    ndarray, shape (derivatives + 1, C, n_samples)
+        ``out[d, c]`` is the d-th time derivative of channel c (unit/s^d).
+    """
+    transfer = np.atleast_2d(np.asarray(transfer, dtype=complex))
+    c = transfer * (comp.amp * np.exp(1j * comp.phase))  # (C, K) complex amplitudes
+    out = np.empty((derivatives + 1, transfer.shape[0], n_samples))
+    if freq_e is None:
+        m = int(round(comp.period * fs))
+        w = 2.0 * np.pi * comp.f
+        for d in range(derivatives + 1):
+            spec = np.zeros((c.shape[0], m // 2 + 1), dtype=complex)
+            spec[:, 1:m // 2] = c * (1j * w) ** d * (m / 2.0)
+            out[d] = sfft.irfft(spec, n=m, axis=-1)[:, :n_samples]
+        return out
+    w = 2.0 * np.pi * np.asarray(freq_e, dtype=float)
+    t = np.arange(n_samples) / fs
+    step = max(1, 2_000_000 // max(w.size, 1))
+    for i0 in range(0, n_samples, step):
+        e = np.exp(1j * np.outer(t[i0:i0 + step], w))  # (n, K)
+        for d in range(derivatives + 1):
+            out[d, :, i0:i0 + step] = (e @ (c * (1j * w) ** d).T).real.T
+    return out

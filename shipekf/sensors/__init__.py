@@ -1,0 +1,4 @@
+"""The inertial sensor: datasheet figures (:mod:`~shipekf.sensors.datasheet`), the IMU error model
+(:mod:`~shipekf.sensors.imu`), the magnetometer (:mod:`~shipekf.sensors.magnetometer`) and the
+samples every filter takes (:mod:`~shipekf.sensors.imu_data`).
+"""

@@ -1,0 +1,84 @@
+"""`ImuData`: the one input every estimator takes, simulated or recorded."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from shipekf.core.validate import real_array
+
+
+@dataclass(frozen=True, eq=False)
+class ImuData:
+    """Time-stamped inertial samples in the sensor frame (x forward, y left, z up).
+
+    Parameters
+    ----------
+    t : array_like, shape (N,)
+        Sample times (s), strictly increasing; need not be uniform.
+    gyro : array_like, shape (N, 3)
+        Angular rate (rad/s).
+    accel : array_like, shape (N, 3)
+        Specific force (m/s^2); a sensor at rest reads about +9.81 on z.
+    mag : array_like, shape (N, 3), optional
+        Magnetic field (any consistent unit; only its direction is used).
+    """
+
+    t: np.ndarray
+    gyro: np.ndarray
+    accel: np.ndarray
+    mag: np.ndarray | None = None
+
+    def __post_init__(self):
+        t = real_array("ImuData.t", self.t)
+        if t.ndim != 1 or t.size < 2:
+            raise ValueError(f"ImuData.t must be 1-D with at least 2 samples, got shape {t.shape}")
+        n = t.size
+        arrays = {"gyro": self.gyro, "accel": self.accel}
+        if self.mag is not None:
+            arrays["mag"] = self.mag
+        for name, a in arrays.items():
+            a = real_array(f"ImuData.{name}", a)
+            if a.shape != (n, 3):
+                raise ValueError(f"ImuData.{name} must have shape ({n}, 3), got {a.shape}")
+            bad = np.flatnonzero(~np.isfinite(a).all(axis=1))
+            if bad.size:
+                raise ValueError(f"ImuData.{name} has non-finite values at sample {bad[0]}")
+            object.__setattr__(self, name, a)
+        if not np.isfinite(t).all():
+            raise ValueError(f"ImuData.t has non-finite values at sample {np.flatnonzero(~np.isfinite(t))[0]}")
+        dt = np.diff(t)
+        if (dt <= 0).any():
+            i = int(np.flatnonzero(dt <= 0)[0])
+            raise ValueError(f"ImuData.t must increase strictly; t[{i + 1}] = {float(t[i + 1])!r} <= "
+                             f"t[{i}] = {float(t[i])!r}")
+        object.__setattr__(self, "t", t)
+        dt.flags.writeable = False   # computed once: the batched filters read them for every run
+        object.__setattr__(self, "_dt", dt)
+        object.__setattr__(self, "_fs", float(1.0 / np.median(dt)))
+
+    def __len__(self) -> int:
+        return self.t.size
+
+    @property
+    def dt(self) -> np.ndarray:
+        """Sample intervals (s), shape (N-1,) (read-only)."""
+        return self._dt
+
+    @property
+    def fs(self) -> float:
+        """Nominal sampling rate (Hz): 1 / median interval."""
+        return self._fs
+
+    @property
+    def is_uniform(self) -> bool:
+        """True when every interval equals the median to 1e-9 relative."""
+        dt = self.dt
+        return bool(np.all(np.abs(dt - np.median(dt)) <= 1e-9 * np.median(dt)))
+
+    def slice(self, start: int | None = None, stop: int | None = None) -> "ImuData":
+        """Samples ``start:stop`` as a new `ImuData`."""
+        s = slice(start, stop)
+        return ImuData(self.t[s], self.gyro[s], self.accel[s],
+                       None if self.mag is None else self.mag[s])
+

@@ -1,0 +1,7 @@
+"""The study: scenarios (:mod:`~shipekf.study.scenario`), simulation runs (:mod:`~shipekf.study.simulation`),
+the R the paper does not give (:mod:`~shipekf.study.noise_model`), metrics (:mod:`~shipekf.study.metrics`),
+consistency tests (:mod:`~shipekf.study.consistency`), tuning on training seeds
+(:mod:`~shipekf.study.tuning`), sweeps over sea states (:mod:`~shipekf.study.sweep`), scores against a
+recorded reference (:mod:`~shipekf.study.scores`) and the verdicts on the paper's claims
+(:mod:`~shipekf.study.verdicts`).
+"""

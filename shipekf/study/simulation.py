@@ -1,0 +1,145 @@
+"""`simulate`: waves -> ship motion -> true body rates and specific force -> IMU readings."""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Iterable
+
+import numpy as np
+import pandas as pd
+
+from shipekf.core import conventions as cv
+from shipekf.sea import ship as shipmod
+from shipekf.sea import waves
+from shipekf.sensors.imu import measure
+from shipekf.sensors.imu_data import ImuData
+from shipekf.sensors.magnetometer import measure_mag
+from shipekf.study.scenario import Scenario
+
+STREAMS = ("waves", "gyro", "accel", "mag")
+"""Independent random streams spawned from the seed, in this order."""
+
+
+@dataclass(frozen=True, eq=False)
+class Simulation:
+    """Truth and simulated measurements of one run.
+
+    Attributes
+    ----------
+    t : ndarray (N,)
+        Time (s), ``arange(N) / fs``.
+    eta : ndarray (N,)
+        Wave elevation at the centre of rotation (m).
+    euler : ndarray (N, 3)
+        True roll, pitch, yaw (rad).
+    euler_rate : ndarray (N, 3)
+        Their time derivatives (rad/s).
+    omega : ndarray (N, 3)
+        True body rates p, q, r (rad/s).
+    position : ndarray (N, 3)
+        Surge, sway, heave of the centre of rotation, earth frame (m); zero for ``eq38``.
+    force : ndarray (N, 3)
+        True specific force at the sensor, body frame (m/s^2).
+    gyro_bias : ndarray (N, 3)
+        True gyro bias (rad/s).
+    accel_bias : ndarray (3,)
+        True accelerometer bias (m/s^2).
+    imu : ImuData
+        The simulated readings.
+    scenario : Scenario
+    seed : int
+    """
+
+    t: np.ndarray
+    eta: np.ndarray
+    euler: np.ndarray
+    euler_rate: np.ndarray
+    omega: np.ndarray
+    position: np.ndarray
+    force: np.ndarray
+    gyro_bias: np.ndarray
+    accel_bias: np.ndarray
+    imu: ImuData
+    scenario: Scenario
+    seed: int
+
+    def to_frame(self) -> pd.DataFrame:
+        """Truth and readings as a DataFrame with unit-suffixed columns, indexed by row."""
+        cols = {"t_s": self.t, "eta_m": self.eta}
+        for i, a in enumerate(("roll", "pitch", "yaw")):
+            cols[f"{a}_rad"] = self.euler[:, i]
+        for i, a in enumerate("pqr"):
+            cols[f"{a}_rad_s"] = self.omega[:, i]
+        for i, a in enumerate("pqr"):
+            cols[f"bias_{a}_rad_s"] = self.gyro_bias[:, i]
+        for i, a in enumerate("xyz"):
+            cols[f"pos_{a}_m"] = self.position[:, i]
+        for i, a in enumerate("xyz"):
+            cols[f"gyro_{a}_rad_s"] = self.imu.gyro[:, i]
+        for i, a in enumerate("xyz"):
+            cols[f"acc_{a}_m_s2"] = self.imu.accel[:, i]
+        if self.imu.mag is not None:
+            for i, a in enumerate("xyz"):
+                cols[f"mag_{a}"] = self.imu.mag[:, i]
+        return pd.DataFrame(cols)
+
+
+def _seed_streams(seed) -> dict:
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ValueError(f"seed = {seed!r} must be a non-negative integer")
+    children = np.random.SeedSequence(int(seed)).spawn(len(STREAMS))
+    return {name: np.random.Generator(np.random.PCG64(s)) for name, s in zip(STREAMS, children)}
+
+
+def simulate(scenario: Scenario, seed: int = 0) -> Simulation:
+    """Simulate one run of ``scenario`` with random seed ``seed`` (a non-negative integer).
+
+    The same scenario and seed give bit-identical arrays.  Wave phases, gyro errors and
+    accelerometer errors come from independent streams spawned from ``seed``.
+    """
+    if not isinstance(scenario, Scenario):
+        raise ValueError(f"scenario must be a shipekf.Scenario, got {type(scenario).__name__}")
+    rng = _seed_streams(seed)
+    n, fs = scenario.n_samples, scenario.fs
+    ship = scenario.ship
+    comp = waves.wave_components(scenario.sea, n, fs, rng["waves"])
+    H = np.vstack([np.ones((1, comp.f.size)), shipmod.transfer(ship, comp.f)])  # eta + 6 channels
+    fe = None
+    if ship.model == "rao" and ship.speed > 0.0:
+        fe = shipmod.encounter_frequency(comp.f, ship.speed, ship.heading_deg)
+    y = waves.synthesize(comp, H, n, fs, freq_e=fe, derivatives=2)
+    eta = y[0, 0]
+    euler = y[0, 1:4].T.copy()
+    euler[:, 2] += math.radians(ship.mean_yaw_deg)
+    euler_rate, euler_acc = y[1, 1:4].T, y[2, 1:4].T
+    position, accel_n = y[0, 4:7].T, y[2, 4:7].T
+    omega = cv.body_rates_from_euler_rates(euler, euler_rate)
+    sensor = scenario.sensor
+    if sensor.accel_model == "gravity":
+        force = cv.specific_force(euler)
+    else:
+        omega_dot = cv.body_accel_from_euler(euler, euler_rate, euler_acc)
+        r = np.asarray(sensor.lever_arm)
+        force = (cv.specific_force(euler, accel_n) + np.cross(omega_dot, r)
+                 + np.cross(omega, np.cross(omega, r)))
+    gyro, accel, errors = measure(sensor, omega, force, fs, rng["gyro"], rng["accel"])
+    mag = measure_mag(sensor, euler, rng["mag"])  # None unless sensor.mag_model == "earth"
+    t = np.arange(n) / fs
+    return Simulation(t=t, eta=eta, euler=euler, euler_rate=euler_rate, omega=omega,
+                      position=position, force=force, gyro_bias=errors.gyro_bias,
+                      accel_bias=errors.accel_bias, imu=ImuData(t, gyro, accel, mag),
+                      scenario=scenario, seed=int(seed))
+
+
+def simulate_batch(scenario, seeds: Iterable[int]):
+    """``(imus, truth_euler (B, N, 3), truth_bias (B, N, 3))`` of ``scenario`` on ``seeds``,
+    keeping of each simulation only what the filters and metrics need."""
+
+
+    imus, te, tb = [], [], []
+    for s in seeds:
+        sim = simulate(scenario, s)
+        imus.append(sim.imu)
+        te.append(sim.euler)
+        tb.append(sim.gyro_bias)
+    return imus, np.stack(te), np.stack(tb)
