@@ -28,7 +28,7 @@ BEAUFORT="${BEAUFORT:-}"
 NAME=""
 if [[ -n "$SCENARIO" || -n "$BEAUFORT" ]]; then
     # validate first, with the package's own messages (exit 2 on bad input)
-    NAME=$("$VENV/bin/python" -m shipekf.book_variant "$SCENARIO" "$BEAUFORT") || exit 2
+    NAME=$("$VENV/bin/python" -m shipekf.book.variant "$SCENARIO" "$BEAUFORT") || exit 2
     if [[ -n "$SCENARIO" ]]; then export SHIPEKF_SCENARIO="$(cd "$(dirname "$SCENARIO")" && pwd)/$(basename "$SCENARIO")"; fi
     if [[ -n "$BEAUFORT" ]]; then export SHIPEKF_BEAUFORT="$BEAUFORT"; fi
     BUILD_DIR="_build/$NAME/work/_build"

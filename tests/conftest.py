@@ -43,6 +43,35 @@ def build_env(repo_root: Path = REPO_ROOT) -> dict:
     return env
 
 
+def minimal_book(root: Path, repo_root: Path, chapter: str, cells: list) -> Path:
+    """Lay out a one-chapter book in ``root`` with the real ``_config.yml`` (and the files it
+    refers to), an ``intro.md`` and the notebook ``<chapter>.ipynb`` made of ``cells``
+    (nbformat cells), for ``scripts/build_book.sh`` with ``BOOK_ROOT=root``."""
+    import shutil
+
+    import nbformat
+    import yaml
+
+    root.mkdir()
+    shutil.copy(repo_root / "_config.yml", root / "_config.yml")
+    config = yaml.safe_load((repo_root / "_config.yml").read_text(encoding="utf-8"))
+    for bib in config.get("bibtex_bibfiles", []):
+        (root / bib).parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy(repo_root / bib, root / bib)
+    for folder in (config.get("sphinx", {}).get("local_extensions") or {}).values():
+        shutil.copytree(repo_root / folder, root / folder, dirs_exist_ok=True)
+    (root / "_toc.yml").write_text(f"format: jb-book\nroot: intro\nchapters:\n  - file: {chapter}\n",
+                                   encoding="utf-8")
+    (root / "intro.md").write_text("# A minimal book\n\nOne chapter follows.\n", encoding="utf-8")
+    nb = nbformat.v4.new_notebook()
+    nb.metadata["kernelspec"] = {"display_name": "Python 3", "language": "python", "name": "python3"}
+    nb.cells = list(cells)
+    for i, cell in enumerate(nb.cells):
+        cell["id"] = f"cell-{i}"
+    nbformat.write(nb, root / f"{chapter}.ipynb")
+    return root
+
+
 SOURCE_GLOBS = ("shipekf/**/*.py", "notebooks/**/*.ipynb", "book/**/*", "data/**/*", "_config.yml", "_toc.yml")
 
 

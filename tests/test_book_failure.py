@@ -7,14 +7,12 @@ notebook that runs cleanly must build: the non-zero exit is then the notebook's 
 """
 from __future__ import annotations
 
-import shutil
 import subprocess
 from pathlib import Path
 
-import nbformat
 import pytest
 import yaml
-from conftest import build_env
+from conftest import build_env, minimal_book
 
 pytestmark = pytest.mark.book
 
@@ -22,24 +20,10 @@ MARKER = "deliberate failure raised by tests/test_book_failure.py"
 
 
 def _make_book(root: Path, repo_root: Path, code: str) -> Path:
-    root.mkdir()
-    shutil.copy(repo_root / "_config.yml", root / "_config.yml")
-    config = yaml.safe_load((repo_root / "_config.yml").read_text(encoding="utf-8"))
-    for bib in config.get("bibtex_bibfiles", []):
-        (root / bib).parent.mkdir(parents=True, exist_ok=True)
-        shutil.copy(repo_root / bib, root / bib)
-    for folder in (config.get("sphinx", {}).get("local_extensions") or {}).values():
-        shutil.copytree(repo_root / folder, root / folder, dirs_exist_ok=True)
-    (root / "_toc.yml").write_text("format: jb-book\nroot: intro\nchapters:\n  - file: broken\n",
-                                   encoding="utf-8")
-    (root / "intro.md").write_text("# A minimal book\n\nOne chapter follows.\n", encoding="utf-8")
-    nb = nbformat.v4.new_notebook()
-    nb.metadata["kernelspec"] = {"display_name": "Python 3", "language": "python", "name": "python3"}
-    nb.cells = [nbformat.v4.new_markdown_cell("# A chapter"), nbformat.v4.new_code_cell(code)]
-    for i, cell in enumerate(nb.cells):
-        cell["id"] = f"cell-{i}"
-    nbformat.write(nb, root / "broken.ipynb")
-    return root
+    import nbformat
+
+    return minimal_book(root, repo_root, "broken",
+                        [nbformat.v4.new_markdown_cell("# A chapter"), nbformat.v4.new_code_cell(code)])
 
 
 def _build(root: Path, repo_root: Path) -> subprocess.CompletedProcess:

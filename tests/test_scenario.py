@@ -104,3 +104,36 @@ def test_derived_r_for_a_still_ship_and_a_perfect_sensor():
     assert all(r > 0 for r in still.ekf.r_std)
     perfect = still.replace(**{"sensor.accel_noise_density": 0.0})
     assert all(r > 0 for r in perfect.ekf.r_std)
+
+
+def test_at_beaufort_changes_only_the_wind():
+    from shipekf.sea.beaufort import BEAUFORT_U10
+
+    base = shipekf.Scenario(sea=shipekf.SeaState(gamma=2.0, alpha=0.01), name="mine",
+                            ship=shipekf.ShipResponse(model="rao"))
+    s = base.at_beaufort(8)
+    assert s.sea == shipekf.SeaState(u10=BEAUFORT_U10[8], gamma=2.0, alpha=0.01)
+    assert s.ship == base.ship and s.sensor == base.sensor and s.fs == base.fs and s.duration == base.duration
+    assert s.name == "mine-beaufort8" and s.at_beaufort(3).name == "mine-beaufort3"
+    assert shipekf.Scenario.paper().at_beaufort(8).name == "beaufort8"
+    assert s.ekf.r_std == noise_model.ekf_config_for(s).r_std != base.ekf.r_std   # derived R follows
+    hand = base.replace(**{"ekf.r_std": (0.01, 0.02, 0.03)}).at_beaufort(8)
+    assert hand.ekf.r_std == (0.01, 0.02, 0.03)                                   # a hand-set R stays
+
+
+def test_at_beaufort_drops_an_explicit_dnv_height_and_period():
+    dnv = shipekf.SeaState(form="dnv", hs=2.0, tp=9.0).at_beaufort(9)
+    assert (dnv.form, dnv.hs, dnv.tp) == ("dnv", None, None)
+    assert dnv.Hs > 2.0
+
+
+@pytest.mark.parametrize("value, message", [(13, "out of range"), (-1, "out of range"), (6.0, "not an integer"),
+                                            (True, "not an integer"), ("6", "not an integer")])
+def test_one_beaufort_validator(value, message):
+    from shipekf.sea.beaufort import check_beaufort
+
+    with pytest.raises(ValueError, match=rf"beaufort = .* {message}; allowed: integers 0 to 12"):
+        check_beaufort(value)
+    assert check_beaufort(" 7 ", from_text=True) == 7
+    with pytest.raises(ValueError, match="not an integer"):
+        check_beaufort("7.5", from_text=True)

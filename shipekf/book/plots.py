@@ -13,6 +13,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from shipekf.core.conventions import wrap_angle
+from shipekf.study.metrics import error_psd, group_mean_ci, psd_fit_db
 from shipekf.sea import ship as shipmod
 from shipekf.sea import waves
 
@@ -44,6 +45,41 @@ _STYLE = {
 }
 
 
+ESTIMATOR_COLORS = {"EKF": "#2a9134", "EKF, adaptive R": "#7b3294", "CF": "#d1495b",
+                    "accelerometer": "#edae49", "VQF": "#00798c", "Madgwick": "#e7298a",
+                    "Mahony": "#8c564b"}
+"""One colour per estimator in every chapter (the paper draws the EKF green)."""
+ESTIMATOR_ALIASES = {"ekf": "EKF", "ekf estimate": "EKF", "cf": "CF", "complementary filter": "CF",
+                     "accel": "accelerometer", "acc": "accelerometer", "accelerometer tilt": "accelerometer",
+                     "vqf": "VQF", "madgwick": "Madgwick", "mahony": "Mahony",
+                     "ekf, adaptive r": "EKF, adaptive R"}
+"""Other labels the chapters use for the estimators of :data:`ESTIMATOR_COLORS`."""
+_EXTRA_COLORS = ("#8a8a8a", "#b15928", "#6a3d9a", "#1b9e77")
+
+
+__all__ = ["DPI", "WIDTH", "COLORS", "ESTIMATOR_COLORS", "ESTIMATOR_ALIASES", "EKF_COLOR", "SEA_ESTIMATORS", "estimator_color", "set_style", "wave_figure", "motion_figure", "rao_figure", "rates_figure", "tilt_figure", "bias_figure", "angle_estimate_figure", "yaw_figure", "cf_tuning_figure", "error_psd_figure", "close_all", "sea_state_rmse_figure", "consistency_figure", "recorded_estimate_figure", "peer_error_figure", "grouped_bar_figure", "inclination_figure"]
+
+
+def estimator_color(label: str, k: int = 0) -> str:
+    """The colour of estimator ``label`` (:data:`ESTIMATOR_COLORS`, case-insensitive, with
+    :data:`ESTIMATOR_ALIASES`); an unknown label gets the ``k``-th of a few spare colours."""
+    name = ESTIMATOR_ALIASES.get(str(label).lower(), str(label))
+    return ESTIMATOR_COLORS.get(name, _EXTRA_COLORS[k % len(_EXTRA_COLORS)])
+
+
+EKF_COLOR = ESTIMATOR_COLORS["EKF"]
+"""Colour of EKF estimates."""
+
+
+def _plain_log_ticks(axis, minor: bool = False) -> None:
+    """Label a logarithmic axis with plain numbers (0.1, 1, 10), and with ``minor`` also its
+    2 and 5 minor ticks (and 3)."""
+    axis.set_major_formatter(mpl.ticker.FuncFormatter(lambda v, _: f"{v:g}"))
+    if minor:
+        axis.set_minor_formatter(mpl.ticker.FuncFormatter(
+            lambda v, _: f"{v:g}" if round(v / 10 ** np.floor(np.log10(v)), 6) in (2.0, 3.0, 5.0) else ""))
+
+
 def set_style() -> None:
     """Apply the book's matplotlib style (rcParams) and NumPy print options."""
     mpl.rcParams.update(_STYLE)
@@ -52,19 +88,6 @@ def set_style() -> None:
 
 def _subplots(nrows: int, ncols: int = 1, height: float = 4.0, **kw):
     return plt.subplots(nrows, ncols, figsize=(WIDTH, height), dpi=DPI, **kw)
-
-
-def welch_psd(x: np.ndarray, fs: float, nperseg: int | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """One-sided Welch PSD of ``x`` (unit^2/Hz) at frequencies (Hz); Hann window, 50 % overlap.
-
-    ``nperseg`` defaults to half the record, so a short record still gives three segments.
-    """
-    from shipekf.study.metrics import error_psd
-
-    x = np.asarray(x, dtype=float)
-    if nperseg is None:
-        nperseg = max(16, x.size // 2)
-    return error_psd(x, fs, nperseg=min(nperseg, x.size))
 
 
 def wave_figure(sim, sea=None, long_sim=None, dnv_gamma: float | None = None,
@@ -109,13 +132,13 @@ def wave_figure(sim, sea=None, long_sim=None, dnv_gamma: float | None = None,
     g_d = sea.gamma if dnv_gamma is None else dnv_gamma
     ax2.plot(f, waves.jonswap_dnv(f, hs_d, tp_d, g_d), color=COLORS["alt"], ls="--", lw=1.4,
              label=f"DNV-RP-C205, same $H_s$, $T_p$; $\\gamma$ = {g_d:.2f}")
-    fw, Pw = welch_psd(sim.eta, fs)
+    fw, Pw = error_psd(sim.eta, fs, nperseg=max(16, sim.eta.size // 2))   # three half-record segments
     keep = fw <= fmax
     ax2.plot(fw[keep], Pw[keep], color=COLORS["data"], marker="o", ms=3.5, lw=1.0,
              label=f"Welch, this {sim.t[-1] - sim.t[0] + 1 / fs:.0f} s record")
     if long_sim is not None:
-        fl, Pl = welch_psd(long_sim.eta, long_sim.scenario.fs,
-                           nperseg=int(round(200.0 * long_sim.scenario.fs)))
+        fl, Pl = error_psd(long_sim.eta, long_sim.scenario.fs,
+                           nperseg=min(long_sim.eta.size, int(round(200.0 * long_sim.scenario.fs))))
         keep = fl <= fmax
         dur = long_sim.t[-1] - long_sim.t[0] + 1 / long_sim.scenario.fs
         ax2.plot(fl[keep], Pl[keep], color=COLORS["long"], lw=1.0,
@@ -283,7 +306,7 @@ def tilt_figure(sim, force=None, label: str = "accelerometer tilt"):
     fig, axes = _subplots(2, 1, height=4.4, sharex=True)
     for i, name in enumerate(("roll", "pitch")):
         ax = axes[i]
-        ax.plot(sim.t, tilt[:, i], color=COLORS["measured"], lw=0.9, label=label)
+        ax.plot(sim.t, tilt[:, i], color=estimator_color("accelerometer"), lw=0.9, label=label)
         ax.plot(sim.t, true[:, i], color=COLORS["truth"], lw=1.2, label="true")
         ax.set_ylabel(f"{name} (deg)")
     axes[0].legend(loc="lower left", bbox_to_anchor=(0.0, 1.0), ncol=2, borderaxespad=0.2)
@@ -294,9 +317,6 @@ def tilt_figure(sim, force=None, label: str = "accelerometer tilt"):
 
 
 # ------------------------------------------------------------------ estimation chapters
-EKF_COLOR = "#2a9134"
-"""Colour of EKF estimates (the paper draws them green)."""
-
 
 def _time_axis(axes, t):
     axes[-1].set_xlabel("time (s)")
@@ -369,11 +389,11 @@ def angle_estimate_figure(sim, est, acc, axis: int, acc_label: str = "accelerome
     a = np.degrees(np.asarray(acc)[:, axis])
     e = np.degrees(est.euler[:, axis])
     ax1.plot(sim.t, true, color=COLORS["truth"], lw=2.0, label="true")
-    ax1.plot(sim.t, a, color=COLORS["measured"], lw=1.0, ls="--", label=acc_label)
+    ax1.plot(sim.t, a, color=estimator_color("accelerometer"), lw=1.0, ls="--", label=acc_label)
     ax1.plot(est.t, e, color=EKF_COLOR, lw=1.0, label="EKF")
     ax1.set_ylabel(f"{name} {sym} (deg)")
     ax1.legend(loc="lower left", bbox_to_anchor=(0.0, 1.0), ncol=3, borderaxespad=0.2)
-    ax2.plot(sim.t, a - true, color=COLORS["measured"], lw=0.8, label=f"{acc_label} − true")
+    ax2.plot(sim.t, a - true, color=estimator_color("accelerometer"), lw=0.8, label=f"{acc_label} − true")
     ax2.plot(est.t, e - true, color=EKF_COLOR, lw=1.0, label="EKF − true")
     if claim_deg is not None:
         for sgn in (-1, 1):
@@ -448,16 +468,12 @@ def cf_tuning_figure(grids: dict, ekf_rmse: dict | None = None):
             if ekf_rmse is not None and label in ekf_rmse:
                 ax.axhline(np.degrees(ekf_rmse[label][i]), color=c, ls="--", lw=1.0,
                            label=f"EKF, {label}")
-    plain = mpl.ticker.FuncFormatter(lambda v, _: f"{v:g}")
-    minor = mpl.ticker.FuncFormatter(
-        lambda v, _: f"{v:g}" if round(v / 10 ** np.floor(np.log10(v)), 6) in (2.0, 3.0, 5.0) else "")
     for i, name in enumerate(("roll", "pitch")):
         ax = axes[i]
         ax.set_xscale("log")
         ax.set_yscale("log")
-        ax.xaxis.set_major_formatter(plain)
-        ax.yaxis.set_major_formatter(plain)
-        ax.yaxis.set_minor_formatter(minor)
+        _plain_log_ticks(ax.xaxis)
+        _plain_log_ticks(ax.yaxis, minor=True)
         ax.set_xlabel(r"CF time constant $\tau$ (s)")
         ax.set_ylabel(f"{name} RMSE (deg)")
         ax.set_title(name)
@@ -491,7 +507,7 @@ def error_psd_figure(f, P, band, slopes, floor=None, labels=("roll", "pitch", "y
     for i, lab in enumerate(labels):
         db = 10 * np.log10(P[:, i])
         ax.plot(f[keep], db[keep], color=colors[i], lw=1.1, label=f"{lab} ({slopes[i]:.1f} dB/decade)")
-        k, b = np.polyfit(np.log10(f[inb]), db[inb], 1)
+        k, b = psd_fit_db(f, P[:, i], band[0], band[1])
         ax.plot(f[inb], b + k * np.log10(f[inb]), color=colors[i], lw=2.2, alpha=0.5, ls="-")
     if floor is not None:
         ff, pf = floor
@@ -507,7 +523,7 @@ def error_psd_figure(f, P, band, slopes, floor=None, labels=("roll", "pitch", "y
             label="−20 dB/decade reference")
     ax.axvspan(band[0], band[1], color="0.85", alpha=0.35, lw=0)
     ax.set_xscale("log")
-    ax.xaxis.set_major_formatter(mpl.ticker.FuncFormatter(lambda v, _: f"{v:g}"))
+    _plain_log_ticks(ax.xaxis)
     ax.set_xlim(f[keep][0], f[-1])
     ax.set_xlabel("frequency (Hz)")
     ax.set_ylabel("error PSD (dB re 1 deg²/Hz)")
@@ -521,14 +537,11 @@ def close_all() -> None:
     plt.close("all")
 
 
-__all__ = ["set_style", "welch_psd", "wave_figure", "motion_figure", "rao_figure",
-           "rates_figure", "tilt_figure", "bias_figure", "angle_estimate_figure", "yaw_figure",
-           "cf_tuning_figure", "error_psd_figure", "close_all", "DPI", "WIDTH", "EKF_COLOR"]
 
 
 # ---------------------------------------------------------------------------- sea states (07)
-SEA_ESTIMATORS = {"ekf": ("EKF", "#1f4e79"), "cf": ("complementary filter", "#d1495b"),
-                  "accel": ("accelerometer", "#edae49")}
+SEA_ESTIMATORS = {"ekf": "EKF", "cf": "complementary filter", "accel": "accelerometer"}
+"""Legend labels of the sweep's estimators (:data:`shipekf.study.sweep.ESTIMATORS`)."""
 
 
 def sea_state_rmse_figure(table, axes_names=("roll", "pitch"), level: float = 0.95):
@@ -547,8 +560,6 @@ def sea_state_rmse_figure(table, axes_names=("roll", "pitch"), level: float = 0.
     Every run is a small dot (spread sideways by estimator); the marker with error bars is
     the mean over seeds and its interval (:func:`shipekf.study.metrics.mean_ci`).  Log scale.
     """
-    from shipekf.study.metrics import mean_ci
-
     fig, axes = _subplots(1, len(axes_names), height=3.8, sharey=False, squeeze=False)
     axes = axes[0]
     names = [e for e in SEA_ESTIMATORS if e in set(table["estimator"])]
@@ -556,17 +567,14 @@ def sea_state_rmse_figure(table, axes_names=("roll", "pitch"), level: float = 0.
     for ax, axis in zip(axes, axes_names):
         col = f"rmse_{axis}_deg"
         for off, name in zip(offsets, names):
-            label, color = SEA_ESTIMATORS[name]
+            label, color = SEA_ESTIMATORS[name], estimator_color(name)
             sub = table[table["estimator"] == name]
-            bft = np.array(sorted(sub["beaufort"].unique()))
             ax.plot(sub["beaufort"] + off, sub[col], ls="none", marker=".", ms=2.5, color=color, alpha=0.35)
-            stats = np.array([mean_ci(sub.loc[sub["beaufort"] == b, col], level) for b in bft])
+            bft, stats = group_mean_ci(sub[col], sub["beaufort"], level)
             ax.errorbar(bft + off, stats[:, 0], yerr=[stats[:, 0] - stats[:, 1], stats[:, 2] - stats[:, 0]],
                         color=color, marker="o", ms=3.5, lw=1.0, capsize=2.0, label=label)
         ax.set_yscale("log")
-        ax.yaxis.set_major_formatter(mpl.ticker.FuncFormatter(lambda v, _: f"{v:g}"))
-        ax.yaxis.set_minor_formatter(mpl.ticker.FuncFormatter(
-            lambda v, _: f"{v:g}" if round(v / 10 ** np.floor(np.log10(v)), 6) in (2.0, 3.0, 5.0) else ""))
+        _plain_log_ticks(ax.yaxis, minor=True)
         ax.set_xlabel("Beaufort number")
         ax.set_ylabel(f"{axis} RMSE (deg)")
         ax.set_title(f"{axis}: runs (dots), mean and {100 * level:.0f} % interval")
@@ -621,18 +629,9 @@ def consistency_figure(t, series: dict, level: float = 0.95):
     return fig
 
 
-__all__ += ["sea_state_rmse_figure", "consistency_figure", "SEA_ESTIMATORS"]
 
 
 # ------------------------------------------------------------------- beyond the paper (08)
-PEER_COLORS = {"EKF": "#1f4e79", "CF": "#d1495b", "VQF": "#00798c", "Madgwick": "#edae49",
-               "Mahony": "#66a182", "EKF, adaptive R": "#7b3294"}
-"""Colours of the estimators compared in the "Beyond the paper" chapter."""
-
-
-def _peer_color(label: str, k: int) -> str:
-    extra = ["#8a8a8a", "#b15928", "#6a3d9a", "#e7298a"]
-    return PEER_COLORS.get(label, extra[k % len(extra)])
 
 
 def _shade(ax, t, flags, color, label=None, alpha=0.25):
@@ -683,7 +682,7 @@ def peer_error_figure(sim, estimates: dict, skip_s: float = 0.0):
     fig, axes = _subplots(3, 1, height=7.0, sharex=True)
     late = sim.t >= sim.t[0] + skip_s
     for k, (label, est) in enumerate(estimates.items()):
-        c = _peer_color(label, k)
+        c = estimator_color(label, k)
         err = np.degrees(est.euler[:, :2] - sim.euler[:, :2])
         for i in range(2):
             axes[i].plot(sim.t, err[:, i], color=c, lw=0.9, label=label)
@@ -711,7 +710,7 @@ def grouped_bar_figure(table, ylabel: str, title: str | None = None, log: bool =
                        height: float = 3.8, fmt: str = "{:.2f}"):
     """Grouped bars: one group per row of ``table`` (a DataFrame), one bar per column.
 
-    Columns named in :data:`PEER_COLORS` get their colours; each bar is labelled with its
+    Columns named in :data:`ESTIMATOR_COLORS` get their colours; each bar is labelled with its
     value (``fmt``).  ``log`` draws a logarithmic value axis.
     """
     fig, ax = _subplots(1, 1, height=height)
@@ -721,7 +720,7 @@ def grouped_bar_figure(table, ylabel: str, title: str | None = None, log: bool =
     for k, name in enumerate(names):
         v = table[name].to_numpy(dtype=float)
         bars = ax.bar(x + (k - (len(names) - 1) / 2) * width, v, width * 0.92, label=name,
-                      color=_peer_color(name, k))
+                      color=estimator_color(name, k))
         for b_, val in zip(bars, v):
             if np.isfinite(val):
                 ax.text(b_.get_x() + b_.get_width() / 2, val, fmt.format(val), ha="center",
@@ -731,7 +730,7 @@ def grouped_bar_figure(table, ylabel: str, title: str | None = None, log: bool =
     ax.set_ylabel(ylabel)
     if log:
         ax.set_yscale("log")
-        ax.yaxis.set_major_formatter(mpl.ticker.FuncFormatter(lambda v, _: f"{v:g}"))
+        _plain_log_ticks(ax.yaxis)
     top = np.nanmax(table.to_numpy(dtype=float))
     ax.set_ylim(top=top * (3.0 if log else 1.25))
     ax.grid(axis="x", visible=False)
@@ -756,10 +755,10 @@ def inclination_figure(t, errors: dict, movement, singular=None, title: str | No
         _shade(ax, t, singular, COLORS["measured"], "EKF: pitch near ±90 deg", alpha=0.35)
     step = max(1, t.size // 4000)   # enough points for the eye, a light figure
     for k, (label, e) in enumerate(errors.items()):
-        ax.plot(t[::step], np.degrees(np.asarray(e, dtype=float))[::step], color=_peer_color(label, k),
+        ax.plot(t[::step], np.degrees(np.asarray(e, dtype=float))[::step], color=estimator_color(label, k),
                 lw=0.8, label=label)
     ax.set_yscale("log")
-    ax.yaxis.set_major_formatter(mpl.ticker.FuncFormatter(lambda v, _: f"{v:g}"))
+    _plain_log_ticks(ax.yaxis)
     ax.set_ylim(0.01, 180.0)
     ax.set_xlim(t[0], t[-1])
     ax.set_xlabel("time (s)")
@@ -771,5 +770,3 @@ def inclination_figure(t, errors: dict, movement, singular=None, title: str | No
     return fig
 
 
-__all__ += ["recorded_estimate_figure", "peer_error_figure", "grouped_bar_figure",
-            "inclination_figure", "PEER_COLORS"]

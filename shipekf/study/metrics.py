@@ -130,8 +130,8 @@ def error_psd(err, fs: float, nperseg: int | None = None):
     return f, P
 
 
-def psd_slope_db_per_decade(f, P, f_lo: float, f_hi: float) -> float:
-    """Least-squares slope of 10 log10 P against log10 f over [f_lo, f_hi] (dB/decade).
+def psd_fit_db(f, P, f_lo: float, f_hi: float) -> tuple[float, float]:
+    """Least-squares line :math:`10\log_{10}P = a + m\log_{10}f` over [f_lo, f_hi].
 
     Parameters
     ----------
@@ -141,6 +141,13 @@ def psd_slope_db_per_decade(f, P, f_lo: float, f_hi: float) -> float:
         PSD (any unit), > 0 in the band.
     f_lo, f_hi : float
         Band edges (Hz), 0 < f_lo < f_hi; at least 2 frequencies must fall inside.
+
+    Returns
+    -------
+    slope : float
+        m (dB/decade).
+    intercept : float
+        a (dB re 1 unit of P at 1 Hz).
     """
     f = np.asarray(f, dtype=float)
     P = np.asarray(P, dtype=float)
@@ -153,5 +160,35 @@ def psd_slope_db_per_decade(f, P, f_lo: float, f_hi: float) -> float:
         raise ValueError(f"[f_lo, f_hi] = [{f_lo:g}, {f_hi:g}] Hz holds {band.sum()} frequencies; need >= 2")
     if (P[band] <= 0).any():
         raise ValueError("P must be > 0 in [f_lo, f_hi]")
-    slope, _ = np.polyfit(np.log10(f[band]), 10.0 * np.log10(P[band]), 1)
-    return float(slope)
+    slope, intercept = np.polyfit(np.log10(f[band]), 10.0 * np.log10(P[band]), 1)
+    return float(slope), float(intercept)
+
+
+def psd_slope_db_per_decade(f, P, f_lo: float, f_hi: float) -> float:
+    """Slope m (dB/decade) of :func:`psd_fit_db`; same parameters."""
+    return psd_fit_db(f, P, f_lo, f_hi)[0]
+
+
+def group_mean_ci(values, groups, level: float = 0.95) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`mean_ci` of ``values`` within each distinct value of ``groups``.
+
+    Parameters
+    ----------
+    values, groups : array_like, shape (N,)
+        The values (e.g. one RMSE per run) and the group of each (e.g. its Beaufort number).
+    level : float
+        Confidence level, in (0, 1).
+
+    Returns
+    -------
+    keys : ndarray, shape (G,)
+        The distinct groups, sorted.
+    stats : ndarray, shape (G, 3)
+        Mean, lower and upper bound of each group's interval.
+    """
+    v = np.asarray(values, dtype=float)
+    g = np.asarray(groups)
+    if v.shape != g.shape or v.ndim != 1:
+        raise ValueError(f"values {v.shape} and groups {g.shape} must be 1-D of the same length")
+    keys = np.unique(g)
+    return keys, np.array([mean_ci(v[g == k], level) for k in keys]).reshape(len(keys), 3)
