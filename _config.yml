@@ -55,6 +55,8 @@ launch_buttons:
 sphinx:
   extra_extensions:
     - sphinx-mathjax-offline   # bundles MathJax 3 into _static/mathjax (no CDN)
+    - sphinx.ext.autodoc       # book/api.md: the API reference, from the docstrings
+    - sphinx.ext.napoleon      # ... which are numpydoc style
   local_extensions:
     dedupe_scripts: book/_ext   # Sphinx 7.4 repeats inline scripts: a console error per page
     paper_equations: book/_ext  # labels paper-eq-N show the paper's equation numbers
@@ -68,3 +70,26 @@ sphinx:
     math_numfig: true
     html_context:
       default_mode: auto   # pydata theme: an empty mode logs a console error on a first visit
+    # API reference (book/api.md): autodoc + napoleon, numpydoc docstrings
+    napoleon_numpy_docstring: true
+    napoleon_google_docstring: false
+    napoleon_use_rtype: true
+    autodoc_member_order: bysource
+    autodoc_typehints: none          # the docstrings give types with units and shapes
+    autodoc_preserve_defaults: true  # defaults as written (``5.0 * DEG``), not evaluated
+    add_module_names: false          # the section headings name the module
+    # Numpydoc type fields ("ndarray, shape (N, 3)", "array_like", "float, optional") are
+    # turned into py:class references by the Python domain.  Their plain type words, shape
+    # notes and the names of libraries without an intersphinx inventory (the build is
+    # offline) have no target: silence exactly those, nothing else.
+    nitpick_ignore_regex:
+      # type words
+      - [py:class, "ndarray|array_like|optional|callable|sequence|iterable|mapping|subset|path|Path"]
+      # shapes: "shape (N, 3)" gives "shape", "N", "3"; named sizes and counts
+      - [py:class, "shape|[A-Za-z]|[0-9]+|dim_z|n_[a-z]+|derivatives \\+ 1|[0-9]+ floats|length [A-Z]|each [A-Z] samples"]
+      # value sets: {"eq37", "dnv"} gives '{"eq37"' and '"dnv"}'; {2, 3} gives "{2" and "3}"
+      - [py:class, '\{?("[^"]*"|[0-9]+)\}?']
+      # mappings, "dict of str -> Estimate"
+      - [py:class, "str ->.*"]
+      # libraries without an intersphinx inventory (the build is offline)
+      - ["py:(class|func|meth|mod|obj)", "(numpy|pandas|scipy|matplotlib|sympy)\\..+"]

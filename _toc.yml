@@ -20,6 +20,7 @@ parts:
   - caption: Using the book
     chapters:
       - file: book/conventions
+      - file: book/api
       - file: book/rerun
       - file: book/status
       - file: book/references

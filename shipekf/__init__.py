@@ -37,7 +37,7 @@ from shipekf.study.scenario import Scenario
 from shipekf.study.simulation import Simulation, simulate
 
 __version__ = "0.1.0"
-"""The package version: the one place it is written (``pyproject.toml`` reads it from here)."""
+"""The package version, written in this one place (``pyproject.toml`` reads it from here)."""
 
 __all__ = ["Scenario", "SeaState", "ShipResponse", "SensorSpec", "EkfConfig", "CfConfig",
            "ImuData", "Simulation", "simulate", "Estimate", "AttitudeEKF", "run_ekf", "run_ekf_batch",

@@ -141,7 +141,7 @@ PLOT_FORMATS = (".png", ".pdf", ".svg")
 def filter_log(log, output, plot=None) -> Estimate:
     """``shipekf filter LOG -o OUT.csv [--plot OUT.png]``: the EKF on a recorded log.
 
-    The log is read by :func:`shipekf.logs.read.read_log` and filtered by
+    The log is read by :func:`shipekf.read_log` and filtered by
     :func:`shipekf.run_ekf` with **no** configuration, so the defaults follow the data
     (:func:`shipekf.filters.ekf.default_config`: the accelerometer low-pass at
     min(5 Hz, 0.4 fs); BROAD is sampled at 285.7 Hz).

@@ -46,8 +46,8 @@ def setup(scenario_file=None, beaufort=None, seed=None) -> tuple[Scenario, int]:
     In IPython it also switches matplotlib to the inline backend, so a plotting cell shows its
     figure once.  Each argument, when ``None``, falls back to an environment variable: ``SHIPEKF_SCENARIO``
     (path of a scenario TOML file), ``SHIPEKF_BEAUFORT`` (0-12) and ``SHIPEKF_SEED``
-    (a non-negative integer); then to :meth:`Scenario.paper` and seed 0.  A Beaufort number
-    is applied with :meth:`Scenario.at_beaufort`, the rule the CLI and the sweep use too.
+    (a non-negative integer); then to :meth:`shipekf.Scenario.paper` and seed 0.  A Beaufort number
+    is applied with :meth:`shipekf.Scenario.at_beaufort`, the rule the CLI and the sweep use too.
 
     Returns
     -------

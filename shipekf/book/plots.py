@@ -557,8 +557,10 @@ def sea_state_rmse_figure(table, axes_names=("roll", "pitch"), level: float = 0.
     level : float
         Confidence level of the Student-t interval of the mean drawn as error bars.
 
+    Notes
+    -----
     Every run is a small dot (spread sideways by estimator); the marker with error bars is
-    the mean over seeds and its interval (:func:`shipekf.study.metrics.mean_ci`).  Log scale.
+    the mean over seeds and its interval (:func:`shipekf.study.metrics.group_mean_ci`).  Log scale.
     """
     fig, axes = _subplots(1, len(axes_names), height=3.8, sharey=False, squeeze=False)
     axes = axes[0]
@@ -598,6 +600,8 @@ def consistency_figure(t, series: dict, level: float = 0.95):
     level : float
         The bounds' probability, for the legend.
 
+    Notes
+    -----
     Three panels (full state, roll and pitch, innovations), each average divided by its
     degrees of freedom (1 = consistent), log scale, the bounds shaded per tuning.
     """

@@ -12,7 +12,7 @@ the Cholesky factor of S, symmetric by construction, and equals filterpy's Josep
 exact arithmetic (:mod:`shipekf.filters.batch_kernel`, which also says where the two part in
 floating point).  The magnetometer yaw, the adaptive accelerometer noise and the handling of
 pitch near +-90 deg are those of :mod:`shipekf.filters.ekf` (its "Beyond the paper" section), step
-for step.  :func:`run_ekf_batch` stores what the caller asks for; :func:`ekf_batch_metrics`
+for step.  :func:`~shipekf.run_ekf_batch` stores what the caller asks for; :func:`ekf_batch_metrics`
 keeps nothing per step but running sums (squared errors, NEES, NIS), so a sweep's memory does
 not grow with the number of runs times their length.  Inputs are stacked, and outputs
 transposed, a block of samples at a time (:data:`BLOCK_ELEMENTS`); the results do not depend
@@ -66,6 +66,8 @@ class BatchEKF:
     S : ndarray (B, m, m)
         Their covariances (rad^2).
 
+    Notes
+    -----
     These four are copies; the filter itself keeps its arrays run-last, ``_X`` (6, B) and
     the packed covariance ``_P`` (21, B) (:mod:`shipekf.filters.batch_kernel`), and advances them in
     place.
@@ -158,21 +160,21 @@ def _check_imus(imus: Sequence[ImuData]):
 
 
 BLOCK_ELEMENTS = 1 << 19
-"""Inputs are made in blocks of about this many (sample, run) pairs (:class:`_Inputs`)."""
+"""Inputs are made in blocks of about this many (sample, run) pairs (``_Inputs``)."""
 
 
 class _Inputs:
     """The filter's inputs for all runs, run-last, made block by block as the filter goes.
 
     Stacking the B records whole makes (N, 3, B) arrays whose first writes and strided
-    copies took a large part of a whole run (measured at B = 2000, 30 s runs: 0.18-0.35 of
-    0.66-0.74 us per filter-step); a block of K samples stays in cache, and no (N, B)-sized
+    copies cost a large part of a whole run when B is large (``make bench`` measures the
+    time per filter-step); a block of K samples stays in cache, and no (N, B)-sized
     array is made.  Iterating gives, per block of samples s0 .. s0+K-1,
     ``(s0, gyro (K, 3, B), dt (K, B), z (K, m, B), mag (K, 3, B) or None)`` with
     ``dt[j] = t[s0+j+1] - t[s0+j]`` (unset for the last sample); when all runs have the same
     times, dt is (K,) and ``dt[j]`` one number for all runs (multiplying by it gives the
     same bits as by a row of copies).  The measurements ``z`` are
-    :func:`shipekf.filters.ekf.measurements` of each run (roll and pitch from the low-passed
+    :func:`shipekf.filters.measurements.angle_measurements` of each run (roll and pitch from the low-passed
     accelerometer, the gyro-integrated yaw), with the low-pass state and the running yaw sum
     carried from block to block, so that they equal the whole-record values; like it, the
     filter uses each record's nominal rate.  Two sets of buffers alternate, so the arrays
@@ -505,7 +507,7 @@ def run_ekf_records(imus, config=None, name: str = "ekf") -> list:
 
     The records are padded to the longest by repeating their last sample (the filter is
     causal, so the padding cannot change the samples before it), run together with
-    :func:`shipekf.filters.batch.run_ekf_batch` (``store="std"``), and cut back.  Each result equals
+    :func:`shipekf.run_ekf_batch` (``store="std"``), and cut back.  Each result equals
     ``run_ekf(imu, config)`` to rounding error; ``config`` defaults to
     :func:`shipekf.filters.ekf.default_config` of the first record, so give records of one rate.
 

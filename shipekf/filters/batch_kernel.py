@@ -32,12 +32,12 @@ by construction.  The tests hold the batched filter to the filterpy one within
 subtracts two matrices of the size of P, so it carries absolute errors of order
 :math:`\epsilon\lVert P\rVert`, and with R so small that the posterior variance is of that
 order it can lose positive definiteness, which the Joseph form keeps.  At the paper's tuning
-(R of a few degrees squared) that is far away; measured on 60 s of the paper's sea: r_std = 1e-7 rad still agrees to 1e-9 rad
-with P positive definite (tested), r_std = 1e-9 rad gives eigenvalues of -3e-18 (filterpy's
-stay at +1e-18).  The Joseph form would need K itself and a second product the size of
-WW^T in every update.
+(R of a few degrees squared) that is far away: ``tests/test_batch.py`` holds the two filters
+within 1e-9 rad, with P positive definite, on the paper's sea down to r_std = 1e-7 rad; far
+smaller R is where the two forms can part.  The Joseph form would need K itself and a second
+product the size of WW^T in every update.
 
-Cost.  A NumPy call costs about as much as a thousand element operations, and a binary
+Cost.  A NumPy call has a fixed overhead worth many element operations, and a binary
 operation on contiguous arrays runs at memory speed, so the step is written to do few
 element operations in calls on whole (B,) or (k, B) blocks, each intermediate in a buffer
 allocated once (:class:`Kernel`); ``python -m shipekf.bench`` measures the result.
@@ -50,7 +50,7 @@ N_STATE = 6
 PACK = np.zeros((N_STATE, N_STATE), dtype=np.intp)
 PACK[np.triu_indices(N_STATE)] = np.arange(21)
 PACK = np.maximum(PACK, PACK.T)
-"""Row of entry (a, b) in the packed covariance (symmetric: PACK[a, b] == PACK[b, a])."""
+"""Row of entry (a, b) in the packed covariance (symmetric, ``PACK[a, b] == PACK[b, a]``)."""
 ROWS = tuple(slice(int(PACK[a, a]), int(PACK[a, a]) + N_STATE - a) for a in range(N_STATE))
 """``Pp[ROWS[a]]`` are the entries (a, a), (a, a+1), ..., (a, 5)."""
 DIAG = np.array([PACK[a, a] for a in range(N_STATE)])
@@ -76,9 +76,10 @@ def sincos(x: np.ndarray):
     :math:`\sin x = 2t/(1+t^2)`, :math:`\cos x = (1-t^2)/(1+t^2)`.
 
     NumPy evaluates float64 ``tan`` with vector instructions where the CPU has them but
-    ``sin`` and ``cos`` one number at a time; on the 2-core machines here this is 4 times
-    faster than ``np.sin`` plus ``np.cos``, and within 2.3e-16 of them for |x| <= pi
-    (measured on 10^6 angles, ``tests/test_batch.py``).
+    ``sin`` and ``cos`` one number at a time, so one ``tan`` can be cheaper than
+    ``np.sin`` plus ``np.cos`` (``make bench`` times the whole filter step, this included).
+    ``tests/test_batch.py`` holds the results within 2.3e-16 of ``np.sin`` and ``np.cos``
+    for ``|x| <= pi``.
     """
     t = np.tan(0.5 * x)
     t2 = t * t

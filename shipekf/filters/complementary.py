@@ -3,7 +3,7 @@ r"""The paper's baseline: a first-order complementary filter on roll and pitch.
 With the gyro-propagated Euler rates :math:`\dot{\mathbf e}(\hat\phi, \hat\theta, \mathbf u)`
 of eqs. (3)-(5) (zero bias; :func:`shipekf.core.conventions.euler_rates_from_body`, evaluated at
 the current estimate) and the low-passed accelerometer angles
-:math:`\phi_{acc}, \theta_{acc}` (:func:`shipekf.filters.measurements.accel_angles`),
+:math:`\phi_{acc}, \theta_{acc}` (:func:`shipekf.accel_angles`),
 
 .. math::
     \hat\phi_k = a_k\big(\hat\phi_{k-1} + \Delta t_k\,\dot\phi(\hat{\mathbf e}_{k-1},
@@ -22,7 +22,7 @@ reference, so it is the gyro integration (same forward-Euler rule, from 0).
 The filter does **not** estimate gyro biases: the returned ``gyro_bias`` is zero.  A constant
 bias :math:`b` leaves a steady-state angle error of about :math:`b\tau`, and the
 accelerometer's low-pass lag :math:`\tau_g\dot\phi` passes through attenuated by
-:math:`|1/(1 + i\omega\tau)|`; :func:`tune_cf_tau` trades the two (see
+:math:`|1/(1 + i\omega\tau)|`; :func:`shipekf.study.tuning.tune_cf_tau` trades the two (see
 :class:`shipekf.filters.config.CfConfig` for the tuned default).
 """
 from __future__ import annotations

@@ -8,7 +8,7 @@ The paper states P0 and Q in degrees (Section 3):
 We read Q as ``T_s`` times a continuous-time intensity ``q`` (deg^2/s for the angles,
 (deg/s)^2/s for the biases), so each step uses ``Q_k = q * dt_k`` with its own ``dt_k``, and
 take :math:`\sigma_b` to be the sensor's bias random-walk intensity
-(:attr:`shipekf.sensors.imu.SensorSpec.gyro_bias_walk`).  The conversion from degrees happens here
+(:attr:`shipekf.SensorSpec.gyro_bias_walk`).  The conversion from degrees happens here
 and nowhere else.
 
 R is not given in the paper; the defaults of :class:`EkfConfig` are the values that
@@ -25,7 +25,7 @@ from shipekf.sensors.datasheet import si
 DEG = math.pi / 180.0
 
 PAPER_P0_STD_DEG = (5.0, 5.0, 10.0, 1.0, 1.0, 1.0)
-"""Paper's P0 standard deviations: roll, pitch, yaw (deg), biases (deg/s)."""
+"""Paper's P0 standard deviations of roll, pitch, yaw (deg) and of the biases (deg/s)."""
 PAPER_Q_STD_DEG = (0.05, 0.05, 0.5)
 """Paper's Q angle intensities' square roots (deg/sqrt(s)); the bias entries are sigma_b."""
 PAPER_LOWPASS_HZ = 5.0
@@ -34,10 +34,11 @@ PAPER_LOWPASS_ORDER = 4
 YAW_SOURCES = ("gyro-integrated", "none", "magnetometer")
 
 MTI600_GYRO_BIAS_WALK = si("gyro_bias_stability") / math.sqrt(3600.0)
-"""sigma_b of the paper's Q: the MTi-600 bias random walk K_g = B / sqrt(3600 s) (rad/s/sqrt(s)),
+"""sigma_b of the paper's Q, the MTi-600 bias random walk K_g = B / sqrt(3600 s) (rad/s/sqrt(s)),
 the same as ``SensorSpec().gyro_bias_walk``."""
 PAPER_ACCEL_R_STD_DEG = (3.44, 2.15)
-"""Roll, pitch measurement std (deg): :func:`accel_angle_r_std` of the paper scenario, rounded."""
+"""Roll and pitch measurement std (deg), :func:`shipekf.study.noise_model.accel_angle_r_std` of the
+paper scenario, rounded."""
 YAW_R_STD_DEG = 1.0
 """Gyro-integrated yaw measurement std (deg); see the module docstring."""
 
@@ -64,8 +65,8 @@ class EkfConfig:
         The paper's gyro-integrated yaw "measurement", no yaw measurement at all, or (not in
         the paper) the tilt-compensated magnetometer yaw, computed at each step with the
         filter's predicted roll and pitch (:mod:`shipekf.sensors.magnetometer`; needs ``ImuData.mag``).
-        ``r_std[2]`` is then its standard deviation (:func:`ekf_config_for` derives it from
-        the magnetometer noise).
+        ``r_std[2]`` is then its standard deviation
+        (:func:`shipekf.study.noise_model.ekf_config_for` derives it from the magnetometer noise).
     mag_declination : float
         Local declination (rad), in [-pi, pi], subtracted from the magnetometer yaw; default 0.
     adaptive_r : float
@@ -124,14 +125,18 @@ class CfConfig:
     ----------
     tau : float
         Time constant (s), in (0, 1e4]: the gyro is trusted above 1/(2 pi tau) Hz, the
-        accelerometer below.  Default 1.0 s: the minimiser of the mean (over seeds
-        1000-1019, not the comparison seeds 0-19) of roll + pitch RMSE on the paper
-        scenario, over the grid 0.5-20 s of :func:`shipekf.study.tuning.tune_cf_tau`
-        (0.206 deg roll, 0.146 deg pitch).  It is short because the filter does not estimate
-        the gyro bias: a 0.1 deg/s turn-on bias costs b tau; without turn-on bias the
-        optimum moves beyond 10 s.
-    lowpass_hz, lowpass_order : float, int
-        The accelerometer low-pass, as in `EkfConfig` (the same measurements feed both filters).
+        accelerometer below.  Default 1.0 s, tuned with :func:`shipekf.study.tuning.tune_cf_tau`
+        on the paper scenario: the time constant that minimises the mean (over seeds
+        1000-1019, not the comparison seeds 0-19) of roll + pitch RMSE.  The chapter *EKF,
+        complementary filter and accelerometer* (notebooks/06-comparison) runs that tuning
+        and reports the tuned value and its RMSE.  It is short because the filter does not
+        estimate the gyro bias: a turn-on bias b costs about b tau (the same chapter tunes
+        tau again without a turn-on bias).
+    lowpass_hz : float
+        Cut-off of the accelerometer low-pass (Hz), as in `EkfConfig` (the same measurements
+        feed both filters).
+    lowpass_order : int
+        Its order, as in `EkfConfig`.
     """
 
     tau: float = 1.0

@@ -61,11 +61,11 @@ accelerating, and its tilt is trusted less.
 :math:`\theta = \pm 90^\circ` roll and yaw turn about the same axis and only their sum or
 difference is defined.  The rule, the same in :mod:`shipekf.filters.batch`:
 
-1. When :math:`|\cos\hat\theta| <` :data:`SINGULAR_COS` (pitch within
-   90 - :data:`SINGULAR_PITCH_DEG` = 5 deg of +-90 deg) at the state a prediction starts
-   from, f and F are evaluated at the nearest pitch with :math:`|\cos\theta|` =
-   ``SINGULAR_COS`` (:func:`desingularize`; the state itself is not moved), so the Euler
-   rates stay below :math:`|\boldsymbol\omega|/` ``SINGULAR_COS``.
+1. When :math:`|\cos\hat\theta| <` :data:`~shipekf.filters.kinematics.SINGULAR_COS`
+   (pitch within 90 - :data:`~shipekf.filters.kinematics.SINGULAR_PITCH_DEG` = 5 deg of
+   +-90 deg) at the state a prediction starts from, f and F are evaluated at the nearest
+   pitch with :math:`|\cos\theta|` = ``SINGULAR_COS`` (:func:`desingularize`; the state
+   itself is not moved), so the Euler rates stay below :math:`|\boldsymbol\omega|/` ``SINGULAR_COS``.
 2. During such a step the yaw measurement is not used: its variance is multiplied by
    :data:`SINGULAR_YAW_R_FACTOR`.  The gyro-integrated yaw is computed with the
    accelerometer pitch clipped to the same band, and when the filter leaves the band it is
@@ -260,6 +260,9 @@ class AttitudeEKF(ExtendedKalmanFilter):
         Process-noise intensities; each prediction uses ``Q = diag(q_psd) * dt``.
     F, Q : ndarray, shape (6, 6)
         Those of the last prediction.
+    singular : bool
+        Whether the last prediction started in the band near pitch +-90 deg (module
+        docstring, rule 1).
 
     Examples
     --------
@@ -293,7 +296,7 @@ class AttitudeEKF(ExtendedKalmanFilter):
 
     def predict_x(self, u=0):
         """Eqs. (26)-(28): ``x <- x + dt f(x, u)`` with the ``dt`` given to :meth:`predict`
-        (f evaluated at :func:`desingularize` of x)."""
+        (f evaluated at :func:`~shipekf.filters.ekf.desingularize` of x)."""
         self.x = self.x + self._dt * euler_rates(self._x_eval, u)[:, None]
 
     def predict(self, u=0, dt=None):
@@ -302,7 +305,7 @@ class AttitudeEKF(ExtendedKalmanFilter):
         Sets ``F = I + dt * jacobian_fn(x, u)`` (eq. 21) and ``Q = diag(q_psd) * dt`` at the
         current (posterior) state, then runs filterpy's ``predict``, which calls
         :meth:`predict_x` and ``P = F P F^T + Q``.  Near pitch +-90 deg both use
-        :func:`desingularize` of the state, and :attr:`singular` is set True.
+        :func:`~shipekf.filters.ekf.desingularize` of the state, and :attr:`singular` is set True.
         """
         dt = check_range("dt", dt, 0.0, None, lo_open=True)
         u = np.asarray(u, dtype=float)
@@ -360,8 +363,8 @@ def run_ekf(imu: ImuData, config: EkfConfig | None = None, name: str = "ekf",
     imu : ImuData
         Gyro (rad/s), accelerometer (m/s^2) and times (s); non-uniform times are fine.
     config : EkfConfig, optional
-        Default: :func:`default_config` of ``imu`` (``EkfConfig()`` with a cut-off the data
-        can carry).
+        Default: :func:`~shipekf.filters.ekf.default_config` of ``imu`` (``EkfConfig()`` with
+        a cut-off the data can carry).
     name : str
         Label of the returned estimate.
     jacobian : callable, optional

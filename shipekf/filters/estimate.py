@@ -38,6 +38,8 @@ class Estimate:
         Samples whose pitch was near +-90 deg, where the Euler-angle filter is singular
         (:mod:`shipekf.filters.ekf`); None for estimators that do not report it.
 
+    Notes
+    -----
     A batch of B runs (:func:`shipekf.run_ekf_batch`) has the same attributes with a leading
     axis of length B (``euler`` (B, N, 3), ...) and a shared ``t``; ``est[i]`` is run i.
     """

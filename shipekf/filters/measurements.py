@@ -196,7 +196,7 @@ def gyro_integrated_yaw(imu: ImuData, roll_pitch) -> np.ndarray:
     imu : ImuData
         Raw gyro readings (rad/s) and their times (s); each step uses its own interval.
     roll_pitch : array_like, shape (N, 2)
-        Roll and pitch (rad) used in eq. (5), e.g. :func:`accel_angles`.
+        Roll and pitch (rad) used in eq. (5), e.g. :func:`~shipekf.accel_angles`.
 
     Returns
     -------
@@ -214,7 +214,7 @@ def gyro_integrated_yaw(imu: ImuData, roll_pitch) -> np.ndarray:
 def angle_measurements(imu: ImuData, lowpass_hz: float, lowpass_order: int, yaw: bool = True) -> np.ndarray:
     """The EKF's measurement vectors z_k, which are also the accelerometer baseline (rad).
 
-    Low-passed accelerometer roll and pitch (:func:`accel_angles`; the filter assumes the
+    Low-passed accelerometer roll and pitch (:func:`~shipekf.accel_angles`; the filter assumes the
     nominal rate ``imu.fs``) and, with ``yaw``, the gyro-integrated yaw
     (:func:`gyro_integrated_yaw`) computed with them, its pitch clipped to the edge of the
     Euler singular band (:data:`shipekf.filters.kinematics.SINGULAR_PITCH_DEG`) because the
@@ -233,8 +233,8 @@ def angle_measurements(imu: ImuData, lowpass_hz: float, lowpass_order: int, yaw:
 
     Returns
     -------
-    ndarray, shape (N, 3), or (N, 2) without yaw
-        ``[roll, pitch(, yaw)]`` (rad).
+    ndarray, shape (N, 3) or (N, 2)
+        ``[roll, pitch(, yaw)]`` (rad); (N, 2) without ``yaw``.
     """
     rp = accel_angles(imu.accel, imu.fs, lowpass_hz, lowpass_order)
     if not yaw:

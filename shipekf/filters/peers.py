@@ -26,8 +26,9 @@ bias (``b``, rad/s); the adapter records it at every step.  Madgwick's IMU form 
 (zeros).
 
 ``engine="native"`` runs a plain-Python transcription of the same ``ahrs`` 0.4.0
-``updateIMU`` arithmetic, about 20 times faster; the tests check that it agrees with
-``engine="ahrs"`` to rounding error.
+``updateIMU`` arithmetic, without ``ahrs``' per-call overhead (the book's chapters use it
+for speed; no timing of it is kept here, and ``make bench`` does not time the peer filters);
+the tests check that it agrees with ``engine="ahrs"`` to rounding error.
 
 Default gains are BROAD's TAGP values (the one setting that minimises the mean total
 error over all 39 trials, from the benchmark's ``example_code/out/*average_rmse.json``):
@@ -56,8 +57,10 @@ ENGINES = ("ahrs", "native")
 class PeerEstimate(Estimate):
     """An `Estimate` that also keeps the filter's own quaternion.
 
-    Attributes (beyond `Estimate`'s)
-    --------------------------------
+    It has the attributes of `Estimate`, and these:
+
+    Attributes
+    ----------
     quat : ndarray (N, 4)
         ``[w, x, y, z]``, body to earth (z up).
     bias_sigma : ndarray (N,) or None

@@ -4,7 +4,7 @@ The Berlin Robust Orientation Estimation Assessment Dataset (Laidig et al., *Dat
 2021) stores each trial as MATLAB v5 (``.mat``) with ``imu_gyr`` (N,3) rad/s, ``imu_acc``
 (N,3) m/s^2 (z up: a resting sensor reads +9.81 on z), ``imu_mag`` (N,3) uT, ``opt_quat``
 (N,4) ``[w, x, y, z]`` of the IMU relative to an East-North-Up frame (NaN where the optical
-markers were hidden), ``movement`` (N,1) and ``sampling_rate``.  :func:`read_broad` reads
+markers were hidden), ``movement`` (N,1) and ``sampling_rate``.  :func:`~shipekf.read_broad` reads
 that, or the compressed ``.npz`` form the book ships in ``data/broad/`` (same arrays,
 :func:`save_broad`).  Samples are uniform: ``t = arange(N) / sampling_rate``.
 """
@@ -141,7 +141,7 @@ def shipped_broad(folder=None) -> dict:
 
 
 def save_broad(rec: Recording, path) -> Path:
-    """Write a `Recording` as the compressed ``.npz`` that :func:`read_broad` reads back
+    """Write a `Recording` as the compressed ``.npz`` that :func:`~shipekf.read_broad` reads back
     exactly (float64 arrays, ``movement`` as uint8)."""
     from shipekf.core.files import atomic_path
 

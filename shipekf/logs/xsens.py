@@ -1,7 +1,7 @@
 r"""Reading Xsens MT Manager text exports.
 
 A text file of ``//`` comment lines, then a tab-separated header row and tab-separated data
-rows.  :func:`read_xsens` needs the columns ``PacketCounter``, ``SampleTimeFine`` (ticks of
+rows.  :func:`~shipekf.read_xsens` needs the columns ``PacketCounter``, ``SampleTimeFine`` (ticks of
 :data:`TICK` = 1 us by default, as the Xsens DOT manual gives them, wrapping at
 :math:`2^{32}`; some sources give 10 kHz ticks for the MTi family, so the tick is a
 parameter), ``Acc_X``..``Acc_Z`` (m/s^2) and ``Gyr_X``..``Gyr_Z``
@@ -33,7 +33,7 @@ WRAP = 2**32
 
 
 TICK = 1e-6
-"""Default SampleTimeFine tick (s): 1 MHz."""
+"""Default SampleTimeFine tick (s), 1 MHz."""
 
 
 GAP_FACTOR = 1.5
@@ -64,8 +64,10 @@ class Gap(NamedTuple):
 class XsensImu(ImuData):
     """`ImuData` read from an Xsens export, with what the reader found.
 
-    Attributes (beyond `ImuData`'s)
-    -------------------------------
+    It has the attributes of `ImuData`, and these:
+
+    Attributes
+    ----------
     gaps : tuple of Gap
         Intervals longer than ``GAP_FACTOR`` times the median (empty when there are none).
     packet_counter : ndarray (N,) or None

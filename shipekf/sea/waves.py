@@ -205,7 +205,7 @@ class WaveComponents:
 
 
 MIN_PERIOD_S = 600.0
-"""Shortest repeat period of a synthesised record (s): fixes the frequency resolution."""
+"""Shortest repeat period of a synthesised record (s); it fixes the frequency resolution."""
 
 
 def fft_length(n_samples: int, fs: float) -> int:
@@ -243,8 +243,10 @@ def synthesize(comp: WaveComponents, transfer: np.ndarray, n_samples: int, fs: f
     transfer : ndarray, shape (C, K), complex
         Response per metre of wave amplitude of each of C channels at each component
         (1 for the elevation itself).
-    n_samples, fs : int, float
-        Record length and sampling rate (Hz); ``t = arange(n_samples) / fs``.
+    n_samples : int
+        Record length; ``t = arange(n_samples) / fs``.
+    fs : float
+        Sampling rate (Hz).
     freq_e : ndarray, shape (K,), optional
         Encounter frequencies (Hz).  ``None`` (zero speed) means ``comp.f`` and uses the
         inverse FFT; otherwise the components are summed directly.

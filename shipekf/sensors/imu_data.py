@@ -67,7 +67,7 @@ class ImuData:
 
     @property
     def fs(self) -> float:
-        """Nominal sampling rate (Hz): 1 / median interval."""
+        """Nominal sampling rate (Hz), 1 / median interval."""
         return self._fs
 
     @property

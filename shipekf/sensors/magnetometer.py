@@ -52,9 +52,9 @@ MTI300_MAG_NOISE_UT = 0.05
 """Magnetometer noise of the Xsens MTi-300 datasheet, 0.5 mG RMS, in microtesla (1 mG = 0.1 uT).
 Used for the simulated MTi-600, whose own figure was not found."""
 DEFAULT_FIELD_UT = 50.0
-"""Default total field strength (uT): a mid-latitude value."""
+"""Default total field strength (uT), a mid-latitude value."""
 DEFAULT_INCLINATION = math.radians(60.0)
-"""Default inclination (rad): 60 deg, field pointing downwards (northern mid-latitudes)."""
+"""Default inclination (rad), 60 deg, field pointing downwards (northern mid-latitudes)."""
 
 
 def earth_field(strength: float, declination: float, inclination: float) -> np.ndarray:

@@ -26,7 +26,7 @@ reason (the chapter "Sea states" measures the effect):
   integrated gyro noise really adds per second, instead of the paper's
   (0.05 deg/sqrt(s))² for roll and pitch and (0.5 deg/sqrt(s))² for yaw.
 * *P0 of the biases* = the turn-on bias the simulation draws
-  (:attr:`shipekf.sensors.imu.SensorSpec.gyro_turn_on_bias`), instead of 1 deg/s.
+  (``gyro_turn_on_bias`` of :class:`shipekf.SensorSpec`), instead of 1 deg/s.
 * *No yaw measurement* (``yaw_source="none"``).  The gyro-integrated yaw integrates the same
   raw gyro the prediction uses, so its innovation is :math:`\int \hat b_r\,dt` and it drives
   :math:`\hat b_r` to zero with a confidence the data do not carry; its error,

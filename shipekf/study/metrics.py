@@ -55,8 +55,8 @@ def compare(sim, estimates: dict) -> pd.DataFrame:
     ----------
     sim : Simulation
         Its ``euler`` (N, 3) is the truth.
-    estimates : dict of str -> Estimate or array_like (N, 3)
-        Estimator name -> estimate (an `Estimate` or Euler angles in rad).  An array of
+    estimates : dict
+        Estimator name (str) -> estimate: an `Estimate`, or Euler angles (N, 3) in rad.  An array of
         shape (N, 2) (roll, pitch only, e.g. accelerometer angles) gives no yaw row.
 
     Returns
@@ -131,7 +131,7 @@ def error_psd(err, fs: float, nperseg: int | None = None):
 
 
 def psd_fit_db(f, P, f_lo: float, f_hi: float) -> tuple[float, float]:
-    """Least-squares line :math:`10\log_{10}P = a + m\log_{10}f` over [f_lo, f_hi].
+    r"""Least-squares line :math:`10\log_{10}P = a + m\log_{10}f` over [f_lo, f_hi].
 
     Parameters
     ----------

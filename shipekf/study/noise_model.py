@@ -17,12 +17,12 @@ error has three parts (roll shown; pitch alike):
   the ship's transfer functions (:func:`angle_rate_spectrum`).
 
 :func:`accel_angle_sigma` is the per-sample error
-:math:`\sqrt{\sigma_n^2 + (b_a/g)^2 + \sigma_{lag}^2}`; the simulated accelerometer
-angles show exactly this RMSE.  But the lag term is not white: it is the wave-band signal
+:math:`\sqrt{\sigma_n^2 + (b_a/g)^2 + \sigma_{lag}^2}` (the chapter *The extended Kalman
+filter*, notebooks/05-ekf, computes each part and compares it with the RMSE of simulated
+accelerometer angles).  But the lag term is not white: it is the wave-band signal
 :math:`\tau_g\dot\phi`, correlated over seconds, whereas the EKF assumes each of the
 :math:`f_s` samples per second brings independent information.  Used as R, the per-sample
-variance makes the filter over-trust the accelerometer (its roll RMSE is then no better
-than a tuned complementary filter's).  We therefore use the *equivalent white* variance:
+variance makes the filter over-trust the accelerometer.  We therefore use the *equivalent white* variance:
 a stationary error of variance :math:`\sigma^2` and statistical bandwidth
 :math:`B_s = (\int S\,df)^2 / \int S^2 df` (one-sided; Bendat & Piersol) carries
 :math:`2B_sT` independent values in a time :math:`T`, not :math:`f_sT`, so
@@ -31,10 +31,12 @@ a stationary error of variance :math:`\sigma^2` and statistical bandwidth
 
 i.e. white noise of the same spectral level as the lag error in its band
 (:func:`accel_angle_r_std`).  At Beaufort 6 (:math:`B_s = 0.13` Hz) this gives
-:math:`\sigma_R = 3.4` deg roll and 2.2 deg pitch, the defaults below.  (With the paper's
-Q, an R grid on seeds 1000-1019 has its flat optimum about 4 times higher still; the derived
-value's roll and pitch RMSE are 13-17 % above the optimum's.  The paper's Q angle intensity,
-0.05 deg/sqrt(s), is 7 times the gyro's 0.007 deg/sqrt(s), which explains most of the gap.)
+:math:`\sigma_R = 3.4` deg roll and 2.2 deg pitch, the defaults of
+:class:`shipekf.EkfConfig`.  This R is derived from the models, not tuned for the lowest
+RMSE.  It is used with the paper's Q, whose angle intensity, 0.05 deg/sqrt(s), is 7 times the
+gyro's angle random walk of 0.007 deg/sqrt(s), so the filter trusts its prediction less than
+the gyro would justify; the chapter *Sea states* (notebooks/07-sea-states) measures what a
+tuning for consistency (:mod:`shipekf.study.consistency`) changes.
 
 *Gyro-integrated yaw.*  It is not an independent measurement: it integrates the same raw
 gyro the prediction uses, so its error is the integrated bias, :math:`b_r t`.  Nothing in

@@ -45,7 +45,7 @@ COLUMNS = ("beaufort", "u10", "hs", "seed", "estimator", "rmse_roll_deg", "rmse_
            "rmse_yaw_deg", "nees", "nees_att", "nis", "duration_s", "fs")
 """Columns of :func:`run_sweep`'s table."""
 DEFAULT_CHUNK_SIZE = 32
-"""Seeds per chunk: enough runs for the batched EKF to pay off, few enough to spread the work."""
+"""Seeds per chunk, enough runs for the batched EKF to pay off, few enough to spread the work."""
 DASK_CONNECT_TIMEOUT_S = 10.0
 """How long :func:`run_sweep` waits for a Dask scheduler before giving up."""
 

@@ -62,8 +62,9 @@ def tune_cf_tau(scenario, seeds, taus) -> pd.DataFrame:
 
 
 PROPOSED_R_SCALE = 0.41
-"""Default ``r_scale`` of :func:`proposed_ekf_config`: :func:`calibrate_r_scale` on the paper
-scenario (Beaufort 6), seeds 1000-1019, rounded to two decimals."""
+"""Default ``r_scale`` of :func:`proposed_ekf_config`, the result of :func:`calibrate_r_scale` on
+the paper scenario (Beaufort 6), seeds 1000-1019, rounded to two decimals; the chapter *Sea
+states* (notebooks/07-sea-states) runs that calibration."""
 
 
 CALIBRATION_SEEDS = tuple(range(1000, 1020))
@@ -104,7 +105,7 @@ def batch_metrics(scenario, seeds: Iterable[int], config=None, data=None):
     """:func:`shipekf.filters.batch.ekf_batch_metrics` of ``scenario`` on ``seeds``.
 
     ``config`` defaults to ``scenario.ekf``; ``data`` = ``(imus, truth_euler, truth_bias)``
-    from an earlier call of :func:`simulate_batch` avoids simulating again.
+    from an earlier call of :func:`shipekf.study.simulation.simulate_batch` avoids simulating again.
     """
     from shipekf.filters.batch import ekf_batch_metrics
 
