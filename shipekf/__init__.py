@@ -26,6 +26,7 @@ from shipekf.filters.config import CfConfig, EkfConfig
 from shipekf.filters.ekf import AttitudeEKF, run_ekf
 from shipekf.filters.estimate import Estimate
 from shipekf.filters.measurements import accel_angles
+from shipekf.filters.mekf import MekfConfig, MekfEstimate, run_mekf
 from shipekf.logs.broad import Recording, read_broad
 from shipekf.logs.read import read_log
 from shipekf.logs.xsens import read_xsens
@@ -41,5 +42,6 @@ __version__ = "0.1.0"
 
 __all__ = ["Scenario", "SeaState", "ShipResponse", "SensorSpec", "EkfConfig", "CfConfig",
            "ImuData", "Simulation", "simulate", "Estimate", "AttitudeEKF", "run_ekf", "run_ekf_batch",
+           "run_mekf", "MekfConfig", "MekfEstimate",
            "run_complementary", "accel_angles", "read_broad", "read_xsens", "read_log", "Recording",
            "__version__"]

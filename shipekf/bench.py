@@ -140,18 +140,23 @@ def single_run(duration: float, repeat: int = 3) -> dict:
     from shipekf.filters.complementary import run_complementary
     from shipekf.filters.ekf import run_ekf
     from shipekf.filters.measurements import angle_measurements
+    from shipekf.filters.mekf import run_mekf
+    from shipekf.filters.peers import run_vqf
     from shipekf.study.scenario import Scenario
     from shipekf.study.simulation import simulate
 
     sc = Scenario.paper().replace(duration=duration)
     imu = simulate(sc, 0).imu
     lp = sc.ekf
+    run_mekf(imu.slice(0, 10))   # compile (or load the cache) outside the timing
 
     return {"simulate": _best(lambda: simulate(sc, 1), repeat),
             "EKF (filterpy loop)": _best(lambda: run_ekf(imu, sc.ekf), repeat),
             "complementary filter": _best(lambda: run_complementary(imu, sc.cf), repeat),
             "accelerometer angles": _best(lambda: angle_measurements(imu, lp.lowpass_hz, lp.lowpass_order), repeat),
-            "batched EKF, B = 1": _best(lambda: run_ekf_batch([imu], sc.ekf, store="full"), repeat)}
+            "batched EKF, B = 1": _best(lambda: run_ekf_batch([imu], sc.ekf, store="full"), repeat),
+            "MEKF (numba, compiled)": _best(lambda: run_mekf(imu), repeat),
+            "VQF (C++)": _best(lambda: run_vqf(imu), repeat)}
 
 
 def book_build_time(venv: str | None = None) -> tuple[float, int]:
@@ -212,6 +217,8 @@ def main(argv=None) -> int:
     print(f"\nOne run ({single_dur:g} s at 50 Hz), wall time relative to simulating it")
     for label, t in sr.items():
         print(f"  {label:<28s} {1e3 * t:>9.2f} ms  {t / base:>7.2f}x simulate")
+    print(f"ratio MEKF / VQF's C++ per sample (same samples, same process): "
+          f"{sr['MEKF (numba, compiled)'] / sr['VQF (C++)']:.2f}x")
 
     if args.no_book:
         print("\nbook build: skipped (--no-book)")

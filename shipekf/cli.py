@@ -130,21 +130,55 @@ def _cmd_sweep(args) -> int:
 
 
 def _cmd_filter(args) -> int:
-    filter_log(args.log, args.output, plot=args.plot)
+    filter_log(args.log, args.output, plot=args.plot, kind=args.filter, lever_arm=args.lever_arm)
     print(f"wrote estimates to {args.output}")
     return 0
 
 
 PLOT_FORMATS = (".png", ".pdf", ".svg")
+FILTERS = ("mekf", "paper-ekf", "vqf", "madgwick", "cf")
+"""``shipekf filter --filter`` choices; the first is the default (the recommended filter)."""
 
 
-def filter_log(log, output, plot=None) -> Estimate:
-    """``shipekf filter LOG -o OUT.csv [--plot OUT.png]``: the EKF on a recorded log.
+def run_filter(imu, kind: str = "mekf", lever_arm=None):
+    """Run the filter ``kind`` (one of :data:`FILTERS`) on ``imu`` with its defaults.
+
+    ``"mekf"``: :func:`shipekf.run_mekf` (with ``lever_arm``, m, body frame, when given);
+    ``"paper-ekf"``: :func:`shipekf.run_ekf` with no configuration, so its defaults follow the
+    data (:func:`shipekf.filters.ekf.default_config`: the accelerometer low-pass at
+    min(5 Hz, 0.4 fs)); ``"vqf"``, ``"madgwick"``: the peers of :mod:`shipekf.filters.peers`
+    (gyro and accelerometer only); ``"cf"``: :func:`shipekf.run_complementary`.  A lever arm
+    is accepted by ``"mekf"`` only.
+    """
+    from shipekf.core.validate import check_choice
+
+    check_choice("--filter", kind, FILTERS)
+    if lever_arm is not None and kind != "mekf":
+        raise ValueError(f"--lever-arm is used by --filter mekf only, not by {kind!r}")
+    if kind == "mekf":
+        from shipekf.filters.mekf import MekfConfig, run_mekf
+
+        return run_mekf(imu, None if lever_arm is None else MekfConfig(lever_arm=tuple(lever_arm)))
+    if kind == "paper-ekf":
+        from shipekf.filters.ekf import run_ekf
+
+        return run_ekf(imu)
+    if kind == "cf":
+        from shipekf.filters.complementary import run_complementary
+
+        return run_complementary(imu)
+    from shipekf.filters import peers
+    from shipekf.sensors.imu_data import ImuData
+
+    six = ImuData(imu.t, imu.gyro, imu.accel)
+    return peers.run_vqf(six) if kind == "vqf" else peers.run_madgwick(six, engine="native")
+
+
+def filter_log(log, output, plot=None, kind: str = "mekf", lever_arm=None) -> Estimate:
+    """``shipekf filter LOG -o OUT.csv [--plot OUT.png] [--filter F] [--lever-arm X Y Z]``.
 
     The log is read by :func:`shipekf.read_log` and filtered by
-    :func:`shipekf.run_ekf` with **no** configuration, so the defaults follow the data
-    (:func:`shipekf.filters.ekf.default_config`: the accelerometer low-pass at
-    min(5 Hz, 0.4 fs); BROAD is sampled at 285.7 Hz).
+    :func:`run_filter` (default: the recommended filter, :func:`shipekf.run_mekf`).
 
     Parameters
     ----------
@@ -152,11 +186,16 @@ def filter_log(log, output, plot=None) -> Estimate:
         A BROAD trial (``.mat``, ``.npz``) or an Xsens MT Manager export (text).
     output : path
         CSV written atomically: ``t_s``, ``roll_rad``, ``pitch_rad``, ``yaw_rad``,
-        ``bias_p_rad_s``.., the standard deviations ``roll_std_rad``..
-        ``bias_r_std_rad_s`` and ``singular`` (1 where pitch was near +-90 deg).
+        ``bias_p_rad_s``.., the standard deviations ``roll_std_rad``.. ``bias_r_std_rad_s``
+        when the filter has a covariance, ``q_w``..``q_z`` when it has a quaternion, and
+        ``singular`` (1 where pitch was near +-90 deg) for the paper's Euler-angle EKF.
     plot : path, optional
         Also save :func:`shipekf.book.plots.recorded_estimate_figure` (``.png``, ``.pdf`` or
         ``.svg``), atomically.
+    kind : str
+        One of :data:`FILTERS`.
+    lever_arm : 3 floats, optional
+        Sensor position relative to the centre of rotation (m, body frame), for ``"mekf"``.
 
     Returns
     -------
@@ -165,13 +204,17 @@ def filter_log(log, output, plot=None) -> Estimate:
     Raises
     ------
     ValueError
-        For a missing or malformed log, or a bad output path (before any work is done).
+        For a missing or malformed log, a bad filter name or lever arm, or a bad output path
+        (before any work is done).
     """
     from shipekf.core.files import atomic_path, check_output
-    from shipekf.filters.ekf import run_ekf
+    from shipekf.core.validate import check_choice, check_vector
     from shipekf.logs.read import read_log
 
     output = check_output(output)
+    check_choice("--filter", kind, FILTERS)
+    if lever_arm is not None:
+        lever_arm = check_vector("--lever-arm", lever_arm, 3, -200.0, 200.0)
     if plot is not None:
         plot = Path(plot)
         if plot.suffix.lower() not in PLOT_FORMATS:
@@ -179,9 +222,14 @@ def filter_log(log, output, plot=None) -> Estimate:
         if not plot.parent.is_dir():
             raise ValueError(f"plot folder {str(plot.parent)!r} does not exist")
     imu, _ = read_log(log)
-    est = run_ekf(imu)
+    est = run_filter(imu, kind, lever_arm)
     df = est.to_frame()
-    df["singular"] = est.singular.astype(int)
+    quat = getattr(est, "quat", None)
+    if quat is not None:
+        for i, a in enumerate("wxyz"):
+            df[f"q_{a}"] = quat[:, i]
+    if est.singular is not None:
+        df["singular"] = est.singular.astype(int)
     with atomic_path(output) as tmp:
         df.to_csv(tmp, index=False, float_format="%.10g")
     if plot is not None:
@@ -233,12 +281,18 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument("-o", "--output", default="results.csv", metavar="OUT.csv", help="default results.csv")
     w.set_defaults(func=_cmd_sweep)
 
-    f = sub.add_parser("filter", help="run the EKF on a recorded IMU log (BROAD .mat or Xsens .txt)",
-                       description="Run the EKF on a recorded log and write roll/pitch/yaw and the gyro "
-                                   "biases with their standard deviations as CSV.")
+    f = sub.add_parser("filter", help="run an attitude filter on a recorded IMU log (BROAD .mat or Xsens .txt)",
+                       description="Run an attitude filter on a recorded log (default: the recommended "
+                                   "quaternion MEKF) and write roll/pitch/yaw and the gyro biases, with "
+                                   "their standard deviations when the filter has them, as CSV.")
     f.add_argument("log", metavar="LOG", help="a BROAD trial (.mat or .npz) or an Xsens MT Manager export (.txt)")
     f.add_argument("-o", "--output", default="estimates.csv", metavar="OUT.csv")
     f.add_argument("--plot", metavar="OUT.png", help="also save a plot of the estimates")
+    f.add_argument("--filter", choices=FILTERS, default=FILTERS[0],
+                   help="mekf: the recommended quaternion error-state EKF (default); paper-ekf: the "
+                        "paper's Euler-angle EKF; vqf, madgwick: peer filters; cf: complementary filter")
+    f.add_argument("--lever-arm", nargs=3, type=float, metavar=("X", "Y", "Z"),
+                   help="sensor position relative to the centre of rotation, body frame, m (mekf only)")
     f.set_defaults(func=_cmd_filter)
     return p
 

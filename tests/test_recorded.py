@@ -75,7 +75,7 @@ def test_broad_scores_of_the_reference_itself_are_zero():
 def test_filter_log_on_an_xsens_export_writes_the_ekf_estimate(tmp_path):
     log = _xsens(tmp_path / "rest.txt")
     out, png = tmp_path / "est.csv", tmp_path / "est.png"
-    est = filter_log(log, out, plot=png)
+    est = filter_log(log, out, plot=png, kind="paper-ekf")
     df = pd.read_csv(out)
     assert list(df.columns[:7]) == ["t_s", "roll_rad", "pitch_rad", "yaw_rad", "bias_p_rad_s",
                                     "bias_q_rad_s", "bias_r_rad_s"]
@@ -90,12 +90,46 @@ def test_filter_log_on_an_xsens_export_writes_the_ekf_estimate(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["est.csv", "est.png", "rest.txt"]
 
 
+def test_filter_log_runs_the_mekf_by_default_with_quaternion_columns(tmp_path):
+    from shipekf.filters.mekf import MekfConfig, run_mekf
+    from shipekf.logs.xsens import read_xsens
+
+    log = _xsens(tmp_path / "rest.txt")
+    est = filter_log(log, tmp_path / "m.csv", lever_arm=(1.0, 0.0, -2.0))
+    df = pd.read_csv(tmp_path / "m.csv")
+    assert est.name == "mekf" and "singular" not in df and {"q_w", "q_z", "roll_std_rad"} <= set(df)
+    np.testing.assert_array_equal(est.quat, run_mekf(read_xsens(log), MekfConfig(lever_arm=(1.0, 0.0, -2.0))).quat)
+    assert df["roll_rad"].iloc[-1] == pytest.approx(10 * DEG, abs=0.2 * DEG)
+
+
+@pytest.mark.parametrize("kind", ["vqf", "madgwick", "cf"])
+def test_filter_log_runs_the_peer_filters(tmp_path, kind):
+    log = _xsens(tmp_path / "rest.txt", n=100)
+    est = filter_log(log, tmp_path / "p.csv", kind=kind)
+    df = pd.read_csv(tmp_path / "p.csv")
+    assert len(df) == 100 and np.isfinite(df["roll_rad"]).all() and "roll_std_rad" not in df
+    assert df["roll_rad"].iloc[-1] == pytest.approx(10 * DEG, abs=1.0 * DEG), est.name
+
+
+def test_cli_filter_rejects_a_lever_arm_for_another_filter_and_a_bad_one(tmp_path, capsys):
+    log = _xsens(tmp_path / "rest.txt", n=20)
+    out = tmp_path / "o.csv"
+    assert main(["filter", str(log), "-o", str(out), "--filter", "vqf", "--lever-arm", "1", "0", "0"]) == 2
+    assert "mekf only" in capsys.readouterr().err
+    assert main(["filter", str(log), "-o", str(out), "--lever-arm", "1", "0", "900"]) == 2
+    err = capsys.readouterr().err
+    assert "--lever-arm[2] = 900" in err and err.count("\n") == 1
+    assert main(["filter", str(log), "-o", str(out), "--filter", "kalman"]) == 2
+    assert "invalid choice" in capsys.readouterr().err
+    assert not out.exists()
+
+
 def test_filter_log_on_a_broad_file(tmp_path):
     rec = read_broad(TRIAL_10)
     short = Recording(imu=rec.imu.slice(0, 3000), quat_ref=rec.quat_ref[:3000], movement=np.ones(3000, bool),
                       fs=rec.fs, name="short")
     log = save_broad(short, tmp_path / "short.npz")
-    est = filter_log(log, tmp_path / "e.csv")
+    est = filter_log(log, tmp_path / "e.csv", kind="paper-ekf")
     df = pd.read_csv(tmp_path / "e.csv")
     assert len(df) == 3000 and df["t_s"].iloc[1] == pytest.approx(1 / rec.fs)
     assert broad_scores(est, short)["inclination"] < 1 * DEG     # at rest: the accelerometer tilt

@@ -13,9 +13,9 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from shipekf.core.conventions import wrap_angle
-from shipekf.study.metrics import error_psd, group_mean_ci, psd_fit_db
 from shipekf.sea import ship as shipmod
 from shipekf.sea import waves
+from shipekf.study.metrics import error_psd, group_mean_ci, psd_fit_db
 
 DPI = 110
 WIDTH = 7.5  # inches: the text width of the book's theme at DPI
@@ -45,14 +45,14 @@ _STYLE = {
 }
 
 
-ESTIMATOR_COLORS = {"EKF": "#2a9134", "EKF, adaptive R": "#7b3294", "CF": "#d1495b",
+ESTIMATOR_COLORS = {"EKF": "#2a9134", "EKF, adaptive R": "#7b3294", "MEKF": "#0072b2", "CF": "#d1495b",
                     "accelerometer": "#edae49", "VQF": "#00798c", "Madgwick": "#e7298a",
                     "Mahony": "#8c564b"}
 """One colour per estimator in every chapter (the paper draws the EKF green)."""
 ESTIMATOR_ALIASES = {"ekf": "EKF", "ekf estimate": "EKF", "cf": "CF", "complementary filter": "CF",
                      "accel": "accelerometer", "acc": "accelerometer", "accelerometer tilt": "accelerometer",
                      "vqf": "VQF", "madgwick": "Madgwick", "mahony": "Mahony",
-                     "ekf, adaptive r": "EKF, adaptive R"}
+                     "ekf, adaptive r": "EKF, adaptive R", "mekf": "MEKF"}
 """Other labels the chapters use for the estimators of :data:`ESTIMATOR_COLORS`."""
 _EXTRA_COLORS = ("#8a8a8a", "#b15928", "#6a3d9a", "#1b9e77")
 
@@ -647,20 +647,23 @@ def _shade(ax, t, flags, color, label=None, alpha=0.25):
 
 
 def recorded_estimate_figure(est, title: str | None = None, nsigma: float = 1.0):
-    """An EKF estimate of a recorded log: roll, pitch, yaw (deg) and the gyro biases (deg/s).
+    """An estimate of a recorded log: roll, pitch, yaw (deg) and the gyro biases (deg/s).
 
-    Each angle panel shows the estimate and its ``±nsigma`` band (when the estimate has P);
-    samples flagged ``est.singular`` (pitch near ±90 deg) are shaded.
+    Each angle panel shows the estimate (in its estimator's colour, labelled with
+    ``est.name``) and its ``±nsigma`` band (when the estimate has P); samples flagged
+    ``est.singular`` (pitch near ±90 deg, the Euler-angle EKF only) are shaded.
     """
     fig, axes = _subplots(4, 1, height=7.0, sharex=True)
     std = est.std
+    label = ESTIMATOR_ALIASES.get(est.name.lower(), est.name)
+    color = estimator_color(est.name)
     for i, name in enumerate(("roll", "pitch", "yaw")):
         ax = axes[i]
         e = np.degrees(est.euler[:, i])
         if std is not None:
             s = nsigma * np.degrees(std[:, i])
-            ax.fill_between(est.t, e - s, e + s, color=EKF_COLOR, alpha=0.2, lw=0, label=f"±{nsigma:g}σ")
-        ax.plot(est.t, e, color=EKF_COLOR, lw=0.9, label="EKF")
+            ax.fill_between(est.t, e - s, e + s, color=color, alpha=0.2, lw=0, label=f"±{nsigma:g}σ")
+        ax.plot(est.t, e, color=color, lw=0.9, label=label)
         ax.set_ylabel(f"{name} (deg)")
         if est.singular is not None and est.singular.any():
             _shade(ax, est.t, est.singular, COLORS["measured"], "pitch near ±90 deg")

@@ -1,0 +1,602 @@
+r"""The recommended attitude filter: a multiplicative (error-state) quaternion EKF.
+
+Not the paper's filter (that is :mod:`shipekf.filters.ekf`, kept as the faithful
+reproduction): this one is built for real motion, a hull in waves or a sensor in the hand,
+where the accelerometer measures far more than gravity.  It uses only what a filter on a real
+ship has: the IMU samples, the datasheet figures and, when known, the mounting (the lever arm
+of the sensor from the centre of rotation).  No sea state and no truth.
+
+State
+-----
+Nominal: the attitude quaternion :math:`\hat q` (Hamilton, ``[w, x, y, z]``, body to earth,
+:mod:`shipekf.core.conventions`), the gyro bias :math:`\hat{\mathbf b}` (rad/s, body frame)
+and the earth-frame velocity :math:`\hat{\mathbf v}` of the *sensor* (m/s) obtained by
+integrating the specific force.  Error state (9): the attitude error as a rotation vector in
+the **earth** frame, :math:`R = \operatorname{Exp}(\delta\boldsymbol\theta)\hat R`
+(Markley 2003; Sola 2017, "global" error), :math:`\delta\mathbf b` and
+:math:`\delta\mathbf v`.  The earth-frame error keeps yaw apart: a rotation about the vertical
+changes the ZYX yaw by exactly its angle, so without a heading sensor only
+:math:`\delta\theta_z` grows, and a magnetometer measures :math:`\delta\theta_z` alone.
+
+Prediction from :math:`t_{k-1}` to :math:`t_k` with :math:`\hat{\boldsymbol\omega} =
+\boldsymbol\omega_{k-1} - \hat{\mathbf b}`:
+
+.. math::
+    \hat q \leftarrow \hat q\otimes\operatorname{Exp}(\hat{\boldsymbol\omega}\,\Delta t),
+    \qquad
+    \hat{\mathbf v} \leftarrow e^{-\Delta t/\tau_v}\hat{\mathbf v}
+        + \Delta t\,(\hat R\,\mathbf f_{k-1} + \mathbf g^n),
+
+and, to first order in :math:`\Delta t`, the error dynamics
+
+.. math::
+    \delta\dot{\boldsymbol\theta} = -\hat R\,\delta\mathbf b - \hat R\,\mathbf n_g,\qquad
+    \delta\dot{\mathbf b} = \mathbf n_b,\qquad
+    \delta\dot{\mathbf v} = -[\hat R\mathbf f]_\times\,\delta\boldsymbol\theta
+        - \delta\mathbf v/\tau_v + \hat R\,\mathbf n_a,
+
+with :math:`\Phi = I + F\Delta t` and :math:`Q = \operatorname{diag}(N_g^2, K_g^2, N_a^2)
+\,\Delta t` (gyro angle random walk, bias random walk, accelerometer velocity random walk;
+the rotation by :math:`\hat R` leaves isotropic noise isotropic).  The leak
+:math:`\tau_v` keeps an accelerometer bias or a slow change of speed from building up a
+velocity the measurement below would blame on the attitude.
+
+Acceleration handling: a zero-mean velocity
+--------------------------------------------
+A hull in waves, like a hand in a lab, goes nowhere on average: the velocity of its centre of
+rotation oscillates about zero (about the ship's constant speed, which integrating the
+specific force from rest does not see).  A tilt error :math:`\delta\boldsymbol\theta` makes
+the integrated velocity drift by :math:`g\,\delta\theta\,t`, which this pseudo-measurement
+catches long before an accelerometer average would:
+
+.. math:: \mathbf 0 = \mathbf v_c + \mathbf e, \qquad
+          \mathbf v_c = \mathbf v - R(\boldsymbol\omega\times\mathbf r^b),
+
+where :math:`\mathbf r^b` is the lever arm: the sensor's velocity minus the velocity its
+rotation about the centre gives it.  Its derivative is exactly the lever-arm acceleration
+:math:`R(\dot{\boldsymbol\omega}\times\mathbf r + \boldsymbol\omega\times(\boldsymbol\omega
+\times\mathbf r))`, so the compensation needs no differentiated gyro.  Linearised,
+
+.. math:: H = \big[\,[\hat R(\hat{\boldsymbol\omega}\times\mathbf r)]_\times,\
+          -\hat R[\mathbf r]_\times,\ I_3\,\big]
+
+(with the yaw column of the first block set to zero, see *Heading*).
+
+The error :math:`\mathbf e` is the motion itself: coloured, of standard deviation
+:math:`\sigma_v` and correlation time :math:`T_v`.  Used at every sample it is given the
+*equivalent white* variance :math:`2\sigma_v^2 T_v f_u` at an update rate :math:`f_u`
+(the same spectral level at low frequency), not :math:`\sigma_v^2`, which would count the
+motion's one independent value per :math:`2T_v` seconds :math:`2T_v f_u` times.
+
+The level of the velocity error
+-------------------------------
+How much motion the velocity carries differs by orders of magnitude between a hand (a few
+tenths of a metre per second, periods of one to three seconds) and a hull in a rough sea
+(metres per second, periods of ten seconds), and with it the level the pseudo-measurement
+must be given: too low and the wave-band velocity leaks into the attitude, too high and the
+tilt is left to the gyro.  With ``velocity_adapt`` (the default) the level is taken from the
+data, causally: running averages (time constant ``adapt_time``) of the mean square
+:math:`\overline{v_h^2}` of the horizontal innovation (the centre-of-rotation velocity) and of
+its period :math:`T_p` (twice the mean interval between zero crossings) give
+
+.. math:: L = c\,\overline{v_h^2}\,T_p^2 / (1\ \mathrm{s}), \qquad R_v = L f_u,
+
+with the gain :math:`c` (``velocity_gain``) tuned once, on training runs (the chapter *A filter
+for real motion* says which).  :math:`\overline{v_h^2}T_p^2` is, up to :math:`4\pi^2`, the
+variance of the horizontal displacement: the rule trusts the velocity less the farther the
+platform sways.  The averages start from ``velocity_std`` and a 5 s period.
+
+Heading
+-------
+With magnetometer samples (``ImuData.mag``) the tilt-compensated yaw
+(:func:`shipekf.sensors.magnetometer.tilt_compensated_yaw` at the filter's roll and pitch)
+updates :math:`\delta\theta_z` with :math:`H = [0, 0, 1, 0, ...]`.  Disturbed samples are
+skipped: a field whose magnitude differs from the reference (the median of the first
+``mag_reference_s`` seconds of :class:`shipekf.MekfConfig`) by more than ``mag_norm_tol``, or whose
+innovation fails a chi-square gate.  Without a magnetometer there is no yaw measurement at
+all: the yaw variance grows with the gyro's angle random walk and the bias uncertainty, and
+the estimate is honest about it.
+
+The velocity model would otherwise leak heading information: a yaw error turns the
+horizontal acceleration (and the lever-arm velocity) into a velocity error, so the linearised
+filter "observes" yaw through :math:`[\hat R\mathbf f]_\times` and
+:math:`[\hat R(\hat{\boldsymbol\omega}\times\mathbf r)]_\times`.  That information is false:
+it comes from the measured force's noise and from the wave-band part of the velocity, which the
+equivalent-white variance under-states at wave frequencies.  The yaw columns
+(:math:`\delta\theta_z`) of those two blocks are therefore set to zero, an observability
+constraint in the spirit of Huang, Mourikis & Roumeliotis (2010): the pseudo-measurement
+constrains the tilt and the biases, never the heading.
+
+Update and reset
+----------------
+Joseph-form update, :math:`P \leftarrow (I-KH)P(I-KH)^T + KRK^T`, symmetrised; then the
+error is folded into the nominal state, :math:`\hat q\leftarrow\operatorname{Exp}
+(\delta\boldsymbol\theta)\otimes\hat q`, :math:`\hat{\mathbf b}\mathrel{+}=\delta\mathbf b`,
+:math:`\hat{\mathbf v}\mathrel{+}=\delta\mathbf v`.  P is kept as it is: the
+reset Jacobian :math:`I + \tfrac12[\delta\boldsymbol\theta]_\times` is a second-order
+correction that is valid only for small errors, and with an unobserved yaw (variance up to
+:math:`\pi^2`) it would pour the yaw variance into roll and pitch at every reset, where the
+velocity update would then "measure" it, a false heading information (tested).  Every output at :math:`t_k` uses samples up to
+:math:`t_k` only.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+from numba import njit
+
+from shipekf.core.conventions import G, euler_from_quat, quat_from_euler
+from shipekf.core.validate import check_range, check_vector
+from shipekf.filters.estimate import Estimate
+from shipekf.sensors.datasheet import DEG, si
+from shipekf.sensors.imu_data import ImuData
+
+__all__ = ["MekfConfig", "MekfEstimate", "run_mekf", "mekf_jacobians", "centre_velocity", "quat_exp"]
+
+N_ERR = 9
+"""Error-state dimension: attitude (3), gyro bias (3), velocity (3)."""
+MAG_GATE = 16.0
+"""Chi-square gate (1 dof) on the magnetometer yaw innovation after the first
+``MekfConfig.mag_reference_s`` seconds."""
+
+
+@dataclass(frozen=True)
+class MekfConfig:
+    """Settings of :func:`run_mekf` (SI units, radians).
+
+    Parameters
+    ----------
+    lever_arm : 3 floats
+        Sensor position relative to the centre of rotation, body frame (m), each in
+        [-200, 200]; (0, 0, 0) when unknown.
+    gyro_noise_density : float
+        N_g (rad/s/sqrt(Hz)), in [0, 0.1]; default the MTi-600 datasheet's.
+    gyro_bias_walk : float
+        K_g (rad/s/sqrt(s)), in [0, 0.1]; default the datasheet's in-run bias stability over
+        sqrt(3600 s).
+    accel_noise_density : float
+        N_a (m/s^2/sqrt(Hz)), in [0, 1]; default the datasheet's.
+    gyro_bias_std : float
+        Initial bias standard deviation (rad/s), in (0, 0.2]; default 0.2 deg/s.
+    tilt_std, yaw_std : float
+        Initial attitude standard deviations (rad): roll/pitch about the first accelerometer
+        tilt, in (0, pi]; yaw, in (0, pi] (without a magnetometer yaw starts at 0).
+    velocity_std : float
+        sigma_v, the RMS velocity of the centre of rotation about its mean (m/s), in (0, 100].
+    velocity_time : float
+        T_v, its correlation time (s), in (0, 1e4].
+    velocity_leak : float
+        tau_v, time constant of the leak on the integrated velocity (s), in (0, 1e6].
+    mag_std : float
+        Standard deviation of the tilt-compensated magnetometer yaw (rad), in (0, pi].
+    mag_declination : float
+        Local declination (rad), in [-pi, pi].
+    mag_norm_tol : float
+        Relative departure of the field magnitude from its reference beyond which a sample is skipped, in
+        (0, 10].
+    mag_reference_s : float
+        Seconds at the start whose median field magnitude is the reference, in (0, 1e4].
+    velocity_rate : float
+        Rate of the zero-mean-velocity update (Hz), in (0, 1e4]; it is applied at the first
+        sample and then whenever 1/velocity_rate s have passed, with the equivalent-white
+        variance of that rate (the information is at low frequency, so a few updates per
+        second lose nothing and cost a tenth of updating at every sample).
+    velocity_adapt : bool
+        Take the velocity error's level from the data (module docstring, *The level of the
+        velocity error*) instead of from ``velocity_std`` and ``velocity_time``.
+    velocity_gain : float
+        c of that rule, in (0, 1e3].
+    adapt_time : float
+        Time constant (s) of its running averages, in (0, 1e5].
+    """
+
+    lever_arm: tuple = (0.0, 0.0, 0.0)
+    gyro_noise_density: float = si("gyro_noise_density")
+    gyro_bias_walk: float = si("gyro_bias_stability") / math.sqrt(3600.0)
+    accel_noise_density: float = si("accel_noise_density")
+    gyro_bias_std: float = 0.2 * DEG
+    tilt_std: float = 5.0 * DEG
+    yaw_std: float = math.pi
+    velocity_std: float = 1.0
+    velocity_time: float = 2.0
+    velocity_leak: float = 60.0
+    mag_std: float = 2.0 * DEG
+    mag_declination: float = 0.0
+    mag_norm_tol: float = 0.1
+    mag_reference_s: float = 5.0
+    velocity_rate: float = 10.0
+    velocity_adapt: bool = True
+    velocity_gain: float = 1.0
+    adapt_time: float = 60.0
+
+    def __post_init__(self):
+        object.__setattr__(self, "lever_arm", check_vector("mekf.lever_arm", self.lever_arm, 3, -200.0, 200.0))
+        ranges = {"gyro_noise_density": (0.0, 0.1, False), "gyro_bias_walk": (0.0, 0.1, False),
+                  "accel_noise_density": (0.0, 1.0, False), "gyro_bias_std": (0.0, 0.2, True),
+                  "tilt_std": (0.0, math.pi, True), "yaw_std": (0.0, math.pi, True),
+                  "velocity_std": (0.0, 100.0, True), "velocity_time": (0.0, 1e4, True),
+                  "velocity_leak": (0.0, 1e6, True), "mag_std": (0.0, math.pi, True),
+                  "mag_declination": (-math.pi, math.pi, False), "mag_norm_tol": (0.0, 10.0, True),
+                  "mag_reference_s": (0.0, 1e4, True), "velocity_rate": (0.0, 1e4, True),
+                  "velocity_gain": (0.0, 1e3, True), "adapt_time": (0.0, 1e5, True)}
+        if not isinstance(self.velocity_adapt, (bool, np.bool_)):
+            raise ValueError(f"mekf.velocity_adapt = {self.velocity_adapt!r} must be True or False")
+        for name, (lo, hi, lo_open) in ranges.items():
+            object.__setattr__(self, name, check_range(f"mekf.{name}", getattr(self, name), lo, hi,
+                                                       lo_open=lo_open))
+
+    @classmethod
+    def from_spec(cls, spec, **changes) -> "MekfConfig":
+        """The noise figures of a :class:`shipekf.SensorSpec` (its datasheet values), plus
+        ``changes``."""
+        return cls(gyro_noise_density=spec.gyro_noise_density, gyro_bias_walk=spec.gyro_bias_walk,
+                   accel_noise_density=spec.accel_noise_density, **changes)
+
+    def replace(self, **changes) -> "MekfConfig":
+        return replace(self, **changes)
+
+
+@dataclass(frozen=True, eq=False)
+class MekfEstimate(Estimate):
+    """The :class:`~shipekf.filters.estimate.Estimate` of :func:`run_mekf`.
+
+    ``P`` (N, 6, 6) is the covariance of the attitude error (earth-frame rotation vector,
+    rad) and the gyro-bias error (rad/s): the first six error states; ``std`` follows from it.
+
+    Attributes
+    ----------
+    quat : ndarray, shape (N, 4)
+        ``[w, x, y, z]``, body to earth.
+    velocity : ndarray, shape (N, 3)
+        The integrated, leaky earth-frame velocity of the sensor (m/s).
+    mag_used : ndarray of bool, shape (N,), or None
+        Samples whose magnetometer yaw updated the filter (None without a magnetometer).
+    """
+
+    quat: np.ndarray | None = None
+    velocity: np.ndarray | None = None
+    mag_used: np.ndarray | None = None
+
+
+# ------------------------------------------------------------------------------ rotations
+@njit(cache=True)
+def _skew(v, out):
+    out[0, 0] = 0.0
+    out[0, 1] = -v[2]
+    out[0, 2] = v[1]
+    out[1, 0] = v[2]
+    out[1, 1] = 0.0
+    out[1, 2] = -v[0]
+    out[2, 0] = -v[1]
+    out[2, 1] = v[0]
+    out[2, 2] = 0.0
+
+
+@njit(cache=True)
+def _qexp(phi):
+    a = math.sqrt(phi[0] * phi[0] + phi[1] * phi[1] + phi[2] * phi[2])
+    out = np.empty(4)
+    if a < 1e-8:
+        out[0] = 1.0 - 0.125 * a * a
+        s = 0.5
+    else:
+        out[0] = math.cos(0.5 * a)
+        s = math.sin(0.5 * a) / a
+    out[1] = s * phi[0]
+    out[2] = s * phi[1]
+    out[3] = s * phi[2]
+    return out
+
+
+@njit(cache=True)
+def _qmul(p, q):
+    out = np.empty(4)
+    out[0] = p[0] * q[0] - p[1] * q[1] - p[2] * q[2] - p[3] * q[3]
+    out[1] = p[0] * q[1] + p[1] * q[0] + p[2] * q[3] - p[3] * q[2]
+    out[2] = p[0] * q[2] - p[1] * q[3] + p[2] * q[0] + p[3] * q[1]
+    out[3] = p[0] * q[3] + p[1] * q[2] - p[2] * q[1] + p[3] * q[0]
+    n = math.sqrt(out[0] * out[0] + out[1] * out[1] + out[2] * out[2] + out[3] * out[3])
+    return out / n
+
+
+@njit(cache=True)
+def _rot(q, R):
+    w, x, y, z = q[0], q[1], q[2], q[3]
+    R[0, 0] = 1 - 2 * (y * y + z * z)
+    R[0, 1] = 2 * (x * y - w * z)
+    R[0, 2] = 2 * (x * z + w * y)
+    R[1, 0] = 2 * (x * y + w * z)
+    R[1, 1] = 1 - 2 * (x * x + z * z)
+    R[1, 2] = 2 * (y * z - w * x)
+    R[2, 0] = 2 * (x * z - w * y)
+    R[2, 1] = 2 * (y * z + w * x)
+    R[2, 2] = 1 - 2 * (x * x + y * y)
+
+
+@njit(cache=True)
+def _euler(q):
+    """ZYX Euler angles of a unit quaternion (as shipekf.core.conventions.euler_from_quat)."""
+    w, x, y, z = q[0], q[1], q[2], q[3]
+    roll = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
+    s = 2 * (w * y - z * x)
+    pitch = math.asin(min(1.0, max(-1.0, s)))
+    yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+    return roll, pitch, yaw
+
+
+# ------------------------------------------------------------------------------ the model
+@njit(cache=True)
+def _jac_F(R, force, leak, F):
+    """Continuous-time error dynamics F (9, 9) into ``F`` (module docstring)."""
+    F[:, :] = 0.0
+    rf = R @ force
+    S = np.empty((3, 3))
+    _skew(rf, S)
+    for i in range(3):
+        for j in range(3):
+            F[i, 3 + j] = -R[i, j]
+        for j in range(2):                         # no yaw column: see "Heading" in the docstring
+            F[6 + i, j] = -S[i, j]
+        F[6 + i, 6 + i] = -1.0 / leak
+
+
+@njit(cache=True)
+def _jac_H(R, omega_hat, r, H):
+    """Jacobian (3, 9) of the centre-of-rotation velocity into ``H`` (module docstring)."""
+    H[:, :] = 0.0
+    w = np.cross(omega_hat, r)
+    S = np.empty((3, 3))
+    _skew(R @ w, S)
+    Sr = np.empty((3, 3))
+    _skew(r, Sr)
+    RS = R @ Sr
+    for i in range(3):
+        for j in range(3):
+            H[i, 3 + j] = -RS[i, j]
+        for j in range(2):                         # no yaw column: see "Heading" in the docstring
+            H[i, j] = S[i, j]
+        H[i, 6 + i] = 1.0
+
+
+@njit(cache=True)
+def _update(P, dx, H, Rm, y):
+    """Joseph-form update of the error state ``dx`` (9,) and ``P`` (9, 9) in place; returns
+    the innovation covariance S (m, m)."""
+    U = P @ H.T                                   # (9, m)
+    S = H @ U + Rm
+    K = np.linalg.solve(S, U.T).T                 # (9, m)
+    resid = y - H @ dx
+    dx += K @ resid
+    A = -K @ H
+    for i in range(N_ERR):
+        A[i, i] += 1.0
+    P[:, :] = A @ P @ A.T + K @ Rm @ K.T
+    for i in range(N_ERR):
+        for j in range(i + 1, N_ERR):
+            s = 0.5 * (P[i, j] + P[j, i])
+            P[i, j] = s
+            P[j, i] = s
+    return S
+
+
+@njit(cache=True)
+def _reset(q, b, v, P, dx):
+    """Fold ``dx`` into the nominal state (P is kept: module docstring); returns q."""
+    q = _qmul(_qexp(dx[0:3]), q)
+    for i in range(3):
+        b[i] += dx[3 + i]
+        v[i] += dx[6 + i]
+    dx[:] = 0.0
+    return q
+
+
+@njit(cache=True)
+def _kernel(t, gyro, accel, mag, use_mag, r, q0, P0, q_white, leak, rv, vel_dt, mag_var, decl, mag_tol,
+            m_ref, mag_ref_s, mag_gate, adapt, gain, adapt_time, ms0):
+    n = t.shape[0]
+    qs = np.empty((n, 4))
+    bs = np.zeros((n, 3))
+    vs = np.zeros((n, 3))
+    Ps = np.empty((n, 6, 6))
+    ys = np.full((n, 3), np.nan)
+    Ss = np.full((n, 3, 3), np.nan)
+    used = np.zeros(n, dtype=np.bool_)
+    q = q0.copy()
+    b = np.zeros(3)
+    v = np.zeros(3)
+    P = P0.copy()
+    dx = np.zeros(N_ERR)
+    R = np.empty((3, 3))
+    F = np.empty((N_ERR, N_ERR))
+    H = np.empty((3, N_ERR))
+    Hm = np.zeros((1, N_ERR))
+    Hm[0, 2] = 1.0
+    Rv = np.eye(3) * rv
+    Rmag = np.full((1, 1), mag_var)
+    gz = np.array([0.0, 0.0, -G])
+    qs[0] = q
+    Ps[0] = P[:6, :6]
+    t_vel = t[0]
+    ms = ms0                                      # running mean square of the horizontal v_c
+    tp = 5.0                                      # running period estimate (s)
+    last_sign = np.zeros(2)
+    last_cross = np.full(2, np.nan)
+    rv_k = rv
+    for k in range(n):
+        if k > 0:
+            h = t[k] - t[k - 1]
+            w_hat = gyro[k - 1] - b
+            _rot(q, R)
+            _jac_F(R, accel[k - 1], leak, F)
+            Phi = F * h
+            for i in range(N_ERR):
+                Phi[i, i] += 1.0
+            P = Phi @ P @ Phi.T
+            for i in range(N_ERR):
+                P[i, i] += q_white[i] * h
+            v = math.exp(-h / leak) * v + h * (R @ accel[k - 1] + gz)
+            q = _qmul(q, _qexp(w_hat * h))
+        if k == 0 or t[k] - t_vel >= vel_dt * (1.0 - 1e-9):
+            t_vel = t[k]
+            _rot(q, R)
+            w_now = gyro[k] - b
+            _jac_H(R, w_now, r, H)
+            y = -(v - R @ np.cross(w_now, r))
+            if adapt:
+                a = min(1.0, vel_dt / adapt_time)
+                ms += a * (0.5 * (y[0] * y[0] + y[1] * y[1]) - ms)
+                for i in range(2):
+                    s = 1.0 if y[i] >= 0.0 else -1.0
+                    if last_sign[i] != 0.0 and s != last_sign[i]:
+                        if not math.isnan(last_cross[i]):
+                            tp += a * (min(60.0, max(0.2, 2.0 * (t[k] - last_cross[i]))) - tp)
+                        last_cross[i] = t[k]
+                    last_sign[i] = s
+                rv_k = max(gain * ms * tp * tp, 1e-6) / vel_dt
+                for i in range(3):
+                    Rv[i, i] = rv_k
+            Ss[k] = _update(P, dx, H, Rv, y)
+            ys[k] = y
+            q = _reset(q, b, v, P, dx)
+        if use_mag:
+            mk = mag[k]
+            norm = math.sqrt(mk[0] * mk[0] + mk[1] * mk[1] + mk[2] * mk[2])
+            if abs(norm / m_ref - 1.0) <= mag_tol:
+                roll, pitch, yaw = _euler(q)
+                sr, cr, sp, cp = math.sin(roll), math.cos(roll), math.sin(pitch), math.cos(pitch)
+                hx = cp * mk[0] + sp * (sr * mk[1] + cr * mk[2])
+                hy = cr * mk[1] - sr * mk[2]
+                z = math.atan2(hx, hy) - decl
+                yy = np.array([(z - yaw + math.pi) % (2 * math.pi) - math.pi])
+                if t[k] - t[0] <= mag_ref_s or yy[0] * yy[0] / (P[2, 2] + mag_var) <= mag_gate:
+                    _update(P, dx, Hm, Rmag, yy)
+                    q = _reset(q, b, v, P, dx)
+                    used[k] = True
+        qs[k] = q
+        bs[k] = b
+        vs[k] = v
+        Ps[k] = P[:6, :6]
+    return qs, bs, vs, Ps, ys, Ss, used
+
+
+def mekf_jacobians(q, omega_hat, force, lever_arm, leak: float):
+    """The error-state matrices of one step (module docstring), as the filter computes them.
+
+    Parameters
+    ----------
+    q : array_like, shape (4,)
+        Nominal attitude ``[w, x, y, z]`` (unit).
+    omega_hat : array_like, shape (3,)
+        Bias-corrected body rate (rad/s).
+    force : array_like, shape (3,)
+        Specific force at the sensor, body frame (m/s^2).
+    lever_arm : array_like, shape (3,)
+        r^b (m).
+    leak : float
+        tau_v (s).
+
+    Returns
+    -------
+    F : ndarray, shape (9, 9)
+        Continuous-time error dynamics (1/s).
+    H : ndarray, shape (3, 9)
+        Jacobian of the centre-of-rotation velocity :func:`centre_velocity` with respect to
+        the error state.
+    """
+    R = np.empty((3, 3))
+    _rot(np.asarray(q, dtype=float), R)
+    F = np.empty((N_ERR, N_ERR))
+    H = np.empty((3, N_ERR))
+    _jac_F(R, np.asarray(force, dtype=float), float(leak), F)
+    _jac_H(R, np.asarray(omega_hat, dtype=float), np.asarray(lever_arm, dtype=float), H)
+    return F, H
+
+
+def centre_velocity(q, v, omega_hat, lever_arm) -> np.ndarray:
+    """Earth-frame velocity of the centre of rotation, :math:`\\mathbf v - R(\\hat{\\boldsymbol\\omega}
+    \\times\\mathbf r)` (m/s), shape (3,), from the sensor's velocity ``v`` and attitude ``q``."""
+    R = np.empty((3, 3))
+    _rot(np.asarray(q, dtype=float), R)
+    return np.asarray(v, dtype=float) - R @ np.cross(np.asarray(omega_hat, dtype=float),
+                                                     np.asarray(lever_arm, dtype=float))
+
+
+def quat_exp(phi) -> np.ndarray:
+    """Unit quaternion ``[w, x, y, z]`` of the rotation vector ``phi`` (rad), shape (4,)."""
+    return _qexp(np.asarray(phi, dtype=float))
+
+
+def _initial_attitude(imu: ImuData, cfg: MekfConfig):
+    """Quaternion from the first accelerometer sample (and magnetometer yaw), the reference field magnitude."""
+    f = imu.accel[0]
+    roll = math.atan2(f[1], f[2])
+    pitch = math.atan2(-f[0], math.hypot(f[1], f[2]))
+    yaw, m_ref = 0.0, 1.0
+    if imu.mag is not None:
+        from shipekf.sensors.magnetometer import tilt_compensated_yaw
+
+        yaw = float(tilt_compensated_yaw(imu.mag[0], roll, pitch, cfg.mag_declination))
+        n_ref = int(np.searchsorted(imu.t, imu.t[0] + cfg.mag_reference_s)) + 1
+        m_ref = float(np.median(np.linalg.norm(imu.mag[:n_ref], axis=1)))
+        if not m_ref > 0.0:
+            raise ValueError("imu.mag is zero over the reference seconds; no heading can be taken from it")
+    return quat_from_euler(np.array([roll, pitch, yaw])), m_ref
+
+
+def run_mekf(imu: ImuData, config: MekfConfig | None = None, name: str = "mekf") -> MekfEstimate:
+    """Run the multiplicative quaternion EKF (module docstring) over a record.
+
+    Parameters
+    ----------
+    imu : ImuData
+        Times (s, strictly increasing, need not be uniform), gyro (rad/s), accelerometer
+        (m/s^2) and, optionally, magnetometer samples (any unit).
+    config : MekfConfig, optional
+        Default ``MekfConfig()``: the MTi-600 datasheet figures, no lever arm.
+    name : str
+        Label of the returned estimate.
+
+    Returns
+    -------
+    MekfEstimate
+        ``euler`` (N, 3) rad (ZYX, from ``quat``), ``quat`` (N, 4), ``gyro_bias`` (N, 3)
+        rad/s, ``P`` (N, 6, 6), ``velocity`` (N, 3) m/s and ``mag_used``.  The innovation
+        fields hold the zero-mean-velocity innovations (m/s) and their covariances at the
+        samples where that update ran (NaN elsewhere).
+
+    Raises
+    ------
+    ValueError
+        For an input that is not an ``ImuData`` or a config that is not a ``MekfConfig``
+        (``ImuData`` itself rejects non-finite samples, wrong shapes and non-increasing
+        times), or a state that became non-finite.
+    """
+    if not isinstance(imu, ImuData):
+        raise ValueError(f"imu must be an ImuData, got {type(imu).__name__}")
+    cfg = MekfConfig() if config is None else config
+    if not isinstance(cfg, MekfConfig):
+        raise ValueError(f"config must be a MekfConfig, got {type(cfg).__name__}")
+    q0, m_ref = _initial_attitude(imu, cfg)
+    use_mag = imu.mag is not None
+    yaw_std = cfg.mag_std if use_mag else cfg.yaw_std
+    P0 = np.diag(np.r_[cfg.tilt_std**2, cfg.tilt_std**2, yaw_std**2,
+                       np.full(3, cfg.gyro_bias_std**2), np.full(3, cfg.velocity_std**2)])
+    q_white = np.r_[np.full(3, cfg.gyro_noise_density**2), np.full(3, cfg.gyro_bias_walk**2),
+                    np.full(3, cfg.accel_noise_density**2)]
+    rate = min(cfg.velocity_rate, imu.fs)
+    rv = 2.0 * cfg.velocity_std**2 * cfg.velocity_time * rate
+    mag = imu.mag if use_mag else np.zeros((1, 3))
+    c = np.ascontiguousarray
+    qs, bs, vs, Ps, ys, Ss, used = _kernel(
+        c(imu.t), c(imu.gyro), c(imu.accel), c(mag), use_mag, np.asarray(cfg.lever_arm, dtype=float), q0, P0, q_white,
+        cfg.velocity_leak, rv, 1.0 / rate, cfg.mag_std**2, cfg.mag_declination, cfg.mag_norm_tol, m_ref,
+        cfg.mag_reference_s, MAG_GATE, bool(cfg.velocity_adapt), cfg.velocity_gain, cfg.adapt_time,
+        cfg.velocity_std**2)
+    bad = ~(np.isfinite(qs).all(axis=1) & np.isfinite(Ps).all(axis=(1, 2)))
+    if bad.any():
+        raise ValueError(f"run_mekf: the filter state became non-finite at sample {int(np.flatnonzero(bad)[0])}")
+    return MekfEstimate(t=imu.t, euler=euler_from_quat(qs), gyro_bias=bs, P=Ps, innovation=ys,
+                        innovation_cov=Ss, name=name, quat=qs, velocity=vs,
+                        mag_used=used if use_mag else None)

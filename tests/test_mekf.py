@@ -1,0 +1,215 @@
+"""The recommended filter, shipekf.filters.mekf: its Jacobians, its behaviour, its inputs."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import shipekf as se
+from shipekf.core.conventions import G, quat_conj, quat_from_euler, quat_mult, rotation_matrix, wrap_angle
+from shipekf.filters.mekf import MekfConfig, centre_velocity, mekf_jacobians, quat_exp, run_mekf
+
+RNG = np.random.default_rng(20261215)
+
+
+def _log(q):
+    """Rotation vector of a unit quaternion (rad)."""
+    q = q if q[0] >= 0 else -q
+    s = np.linalg.norm(q[1:])
+    return np.zeros(3) if s < 1e-15 else 2.0 * math.atan2(s, q[0]) * q[1:] / s
+
+
+def _rate(state, gyro, force, leak):
+    """Time derivative of the nominal state (q, b, v), as the filter integrates it."""
+    q, b, v = state
+    w = gyro - b
+    qdot = 0.5 * quat_mult(q, np.r_[0.0, w])
+    vdot = rotation_matrix_q(q) @ force + np.array([0.0, 0.0, -G]) - v / leak
+    return qdot, np.zeros(3), vdot
+
+
+def rotation_matrix_q(q):
+    w, x, y, z = q
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+                     [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+                     [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+
+
+def _error(true, nom):
+    """Earth-frame error state between a true and a nominal (q, b, v)."""
+    return np.r_[_log(quat_mult(true[0], quat_conj(nom[0]))), true[1] - nom[1], true[2] - nom[2]]
+
+
+def _perturb(nom, dx):
+    return quat_mult(quat_exp(dx[:3]), nom[0]), nom[1] + dx[3:6], nom[2] + dx[6:9]
+
+
+def _step(state, gyro, force, leak, h):
+    qd, bd, vd = _rate(state, gyro, force, leak)
+    q = state[0] + h * qd
+    return q / np.linalg.norm(q), state[1] + h * bd, state[2] + h * vd
+
+
+@pytest.mark.parametrize("trial", range(3))
+def test_F_is_the_derivative_of_the_error_dynamics(trial):
+    q = quat_from_euler(RNG.uniform(-1.0, 1.0, 3))
+    nom = (q, RNG.normal(0, 0.01, 3), RNG.normal(0, 1.0, 3))
+    gyro, force, leak = RNG.normal(0, 0.5, 3), RNG.normal(0, 3.0, 3) + [0, 0, G], 30.0
+    F, _ = mekf_jacobians(q, gyro - nom[1], force, (0.0, 0.0, 0.0), leak)
+    h, eps = 1e-6, 1e-5
+    num = np.empty((9, 9))
+    for j in range(9):
+        dx = np.zeros(9)
+        dx[j] = eps
+        cols = []
+        for s in (1.0, -1.0):
+            true = _perturb(nom, s * dx)
+            e1 = _error(_step(true, gyro, force, leak, h), _step(nom, gyro, force, leak, h))
+            cols.append((e1 - s * dx) / h)
+        num[:, j] = (cols[0] - cols[1]) / (2 * eps)
+    # the filter drops the yaw column of dv/dtheta on purpose (module docstring, "Heading")
+    np.testing.assert_array_equal(F[6:9, 2], 0.0)
+    num[6:9, 2] = 0.0
+    np.testing.assert_allclose(F, num, atol=2e-4 * max(1.0, np.abs(F).max()))
+
+
+@pytest.mark.parametrize("trial", range(3))
+def test_H_is_the_derivative_of_the_centre_velocity(trial):
+    q = quat_from_euler(RNG.uniform(-1.0, 1.0, 3))
+    b, v = RNG.normal(0, 0.01, 3), RNG.normal(0, 1.0, 3)
+    gyro, r = RNG.normal(0, 0.5, 3), RNG.uniform(-20, 20, 3)
+    _, H = mekf_jacobians(q, gyro - b, np.zeros(3), r, 60.0)
+    eps = 1e-6
+    num = np.empty((3, 9))
+    for j in range(9):
+        dx = np.zeros(9)
+        dx[j] = eps
+        hp = centre_velocity(*_perturb_vals(q, b, v, dx, gyro), r)
+        hm = centre_velocity(*_perturb_vals(q, b, v, -dx, gyro), r)
+        num[:, j] = (hp - hm) / (2 * eps)
+    np.testing.assert_array_equal(H[:, 2], 0.0)       # no heading from the velocity (docstring)
+    num[:, 2] = 0.0
+    np.testing.assert_allclose(H, num, atol=1e-6 * max(1.0, np.abs(H).max()))
+
+
+def _perturb_vals(q, b, v, dx, gyro):
+    qt, bt, vt = _perturb((q, b, v), dx)
+    return qt, vt, gyro - bt
+
+
+def test_quat_exp_is_a_unit_rotation_about_the_vector():
+    phi = np.array([0.3, -0.2, 0.5])
+    q = quat_exp(phi)
+    assert np.linalg.norm(q) == pytest.approx(1.0, abs=1e-15)
+    np.testing.assert_allclose(_log(q), phi, atol=1e-14)
+    np.testing.assert_allclose(quat_exp(np.zeros(3)), [1, 0, 0, 0])
+
+
+def _static_imu(euler, seconds=120.0, fs=100.0, bias=(0.002, -0.001, 0.0015), seed=1):
+    rng = np.random.default_rng(seed)
+    n = int(seconds * fs)
+    t = np.arange(n) / fs
+    R = rotation_matrix(np.asarray(euler, dtype=float))
+    f = R.T @ np.array([0.0, 0.0, G])
+    spec = se.SensorSpec()
+    gyro = np.asarray(bias) + rng.normal(0, spec.gyro_noise_density * math.sqrt(fs), (n, 3))
+    accel = f + rng.normal(0, spec.accel_noise_density * math.sqrt(fs), (n, 3))
+    return se.ImuData(t, gyro, accel)
+
+
+def test_a_static_sensor_gives_its_tilt_and_its_roll_pitch_biases():
+    euler = np.radians([12.0, -7.0, 0.0])
+    imu = _static_imu(euler, bias=(0.002, -0.001, 0.0015))
+    est = run_mekf(imu)
+    np.testing.assert_allclose(est.euler[-1, :2], euler[:2], atol=math.radians(0.02))
+    # body-frame x, y biases are observable through the tilt; the earth-vertical one is not
+    vertical = rotation_matrix(euler)[2]            # earth z in body coordinates
+    b_err = est.gyro_bias[-1] - np.array([0.002, -0.001, 0.0015])
+    horiz = b_err - vertical * (vertical @ b_err)
+    assert np.linalg.norm(horiz) < 2e-4
+    yaw_std = est.std[:, 2]
+    assert (np.diff(yaw_std) >= -1e-12).all() and yaw_std[-1] >= yaw_std[0]   # yaw honestly unobserved
+
+
+def test_covariance_is_symmetric_positive_definite_at_every_step():
+    est = run_mekf(_static_imu(np.radians([3.0, 2.0, 0.0]), seconds=30.0))
+    P = est.P
+    np.testing.assert_allclose(P, np.swapaxes(P, 1, 2), atol=1e-18)
+    assert (np.linalg.eigvalsh(P) > 0).all()
+
+
+def test_outputs_are_causal_and_deterministic():
+    sc = se.Scenario.paper().replace(duration=60.0, **{"ship.model": "rao", "sensor.accel_model": "rigid-body"})
+    imu = se.simulate(sc, 3).imu
+    full = run_mekf(imu)
+    part = run_mekf(imu.slice(0, 1500))
+    np.testing.assert_array_equal(full.quat[:1500], part.quat)
+    np.testing.assert_array_equal(full.P[:1500], part.P)
+    np.testing.assert_array_equal(run_mekf(imu).quat, full.quat)
+
+
+def _hull(beaufort, lever, seed, duration=400.0):
+    sc = se.Scenario.paper().at_beaufort(beaufort).replace(
+        fs=100.0, duration=duration, **{"ship.model": "rao", "sensor.accel_model": "rigid-body",
+                                        "sensor.lever_arm": lever})
+    return se.simulate(sc, seed)
+
+
+@pytest.mark.parametrize("beaufort", [6, 8])
+def test_on_a_realistic_hull_it_beats_the_papers_filter_by_far(beaufort):
+    """Rigid-body specific force, sensor 11 m from the centre of rotation; scored after 150 s."""
+    lever = (5.0, 2.0, -10.0)
+    sim = _hull(beaufort, lever, seed=9000 + beaufort)
+    late = sim.t >= 150.0
+
+    def worst(est):
+        e = wrap_angle(est.euler[late, :2] - sim.euler[late, :2])
+        return math.degrees(np.sqrt((e**2).mean(axis=0)).max())
+
+    mekf = worst(run_mekf(sim.imu, MekfConfig(lever_arm=lever)))
+    paper = worst(se.run_ekf(sim.imu))
+    assert mekf < 0.15 and mekf < paper / 5.0, (mekf, paper)
+
+
+def test_a_magnetometer_gives_the_heading():
+    sc = se.Scenario.paper().replace(duration=120.0, **{"sensor.mag_model": "earth", "ship.mean_yaw_deg": 40.0})
+    sim = se.simulate(sc, 5)
+    est = run_mekf(sim.imu)
+    assert est.mag_used.mean() > 0.95
+    err = np.degrees(wrap_angle(est.euler[2000:, 2] - sim.euler[2000:, 2]))
+    assert np.sqrt((err**2).mean()) < 0.5
+    assert est.std[-1, 2] < math.radians(1.0)
+
+
+def test_a_disturbed_magnetometer_sample_is_skipped():
+    sc = se.Scenario.paper().replace(duration=60.0, **{"sensor.mag_model": "earth"})
+    imu = se.simulate(sc, 6).imu
+    mag = imu.mag.copy()
+    mag[1000:1100] *= 1.5                             # a steel hull passing: |m| 50 % too large
+    est = run_mekf(se.ImuData(imu.t, imu.gyro, imu.accel, mag))
+    assert not est.mag_used[1000:1100].any() and est.mag_used[1100:].mean() > 0.95
+
+
+@pytest.mark.parametrize("make, message", [
+    (lambda imu: run_mekf("imu.csv"), "imu must be an ImuData"),
+    (lambda imu: run_mekf(imu, se.EkfConfig()), "config must be a MekfConfig"),
+    (lambda imu: run_mekf(imu, MekfConfig(lever_arm=(0.0, 0.0, 500.0))), r"mekf\.lever_arm\[2\] = 500"),
+    (lambda imu: MekfConfig(lever_arm=(1.0, 2.0)), "must have 3 elements"),
+    (lambda imu: MekfConfig(velocity_std=0.0), r"mekf\.velocity_std = 0"),
+    (lambda imu: MekfConfig(gyro_noise_density=float("nan")), "mekf.gyro_noise_density"),
+    (lambda imu: se.ImuData(imu.t[::-1], imu.gyro, imu.accel), "must increase strictly"),
+    (lambda imu: se.ImuData(imu.t, imu.gyro[:, :2], imu.accel), r"shape \(200, 3\)"),
+])
+def test_bad_input_is_one_clear_value_error(make, message):
+    imu = _static_imu(np.zeros(3), seconds=2.0)
+    with pytest.raises(ValueError, match=message) as info:
+        make(imu)
+    assert "\n" not in str(info.value)
+
+
+def test_from_spec_takes_the_datasheet_figures():
+    spec = se.SensorSpec(gyro_noise_density=1e-3, gyro_bias_stability=1e-4, accel_noise_density=2e-3)
+    cfg = MekfConfig.from_spec(spec, lever_arm=(1.0, 0.0, 0.0))
+    assert (cfg.gyro_noise_density, cfg.accel_noise_density) == (1e-3, 2e-3)
+    assert cfg.gyro_bias_walk == pytest.approx(spec.gyro_bias_walk) and cfg.lever_arm == (1.0, 0.0, 0.0)
