@@ -7,11 +7,13 @@ import-linter in ``make test``):
 ``shipekf.cli``        the ``shipekf`` command line (and ``shipekf.bench``, ``make bench``)
 ``shipekf.book``       notebook set-up and glue, the figures, book variants, the runner
 ``shipekf.study``      scenarios, simulation runs, metrics, consistency tests, tuning on
-                       training seeds, sweeps, scores against recorded references
-``shipekf.filters``    the paper's EKF (filterpy), the batched EKF, the complementary
-``shipekf.logs``       filter, peer filters, kinematics, measurement functions, configs;
-                       readers of recorded logs (BROAD, Xsens)
-``shipekf.sea``        wave spectra and synthesis, the Beaufort scale, ship response;
+                       training seeds, sweeps, scores against recorded references, verdicts
+``shipekf.filters``    the paper's EKF (filterpy), the batched EKF, the recommended MEKF,
+                       the complementary filter, peer filters, kinematics, measurement
+                       functions, configurations (beside ``shipekf.logs``)
+``shipekf.logs``       readers of recorded logs: BROAD, Xsens (beside ``shipekf.filters``)
+``shipekf.sea``        the Beaufort scale, wave spectra and synthesis, the ship's response
+                       (beside ``shipekf.sensors``)
 ``shipekf.sensors``    the IMU and magnetometer models, the datasheet, ``ImuData``
 ``shipekf.core``       frames and rotations, validation, atomic file output
 =====================  ===============================================================
