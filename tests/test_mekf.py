@@ -98,6 +98,21 @@ def _perturb_vals(q, b, v, dx, gyro):
     return qt, vt, gyro - bt
 
 
+def test_the_sparse_covariance_prediction_equals_the_dense_product():
+    from shipekf.filters.mekf import _propagate
+
+    q = quat_from_euler(RNG.uniform(-1.0, 1.0, 3))
+    F, _ = mekf_jacobians(q, RNG.normal(0, 0.3, 3), RNG.normal(0, 2.0, 3) + [0, 0, G], (1.0, 2.0, 3.0), 45.0)
+    M = RNG.normal(size=(9, 9))
+    P = M @ M.T + np.eye(9)
+    qw, h = RNG.uniform(1e-8, 1e-4, 9), 0.01
+    Phi = np.eye(9) + h * F
+    expected = Phi @ P @ Phi.T + np.diag(qw * h)
+    _propagate(P, F, h, qw, np.empty((9, 9)))
+    np.testing.assert_allclose(P, expected, rtol=1e-13, atol=1e-13)
+    np.testing.assert_array_equal(P, P.T)
+
+
 def test_quat_exp_is_a_unit_rotation_about_the_vector():
     phi = np.array([0.3, -0.2, 0.5])
     q = quat_exp(phi)

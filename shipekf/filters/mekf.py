@@ -331,15 +331,18 @@ def _euler(q):
 def _jac_F(R, force, leak, F):
     """Continuous-time error dynamics F (9, 9) into ``F`` (module docstring)."""
     F[:, :] = 0.0
-    rf = R @ force
-    S = np.empty((3, 3))
-    _skew(rf, S)
+    ax = R[0, 0] * force[0] + R[0, 1] * force[1] + R[0, 2] * force[2]      # R f, no BLAS call
+    ay = R[1, 0] * force[0] + R[1, 1] * force[1] + R[1, 2] * force[2]
+    az = R[2, 0] * force[0] + R[2, 1] * force[1] + R[2, 2] * force[2]
     for i in range(3):
         for j in range(3):
             F[i, 3 + j] = -R[i, j]
-        for j in range(2):                         # no yaw column: see "Heading" in the docstring
-            F[6 + i, j] = -S[i, j]
         F[6 + i, 6 + i] = -1.0 / leak
+    # -[R f]x, without its yaw column (see "Heading" in the module docstring)
+    F[6, 1] = az
+    F[7, 0] = -az
+    F[8, 0] = ay
+    F[8, 1] = -ax
 
 
 @njit(cache=True)
@@ -361,21 +364,118 @@ def _jac_H(R, omega_hat, r, H):
 
 
 @njit(cache=True)
+def _propagate(P, F, h, q_white, A):
+    """``P <- (I + h F) P (I + h F)^T + diag(q_white) h`` in place (``A`` is work space).
+
+    Written out for the sparsity of :func:`_jac_F` (attitude rows: bias columns only; velocity
+    rows: roll/pitch columns and the diagonal), about a tenth of the dense product's work and
+    no BLAS calls; ``tests/test_mekf.py`` checks it against the dense product."""
+    n = N_ERR
+    for j in range(n):                            # A = (I + h F) P
+        for i in range(3):
+            A[i, j] = P[i, j] + h * (F[i, 3] * P[3, j] + F[i, 4] * P[4, j] + F[i, 5] * P[5, j])
+        for i in range(3, 6):
+            A[i, j] = P[i, j]
+        for i in range(6, 9):
+            A[i, j] = P[i, j] + h * (F[i, 0] * P[0, j] + F[i, 1] * P[1, j] + F[i, i] * P[i, j])
+    for i in range(n):                            # P = A (I + h F)^T, symmetric
+        for j in range(i, n):
+            if j < 3:
+                s = A[i, 3] * F[j, 3] + A[i, 4] * F[j, 4] + A[i, 5] * F[j, 5]
+            elif j < 6:
+                s = 0.0
+            else:
+                s = A[i, 0] * F[j, 0] + A[i, 1] * F[j, 1] + A[i, j] * F[j, j]
+            v = A[i, j] + h * s
+            P[i, j] = v
+            P[j, i] = v
+        P[i, i] += q_white[i] * h
+
+
+@njit(cache=True)
 def _update(P, dx, H, Rm, y):
     """Joseph-form update of the error state ``dx`` (9,) and ``P`` (9, 9) in place; returns
-    the innovation covariance S (m, m)."""
-    U = P @ H.T                                   # (9, m)
-    S = H @ U + Rm
-    K = np.linalg.solve(S, U.T).T                 # (9, m)
-    resid = y - H @ dx
-    dx += K @ resid
-    A = -K @ H
-    for i in range(N_ERR):
-        A[i, i] += 1.0
-    P[:, :] = A @ P @ A.T + K @ Rm @ K.T
-    for i in range(N_ERR):
-        for j in range(i + 1, N_ERR):
-            s = 0.5 * (P[i, j] + P[j, i])
+    the innovation covariance S (m, m).
+
+    Loops instead of ``@`` (no BLAS calls for these small matrices); S is inverted through
+    its Cholesky factor."""
+    n, m = N_ERR, y.shape[0]
+    U = np.zeros((n, m))                          # P H^T
+    for i in range(n):
+        for a in range(m):
+            s = 0.0
+            for l in range(n):
+                s += P[i, l] * H[a, l]
+            U[i, a] = s
+    S = Rm.copy()                                 # H P H^T + R
+    for a in range(m):
+        for c in range(m):
+            s = 0.0
+            for l in range(n):
+                s += H[a, l] * U[l, c]
+            S[a, c] += s
+    L = np.zeros((m, m))                          # S = L L^T
+    for a in range(m):
+        for c in range(a + 1):
+            s = S[a, c]
+            for l in range(c):
+                s -= L[a, l] * L[c, l]
+            L[a, c] = math.sqrt(s) if a == c else s / L[c, c]
+    Sinv = np.zeros((m, m))
+    for c in range(m):                            # columns of S^-1 by two triangular solves
+        z = np.zeros(m)
+        for a in range(m):
+            s = 1.0 if a == c else 0.0
+            for l in range(a):
+                s -= L[a, l] * z[l]
+            z[a] = s / L[a, a]
+        for a in range(m - 1, -1, -1):
+            s = z[a]
+            for l in range(a + 1, m):
+                s -= L[l, a] * Sinv[l, c]
+            Sinv[a, c] = s / L[a, a]
+    K = np.zeros((n, m))
+    for i in range(n):
+        for c in range(m):
+            s = 0.0
+            for a in range(m):
+                s += U[i, a] * Sinv[a, c]
+            K[i, c] = s
+    r = y.copy()                                  # y - H dx
+    for a in range(m):
+        for l in range(n):
+            r[a] -= H[a, l] * dx[l]
+    for i in range(n):
+        for a in range(m):
+            dx[i] += K[i, a] * r[a]
+    A = np.empty((n, n))                          # I - K H
+    for i in range(n):
+        for j in range(n):
+            s = 1.0 if i == j else 0.0
+            for a in range(m):
+                s -= K[i, a] * H[a, j]
+            A[i, j] = s
+    B = np.empty((n, n))                          # A P
+    for i in range(n):
+        for j in range(n):
+            s = 0.0
+            for l in range(n):
+                s += A[i, l] * P[l, j]
+            B[i, j] = s
+    KR = np.empty((n, m))
+    for i in range(n):
+        for c in range(m):
+            s = 0.0
+            for a in range(m):
+                s += K[i, a] * Rm[a, c]
+            KR[i, c] = s
+    for i in range(n):                            # P = B A^T + K R K^T, symmetric
+        for j in range(i, n):
+            s = 0.0
+            for l in range(n):
+                s += B[i, l] * A[j, l]
+            for c in range(m):
+                s += KR[i, c] * K[j, c]
             P[i, j] = s
             P[j, i] = s
     return S
@@ -410,6 +510,8 @@ def _kernel(t, gyro, accel, mag, use_mag, r, q0, P0, q_white, leak, rv, vel_dt, 
     dx = np.zeros(N_ERR)
     R = np.empty((3, 3))
     F = np.empty((N_ERR, N_ERR))
+    A = np.empty((N_ERR, N_ERR))
+    phi = np.empty(3)
     H = np.empty((3, N_ERR))
     Hm = np.zeros((1, N_ERR))
     Hm[0, 2] = 1.0
@@ -427,17 +529,15 @@ def _kernel(t, gyro, accel, mag, use_mag, r, q0, P0, q_white, leak, rv, vel_dt, 
     for k in range(n):
         if k > 0:
             h = t[k] - t[k - 1]
-            w_hat = gyro[k - 1] - b
             _rot(q, R)
-            _jac_F(R, accel[k - 1], leak, F)
-            Phi = F * h
-            for i in range(N_ERR):
-                Phi[i, i] += 1.0
-            P = Phi @ P @ Phi.T
-            for i in range(N_ERR):
-                P[i, i] += q_white[i] * h
-            v = math.exp(-h / leak) * v + h * (R @ accel[k - 1] + gz)
-            q = _qmul(q, _qexp(w_hat * h))
+            f = accel[k - 1]
+            _jac_F(R, f, leak, F)
+            _propagate(P, F, h, q_white, A)
+            decay = math.exp(-h / leak)
+            for i in range(3):
+                v[i] = decay * v[i] + h * (R[i, 0] * f[0] + R[i, 1] * f[1] + R[i, 2] * f[2] + gz[i])
+                phi[i] = (gyro[k - 1, i] - b[i]) * h
+            q = _qmul(q, _qexp(phi))
         if k == 0 or t[k] - t_vel >= vel_dt * (1.0 - 1e-9):
             t_vel = t[k]
             _rot(q, R)
