@@ -132,6 +132,7 @@ from shipekf.core.validate import check_range, check_vector
 from shipekf.filters.estimate import Estimate
 from shipekf.sensors.datasheet import DEG, si
 from shipekf.sensors.imu_data import ImuData
+from shipekf.sensors.magnetometer import tilt_compensated_yaw
 
 __all__ = ["MekfConfig", "MekfEstimate", "run_mekf", "mekf_jacobians", "centre_velocity", "quat_exp"]
 
@@ -393,6 +394,23 @@ def _propagate(P, F, h, q_white, A):
 
 
 @njit(cache=True)
+def _matmul(X, Y, transpose_y):
+    """``X @ Y`` (or ``X @ Y.T``) as plain loops: for these small matrices cheaper than the
+    BLAS call that ``@`` makes."""
+    n = X.shape[0]
+    k = X.shape[1]
+    m = Y.shape[0] if transpose_y else Y.shape[1]
+    out = np.empty((n, m))
+    for i in range(n):
+        for j in range(m):
+            s = 0.0
+            for l in range(k):
+                s += X[i, l] * (Y[j, l] if transpose_y else Y[l, j])
+            out[i, j] = s
+    return out
+
+
+@njit(cache=True)
 def _update(P, dx, H, Rm, y):
     """Joseph-form update of the error state ``dx`` (9,) and ``P`` (9, 9) in place; returns
     the innovation covariance S (m, m).
@@ -400,20 +418,8 @@ def _update(P, dx, H, Rm, y):
     Loops instead of ``@`` (no BLAS calls for these small matrices); S is inverted through
     its Cholesky factor."""
     n, m = N_ERR, y.shape[0]
-    U = np.zeros((n, m))                          # P H^T
-    for i in range(n):
-        for a in range(m):
-            s = 0.0
-            for l in range(n):
-                s += P[i, l] * H[a, l]
-            U[i, a] = s
-    S = Rm.copy()                                 # H P H^T + R
-    for a in range(m):
-        for c in range(m):
-            s = 0.0
-            for l in range(n):
-                s += H[a, l] * U[l, c]
-            S[a, c] += s
+    U = _matmul(P, H, True)                       # P H^T
+    S = _matmul(H, U, False) + Rm                 # H P H^T + R
     L = np.zeros((m, m))                          # S = L L^T
     for a in range(m):
         for c in range(a + 1):
@@ -434,13 +440,7 @@ def _update(P, dx, H, Rm, y):
             for l in range(a + 1, m):
                 s -= L[l, a] * Sinv[l, c]
             Sinv[a, c] = s / L[a, a]
-    K = np.zeros((n, m))
-    for i in range(n):
-        for c in range(m):
-            s = 0.0
-            for a in range(m):
-                s += U[i, a] * Sinv[a, c]
-            K[i, c] = s
+    K = _matmul(U, Sinv, False)
     r = y.copy()                                  # y - H dx
     for a in range(m):
         for l in range(n):
@@ -455,20 +455,8 @@ def _update(P, dx, H, Rm, y):
             for a in range(m):
                 s -= K[i, a] * H[a, j]
             A[i, j] = s
-    B = np.empty((n, n))                          # A P
-    for i in range(n):
-        for j in range(n):
-            s = 0.0
-            for l in range(n):
-                s += A[i, l] * P[l, j]
-            B[i, j] = s
-    KR = np.empty((n, m))
-    for i in range(n):
-        for c in range(m):
-            s = 0.0
-            for a in range(m):
-                s += K[i, a] * Rm[a, c]
-            KR[i, c] = s
+    B = _matmul(A, P, False)                      # A P
+    KR = _matmul(K, Rm, False)
     for i in range(n):                            # P = B A^T + K R K^T, symmetric
         for j in range(i, n):
             s = 0.0
@@ -635,8 +623,6 @@ def _initial_attitude(imu: ImuData, cfg: MekfConfig):
     pitch = math.atan2(-f[0], math.hypot(f[1], f[2]))
     yaw, m_ref = 0.0, 1.0
     if imu.mag is not None:
-        from shipekf.sensors.magnetometer import tilt_compensated_yaw
-
         yaw = float(tilt_compensated_yaw(imu.mag[0], roll, pitch, cfg.mag_declination))
         n_ref = int(np.searchsorted(imu.t, imu.t[0] + cfg.mag_reference_s)) + 1
         m_ref = float(np.median(np.linalg.norm(imu.mag[:n_ref], axis=1)))
