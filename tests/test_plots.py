@@ -27,6 +27,12 @@ def test_estimators_have_distinct_colours_and_the_ekf_is_green_everywhere():
         assert plots.estimator_color(sweep_label) in values
 
 
+def test_a_setting_of_an_estimator_keeps_its_colour_but_a_listed_variant_has_its_own():
+    assert plots.estimator_color("VQF, rest detection off") == plots.ESTIMATOR_COLORS["VQF"]
+    assert plots.estimator_color("EKF, adaptive R") == plots.ESTIMATOR_COLORS["EKF, adaptive R"]
+    assert plots.estimator_color("EKF, adaptive R") != plots.EKF_COLOR
+
+
 def test_unknown_labels_get_spare_colours_that_no_estimator_uses():
     spare = {plots.estimator_color("some other filter", k) for k in range(4)}
     assert len(spare) == 4 and not spare & set(plots.ESTIMATOR_COLORS.values())

@@ -62,9 +62,14 @@ __all__ = ["DPI", "WIDTH", "COLORS", "ESTIMATOR_COLORS", "ESTIMATOR_ALIASES", "E
 
 def estimator_color(label: str, k: int = 0) -> str:
     """The colour of estimator ``label`` (:data:`ESTIMATOR_COLORS`, case-insensitive, with
-    :data:`ESTIMATOR_ALIASES`); an unknown label gets the ``k``-th of a few spare colours."""
-    name = ESTIMATOR_ALIASES.get(str(label).lower(), str(label))
-    return ESTIMATOR_COLORS.get(name, _EXTRA_COLORS[k % len(_EXTRA_COLORS)])
+    :data:`ESTIMATOR_ALIASES`).  A label not listed but naming a setting of a listed estimator
+    ("VQF, rest detection off") gets that estimator's colour; any other label gets the
+    ``k``-th of a few spare colours."""
+    for name in (str(label), str(label).split(",")[0]):
+        name = ESTIMATOR_ALIASES.get(name.strip().lower(), name.strip())
+        if name in ESTIMATOR_COLORS:
+            return ESTIMATOR_COLORS[name]
+    return _EXTRA_COLORS[k % len(_EXTRA_COLORS)]
 
 
 EKF_COLOR = ESTIMATOR_COLORS["EKF"]
