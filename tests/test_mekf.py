@@ -144,7 +144,9 @@ def test_a_static_sensor_gives_its_tilt_and_its_roll_pitch_biases():
     horiz = b_err - vertical * (vertical @ b_err)
     assert np.linalg.norm(horiz) < 2e-4
     yaw_std = est.std[:, 2]
-    assert (np.diff(yaw_std) >= -1e-12).all() and yaw_std[-1] >= yaw_std[0]   # yaw honestly unobserved
+    # yaw honestly unobserved: no yaw measurement, so its std never falls below the start
+    # (the zero-rate updates at rest may take back the little the bias uncertainty added)
+    assert yaw_std.min() >= yaw_std[0] * (1.0 - 1e-9) and yaw_std[-1] >= yaw_std[0]
 
 
 def test_covariance_is_symmetric_positive_definite_at_every_step():
@@ -228,3 +230,27 @@ def test_from_spec_takes_the_datasheet_figures():
     cfg = MekfConfig.from_spec(spec, lever_arm=(1.0, 0.0, 0.0))
     assert (cfg.gyro_noise_density, cfg.accel_noise_density) == (1e-3, 2e-3)
     assert cfg.gyro_bias_walk == pytest.approx(spec.gyro_bias_walk) and cfg.lever_arm == (1.0, 0.0, 0.0)
+
+
+def test_at_rest_all_three_gyro_biases_are_measured():
+    bias = np.array([0.002, -0.001, 0.0015])
+    imu = _static_imu(np.radians([12.0, -7.0, 0.0]), bias=bias)
+    est = run_mekf(imu)
+    assert est.rest.mean() > 0.9 and not est.rest[:int(1.5 * imu.fs)].any()   # needs rest_time
+    # the zero-rate update sees the vertical axis too, which the tilt alone cannot
+    np.testing.assert_allclose(est.gyro_bias[-1], bias, atol=3e-5)
+    off = run_mekf(imu, MekfConfig(rest_detect=False))
+    assert not off.rest.any()
+    vertical = rotation_matrix(np.radians([12.0, -7.0, 0.0]))[2]
+    assert abs(vertical @ (off.gyro_bias[-1] - bias)) > 10 * abs(vertical @ (est.gyro_bias[-1] - bias))
+
+
+def test_a_hull_in_a_moderate_sea_is_never_called_at_rest():
+    sc = se.Scenario.paper().at_beaufort(4).replace(
+        fs=100.0, duration=300.0, **{"ship.model": "rao", "ship.heading_deg": 150.0, "ship.speed": 8.0,
+                                     "sensor.accel_model": "rigid-body", "sensor.lever_arm": (10.0, 0.0, 0.0)})
+    sim = se.simulate(sc, 11)
+    assert not run_mekf(sim.imu).rest.any()
+    # with VQF's looser thresholds (2 deg/s, 0.5 m/s^2) it would be, much of the time
+    loose = run_mekf(sim.imu, MekfConfig(rest_gyro_th=math.radians(2.0), rest_accel_th=0.5, rest_time=1.5))
+    assert loose.rest.mean() > 0.1

@@ -75,8 +75,14 @@ def test_ifft_and_direct_sum_agree_with_derivatives():
     comp = waves.wave_components(sea, n, fs, np.random.default_rng(1))
     H = np.vstack([np.ones(comp.f.size), 0.5j * np.ones(comp.f.size)])
     a = waves.synthesize(comp, H, n, fs, derivatives=2)
-    b = waves.synthesize(comp, H, n, fs, freq_e=comp.f, derivatives=2)
+    b = waves.synthesize(comp, H, n, fs, freq_e=comp.f, derivatives=2, drop_energy=0.0)
     np.testing.assert_allclose(a, b, atol=1e-9 * np.abs(a).max())
+    # the default leaves out at most DROP_ENERGY of each variance: error ~ sqrt of it
+    c = waves.synthesize(comp, H, n, fs, freq_e=comp.f, derivatives=2)
+    for d in range(3):
+        for ch in range(2):
+            err = np.sqrt(np.mean((c[d, ch] - a[d, ch]) ** 2))
+            assert err <= 2.0 * math.sqrt(waves.DROP_ENERGY) * a[d, ch].std()
     # the derivative agrees with finite differences of a band-limited series
     low = waves.synthesize(comp, (comp.f < 0.5).astype(float), n, fs, derivatives=1)
     d_fd = np.gradient(low[0, 0], 1 / fs)

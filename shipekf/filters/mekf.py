@@ -19,7 +19,10 @@ changes the ZYX yaw by exactly its angle, so without a heading sensor only
 :math:`\delta\theta_z` grows, and a magnetometer measures :math:`\delta\theta_z` alone.
 
 Prediction from :math:`t_{k-1}` to :math:`t_k` with :math:`\hat{\boldsymbol\omega} =
-\boldsymbol\omega_{k-1} - \hat{\mathbf b}`:
+\boldsymbol\omega_k - \hat{\mathbf b}`: the gyro sample stamped :math:`t_k` is taken as the
+mean rate over :math:`(t_{k-1}, t_k]`, the convention of an integrating IMU (and of VQF).  On
+BROAD's hand-held trials, taking it as the rate at :math:`t_{k-1}` instead lags the estimate by
+one sample, which at 100-180 deg/s costs more than the whole tilt error of VQF:
 
 .. math::
     \hat q \leftarrow \hat q\otimes\operatorname{Exp}(\hat{\boldsymbol\omega}\,\Delta t),
@@ -107,6 +110,31 @@ equivalent-white variance under-states at wave frequencies.  The yaw columns
 constraint in the spirit of Huang, Mourikis & Roumeliotis (2010): the pseudo-measurement
 constrains the tilt and the biases, never the heading.
 
+Gyro errors that grow with the rate
+-----------------------------------
+A datasheet's noise density and bias stability describe a gyro at modest rates.  A scale
+factor or axis misalignment error of a fraction :math:`\epsilon` turns a rotation at
+:math:`|\boldsymbol\omega|` into an attitude drift :math:`\epsilon|\boldsymbol\omega|`; a
+filter that does not know it trusts its gyro during a fast turn and is then slow to let the
+velocity model correct it.  It is modelled as attitude process noise of density
+:math:`s_g|\hat{\boldsymbol\omega}|` (``gyro_scale_noise``): negligible on a hull (a few
+deg/s), dominant in a hand.
+
+Rest
+----
+When the sensor is still, two measurements are exact: the velocity is zero and the gyro
+reads its bias.  The rest test low-passes gyro and accelerometer (time constant
+``rest_filter_tau``) and calls a sample rest once every axis of both has stayed within
+``rest_gyro_th`` and ``rest_accel_th`` of its value at the start of the quiet stretch for
+``rest_time`` seconds (causal, O(1) per sample).  At rest, in place of the velocity model's
+update: :math:`\mathbf 0 = \mathbf v + \mathbf e` with standard deviation ``zupt_std``, and
+:math:`\bar{\boldsymbol\omega} = \mathbf b + \mathbf e` (the low-passed gyro) with the
+equivalent-white variance :math:`N_g^2 f_u`.  Bias estimation thus works at rest (from the
+gyro itself, all three axes) and in motion (from the velocity model, through the tilt).
+The thresholds are tight (0.1 deg/s, 0.02 m/s^2): a hull at Beaufort 4 moves more than that
+within two seconds and is never called at rest (tested); a hull in a flat calm may be, where
+the error of doing so is as small as the motion.
+
 Update and reset
 ----------------
 Joseph-form update, :math:`P \leftarrow (I-KH)P(I-KH)^T + KRK^T`, symmetrised; then the
@@ -191,6 +219,22 @@ class MekfConfig:
         c of that rule, in (0, 1e3].
     adapt_time : float
         Time constant (s) of its running averages, in (0, 1e5].
+    gyro_scale_noise : float
+        s_g, the density (1/sqrt(Hz)) of the gyro error that grows with the rate (scale factor,
+        misalignment, g-sensitivity), in [0, 1]: attitude process noise of density s_g
+        times the rate (module docstring, *Gyro errors*).
+    rest_detect : bool
+        Detect rest and then use the zero-velocity and zero-rate updates (module docstring,
+        *Rest*).
+    rest_filter_tau : float
+        Time constant (s) of the low-pass of gyro and accelerometer the rest test looks at, in (0, 100].
+    rest_gyro_th, rest_accel_th : float
+        Largest change of the low-passed gyro (rad/s), in (0, 1], and accelerometer (m/s^2),
+        in (0, 10], per axis since the current quiet stretch began.
+    rest_time : float
+        Seconds a stretch must stay quiet to count as rest, in (0, 100].
+    zupt_std : float
+        Standard deviation of the zero-velocity measurement at rest (m/s), in (0, 10].
     """
 
     lever_arm: tuple = (0.0, 0.0, 0.0)
@@ -211,6 +255,13 @@ class MekfConfig:
     velocity_adapt: bool = True
     velocity_gain: float = 1.0
     adapt_time: float = 60.0
+    gyro_scale_noise: float = 0.017
+    rest_detect: bool = True
+    rest_filter_tau: float = 0.5
+    rest_gyro_th: float = 0.1 * DEG
+    rest_accel_th: float = 0.02
+    rest_time: float = 2.0
+    zupt_std: float = 0.001
 
     def __post_init__(self):
         object.__setattr__(self, "lever_arm", check_vector("mekf.lever_arm", self.lever_arm, 3, -200.0, 200.0))
@@ -221,9 +272,13 @@ class MekfConfig:
                   "velocity_leak": (0.0, 1e6, True), "mag_std": (0.0, math.pi, True),
                   "mag_declination": (-math.pi, math.pi, False), "mag_norm_tol": (0.0, 10.0, True),
                   "mag_reference_s": (0.0, 1e4, True), "velocity_rate": (0.0, 1e4, True),
-                  "velocity_gain": (0.0, 1e3, True), "adapt_time": (0.0, 1e5, True)}
-        if not isinstance(self.velocity_adapt, (bool, np.bool_)):
-            raise ValueError(f"mekf.velocity_adapt = {self.velocity_adapt!r} must be True or False")
+                  "velocity_gain": (0.0, 1e3, True), "adapt_time": (0.0, 1e5, True),
+                  "gyro_scale_noise": (0.0, 1.0, False), "rest_filter_tau": (0.0, 100.0, True),
+                  "rest_gyro_th": (0.0, 1.0, True), "rest_accel_th": (0.0, 10.0, True),
+                  "rest_time": (0.0, 100.0, True), "zupt_std": (0.0, 10.0, True)}
+        for flag in ("velocity_adapt", "rest_detect"):
+            if not isinstance(getattr(self, flag), (bool, np.bool_)):
+                raise ValueError(f"mekf.{flag} = {getattr(self, flag)!r} must be True or False")
         for name, (lo, hi, lo_open) in ranges.items():
             object.__setattr__(self, name, check_range(f"mekf.{name}", getattr(self, name), lo, hi,
                                                        lo_open=lo_open))
@@ -254,11 +309,14 @@ class MekfEstimate(Estimate):
         The integrated, leaky earth-frame velocity of the sensor (m/s).
     mag_used : ndarray of bool, shape (N,), or None
         Samples whose magnetometer yaw updated the filter (None without a magnetometer).
+    rest : ndarray of bool, shape (N,)
+        Samples the rest test called rest (module docstring, *Rest*).
     """
 
     quat: np.ndarray | None = None
     velocity: np.ndarray | None = None
     mag_used: np.ndarray | None = None
+    rest: np.ndarray | None = None
 
 
 # ------------------------------------------------------------------------------ rotations
@@ -482,8 +540,22 @@ def _reset(q, b, v, P, dx):
 
 @njit(cache=True)
 def _kernel(t, gyro, accel, mag, use_mag, r, q0, P0, q_white, leak, rv, vel_dt, mag_var, decl, mag_tol,
-            m_ref, mag_ref_s, mag_gate, adapt, gain, adapt_time, ms0):
+            m_ref, mag_ref_s, mag_gate, adapt, gain, adapt_time, ms0, scale_q, rest_par):
     n = t.shape[0]
+    rest_on, rest_tau, rest_thg, rest_tha, rest_min = rest_par[0] > 0.0, rest_par[1], rest_par[2], rest_par[3], rest_par[4]
+    Rz = np.eye(3) * rest_par[5]
+    Rb = np.eye(3) * rest_par[6]
+    Hz = np.zeros((3, N_ERR))
+    Hb = np.zeros((3, N_ERR))
+    for i in range(3):
+        Hz[i, 6 + i] = 1.0
+        Hb[i, 3 + i] = 1.0
+    lpg = gyro[0].copy()
+    lpa = accel[0].copy()
+    ang = lpg.copy()
+    ana = lpa.copy()
+    rest_since = t[0]
+    rests = np.zeros(n, dtype=np.bool_)
     qs = np.empty((n, 4))
     bs = np.zeros((n, 3))
     vs = np.zeros((n, 3))
@@ -521,16 +593,34 @@ def _kernel(t, gyro, accel, mag, use_mag, r, q0, P0, q_white, leak, rv, vel_dt, 
             f = accel[k - 1]
             _jac_F(R, f, leak, F)
             _propagate(P, F, h, q_white, A)
+            if scale_q > 0.0:                     # rate-proportional gyro error ("Gyro errors")
+                w2 = 0.0
+                for i in range(3):
+                    w2 += (gyro[k, i] - b[i]) ** 2
+                for i in range(3):
+                    P[i, i] += scale_q * w2 * h
             decay = math.exp(-h / leak)
             for i in range(3):
                 v[i] = decay * v[i] + h * (R[i, 0] * f[0] + R[i, 1] * f[1] + R[i, 2] * f[2] + gz[i])
-                phi[i] = (gyro[k - 1, i] - b[i]) * h
+                phi[i] = (gyro[k, i] - b[i]) * h
             q = _qmul(q, _qexp(phi))
+            al = 1.0 - math.exp(-h / rest_tau)
+            moved = False
+            for i in range(3):
+                lpg[i] += al * (gyro[k, i] - lpg[i])
+                lpa[i] += al * (accel[k, i] - lpa[i])
+                if abs(lpg[i] - ang[i]) > rest_thg or abs(lpa[i] - ana[i]) > rest_tha:
+                    moved = True
+            if moved:
+                ang[:] = lpg
+                ana[:] = lpa
+                rest_since = t[k]
+        at_rest = rest_on and t[k] - rest_since >= rest_min
+        rests[k] = at_rest
         if k == 0 or t[k] - t_vel >= vel_dt * (1.0 - 1e-9):
             t_vel = t[k]
             _rot(q, R)
             w_now = gyro[k] - b
-            _jac_H(R, w_now, r, H)
             y = -(v - R @ np.cross(w_now, r))
             if adapt:
                 a = min(1.0, vel_dt / adapt_time)
@@ -545,9 +635,16 @@ def _kernel(t, gyro, accel, mag, use_mag, r, q0, P0, q_white, leak, rv, vel_dt, 
                 rv_k = max(gain * ms * tp * tp, 1e-6) / vel_dt
                 for i in range(3):
                     Rv[i, i] = rv_k
-            Ss[k] = _update(P, dx, H, Rv, y)
-            ys[k] = y
-            q = _reset(q, b, v, P, dx)
+            if at_rest:
+                _update(P, dx, Hz, Rz, -v)
+                q = _reset(q, b, v, P, dx)
+                _update(P, dx, Hb, Rb, lpg - b)
+                q = _reset(q, b, v, P, dx)
+            else:
+                _jac_H(R, w_now, r, H)
+                Ss[k] = _update(P, dx, H, Rv, y)
+                ys[k] = y
+                q = _reset(q, b, v, P, dx)
         if use_mag:
             mk = mag[k]
             norm = math.sqrt(mk[0] * mk[0] + mk[1] * mk[1] + mk[2] * mk[2])
@@ -566,7 +663,7 @@ def _kernel(t, gyro, accel, mag, use_mag, r, q0, P0, q_white, leak, rv, vel_dt, 
         bs[k] = b
         vs[k] = v
         Ps[k] = P[:6, :6]
-    return qs, bs, vs, Ps, ys, Ss, used
+    return qs, bs, vs, Ps, ys, Ss, used, rests
 
 
 def mekf_jacobians(q, omega_hat, force, lever_arm, leak: float):
@@ -675,14 +772,16 @@ def run_mekf(imu: ImuData, config: MekfConfig | None = None, name: str = "mekf")
     rv = 2.0 * cfg.velocity_std**2 * cfg.velocity_time * rate
     mag = imu.mag if use_mag else np.zeros((1, 3))
     c = np.ascontiguousarray
-    qs, bs, vs, Ps, ys, Ss, used = _kernel(
+    qs, bs, vs, Ps, ys, Ss, used, rests = _kernel(
         c(imu.t), c(imu.gyro), c(imu.accel), c(mag), use_mag, np.asarray(cfg.lever_arm, dtype=float), q0, P0, q_white,
         cfg.velocity_leak, rv, 1.0 / rate, cfg.mag_std**2, cfg.mag_declination, cfg.mag_norm_tol, m_ref,
         cfg.mag_reference_s, MAG_GATE, bool(cfg.velocity_adapt), cfg.velocity_gain, cfg.adapt_time,
-        cfg.velocity_std**2)
+        cfg.velocity_std**2, cfg.gyro_scale_noise**2,
+        np.array([float(cfg.rest_detect), cfg.rest_filter_tau, cfg.rest_gyro_th, cfg.rest_accel_th, cfg.rest_time,
+                  cfg.zupt_std**2, cfg.gyro_noise_density**2 * rate]))
     bad = ~(np.isfinite(qs).all(axis=1) & np.isfinite(Ps).all(axis=(1, 2)))
     if bad.any():
         raise ValueError(f"run_mekf: the filter state became non-finite at sample {int(np.flatnonzero(bad)[0])}")
     return MekfEstimate(t=imu.t, euler=euler_from_quat(qs), gyro_bias=bs, P=Ps, innovation=ys,
                         innovation_cov=Ss, name=name, quat=qs, velocity=vs,
-                        mag_used=used if use_mag else None)
+                        mag_used=used if use_mag else None, rest=rests)

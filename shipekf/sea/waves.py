@@ -233,8 +233,35 @@ def wave_components(sea: SeaState, n_samples: int, fs: float,
     return WaveComponents(f=f, amp=amp, phase=phase, period=period)
 
 
+DROP_ENERGY = 1e-12
+"""Largest fraction of any channel's variance (of every derivative) that the direct sum of
+:func:`synthesize` may leave out: its amplitude error is at most about 1e-6 of the standard
+deviation, far below any sensor's resolution."""
+
+
+def _significant(c: np.ndarray, w: np.ndarray, derivatives: int, drop: float) -> np.ndarray:
+    """Mask of the components needed so that, for every channel and derivative, the left-out
+    ones hold at most the fraction ``drop`` of the variance.
+
+    The sum over all components of the FFT grid (up to the Nyquist frequency) is what makes a
+    direct sum slow (a 600 s record at 100 Hz has 30 000 of them); the sea and the hull put
+    their energy in a few hundred."""
+    keep = np.zeros(w.size, dtype=bool)
+    for d in range(derivatives + 1):
+        e = np.abs(c * (w ** d if d else 1.0)) ** 2             # (C, K) variance per component
+        for row in e:
+            total = row.sum()
+            if total == 0.0:
+                continue
+            order = np.argsort(row)                          # smallest first
+            dropped = np.cumsum(row[order]) <= drop * total
+            keep[order[~dropped]] = True
+    return keep
+
+
 def synthesize(comp: WaveComponents, transfer: np.ndarray, n_samples: int, fs: float,
-               freq_e: np.ndarray | None = None, derivatives: int = 0) -> np.ndarray:
+               freq_e: np.ndarray | None = None, derivatives: int = 0,
+               drop_energy: float = DROP_ENERGY) -> np.ndarray:
     """Time series of responses to a wave realisation, and their time derivatives.
 
     Parameters
@@ -252,6 +279,10 @@ def synthesize(comp: WaveComponents, transfer: np.ndarray, n_samples: int, fs: f
         inverse FFT; otherwise the components are summed directly.
     derivatives : int
         Also return derivatives up to this order (0-2).
+    drop_energy : float
+        With ``freq_e``: the direct sum leaves out the weakest components that together hold
+        at most this fraction of each channel's (and each derivative's) variance
+        (:data:`DROP_ENERGY`); the inverse FFT always uses all of them.
 
     Returns
     -------
@@ -270,6 +301,8 @@ def synthesize(comp: WaveComponents, transfer: np.ndarray, n_samples: int, fs: f
             out[d] = sfft.irfft(spec, n=m, axis=-1)[:, :n_samples]
         return out
     w = 2.0 * np.pi * np.asarray(freq_e, dtype=float)
+    keep = _significant(c, w, derivatives, drop_energy)
+    c, w = c[:, keep], w[keep]
     t = np.arange(n_samples) / fs
     step = max(1, 2_000_000 // max(w.size, 1))
     for i0 in range(0, n_samples, step):

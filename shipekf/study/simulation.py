@@ -16,6 +16,11 @@ from shipekf.sensors.imu_data import ImuData
 from shipekf.sensors.magnetometer import measure_mag
 from shipekf.study.scenario import Scenario
 
+ETA_DROP_ENERGY = 1e-6
+"""Fraction of the encountered elevation's variance its direct sum may leave out (ship speed > 0):
+an amplitude error of about 1e-3 of its standard deviation; the hull's responses keep
+:data:`shipekf.sea.waves.DROP_ENERGY`."""
+
 STREAMS = ("waves", "gyro", "accel", "mag")
 """Independent random streams spawned from the seed, in this order."""
 
@@ -107,8 +112,14 @@ def simulate(scenario: Scenario, seed: int = 0) -> Simulation:
     fe = None
     if ship.model == "rao" and ship.speed > 0.0:
         fe = shipmod.encounter_frequency(comp.f, ship.speed, ship.heading_deg)
-    y = waves.synthesize(comp, H, n, fs, freq_e=fe, derivatives=2)
+    y = waves.synthesize(comp, H if fe is None else H[1:], n, fs, freq_e=fe, derivatives=2)
+    if fe is not None:
+        y = np.concatenate([np.zeros((3, 1, n)), y], axis=1)
     eta = y[0, 0]
+    if fe is not None:
+        # the elevation's f^-5 tail (and its derivatives, unused) would keep every component
+        # in the direct sum; the encountered elevation is summed apart, to 1e-6 of its variance
+        eta = waves.synthesize(comp, H[:1], n, fs, freq_e=fe, derivatives=0, drop_energy=ETA_DROP_ENERGY)[0, 0]
     euler = y[0, 1:4].T.copy()
     euler[:, 2] += math.radians(ship.mean_yaw_deg)
     euler_rate, euler_acc = y[1, 1:4].T, y[2, 1:4].T
