@@ -13,6 +13,7 @@ parts:
       - file: notebooks/06-comparison
       - file: notebooks/07-sea-states
       - file: notebooks/08-real-data
+      - file: notebooks/09-real-motion
   - caption: Results
     chapters:
       - file: book/claims

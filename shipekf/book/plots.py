@@ -57,7 +57,7 @@ ESTIMATOR_ALIASES = {"ekf": "EKF", "ekf estimate": "EKF", "cf": "CF", "complemen
 _EXTRA_COLORS = ("#8a8a8a", "#b15928", "#6a3d9a", "#1b9e77")
 
 
-__all__ = ["DPI", "WIDTH", "COLORS", "ESTIMATOR_COLORS", "ESTIMATOR_ALIASES", "EKF_COLOR", "SEA_ESTIMATORS", "estimator_color", "set_style", "wave_figure", "motion_figure", "rao_figure", "rates_figure", "tilt_figure", "bias_figure", "angle_estimate_figure", "yaw_figure", "cf_tuning_figure", "error_psd_figure", "close_all", "sea_state_rmse_figure", "consistency_figure", "recorded_estimate_figure", "peer_error_figure", "grouped_bar_figure", "inclination_figure"]
+__all__ = ["DPI", "WIDTH", "COLORS", "ESTIMATOR_COLORS", "ESTIMATOR_ALIASES", "EKF_COLOR", "SEA_ESTIMATORS", "estimator_color", "set_style", "wave_figure", "motion_figure", "rao_figure", "rates_figure", "tilt_figure", "bias_figure", "angle_estimate_figure", "yaw_figure", "cf_tuning_figure", "error_psd_figure", "close_all", "sea_state_rmse_figure", "consistency_figure", "recorded_estimate_figure", "peer_error_figure", "grouped_bar_figure", "inclination_figure", "tilt_nees_figure"]
 
 
 def estimator_color(label: str, k: int = 0) -> str:
@@ -782,3 +782,38 @@ def inclination_figure(t, errors: dict, movement, singular=None, title: str | No
     return fig
 
 
+
+
+# ------------------------------------------------------------------- a filter for real motion (09)
+def tilt_nees_figure(t, nees_avg, lo: float, hi: float, dof: int, n_runs: int, level: float = 0.95):
+    """M-run average tilt NEES of the MEKF per sample against its chi-square band.
+
+    Parameters
+    ----------
+    t : array_like, shape (N,)
+        Time (s).
+    nees_avg : array_like, shape (N,)
+        The average over ``n_runs`` runs of the tilt NEES
+        (:func:`shipekf.study.realmotion.tilt_nees`).
+    lo, hi : float
+        Bounds of the average (:func:`shipekf.study.consistency.chi2_bounds`).
+    dof, n_runs : int
+        Degrees of freedom of one NEES, number of runs (for the labels).
+    """
+    t = np.asarray(t, dtype=float)
+    v = np.asarray(nees_avg, dtype=float) / dof
+    inside = float(np.mean((v >= lo / dof) & (v <= hi / dof)))
+    fig, ax = _subplots(1, 1, height=3.4)
+    c = ESTIMATOR_COLORS["MEKF"]
+    ax.fill_between(t[[0, -1]], lo / dof, hi / dof, color=c, alpha=0.15, lw=0,
+                    label=f"{100 * level:.0f} % band of the {n_runs}-run average")
+    ax.plot(t, v, color=c, lw=0.8, label=f"MEKF tilt NEES / {dof}: {100 * inside:.0f} % of samples inside")
+    ax.axhline(1.0, color="0.4", lw=0.8, ls=":")
+    ax.set_yscale("log")
+    _plain_log_ticks(ax.yaxis)
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("average NEES / dof")
+    ax.set_xlim(t[0], t[-1])
+    ax.legend(loc="upper right", fontsize=7.5)
+    fig.tight_layout()
+    return fig

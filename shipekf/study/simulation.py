@@ -16,9 +16,9 @@ from shipekf.sensors.imu_data import ImuData
 from shipekf.sensors.magnetometer import measure_mag
 from shipekf.study.scenario import Scenario
 
-ETA_DROP_ENERGY = 1e-6
+ETA_DROP_ENERGY = 1e-4
 """Fraction of the encountered elevation's variance its direct sum may leave out (ship speed > 0):
-an amplitude error of about 1e-3 of its standard deviation; the hull's responses keep
+an amplitude error of about 1 % of its standard deviation (the filters never see it); the hull's responses keep
 :data:`shipekf.sea.waves.DROP_ENERGY`."""
 
 STREAMS = ("waves", "gyro", "accel", "mag")
@@ -118,7 +118,7 @@ def simulate(scenario: Scenario, seed: int = 0) -> Simulation:
     eta = y[0, 0]
     if fe is not None:
         # the elevation's f^-5 tail (and its derivatives, unused) would keep every component
-        # in the direct sum; the encountered elevation is summed apart, to 1e-6 of its variance
+        # in the direct sum; the encountered elevation is summed apart, to 1e-4 of its variance
         eta = waves.synthesize(comp, H[:1], n, fs, freq_e=fe, derivatives=0, drop_energy=ETA_DROP_ENERGY)[0, 0]
     euler = y[0, 1:4].T.copy()
     euler[:, 2] += math.radians(ship.mean_yaw_deg)

@@ -1,0 +1,367 @@
+r"""The study of the chapter *A filter for real motion*: filters on realistic hulls and on BROAD,
+each tuned by one procedure on training data and scored on disjoint data.
+
+Hull cases
+----------
+:data:`HULL_CASES` spans Beaufort 4-9, wave headings 90-180 deg, ship speeds 0-8 m/s and lever
+arms up to 40 m; each is 600 s at 100 Hz of the frequency-dependent RAO hull
+(``ship.model="rao"``) with the rigid-body specific force at the sensor.  The score of a run
+is the worst of the roll and pitch RMSE over the samples after :data:`SCORE_AFTER` s.
+
+Fair comparison
+---------------
+Every filter has one free parameter (:data:`FILTERS`: its name, its default and a log-spaced
+grid around it).  :func:`tune` runs the grid on the *training* runs and keeps the value with
+the lowest mean score; that value is then scored on the *test* runs, whose seeds
+(:data:`TEST_SEEDS`) no tuning sees.  On BROAD's four shipped trials the same rule is applied
+leave-one-trial-out (:func:`broad_loo`): each trial is scored with the value the other three
+chose.  Only what a filter on a ship has goes in: the IMU samples, the datasheet (each
+filter's defaults) and, for the lever-arm variant of the MEKF, the mounting.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Callable, Sequence
+
+import numpy as np
+import pandas as pd
+
+from shipekf.core.conventions import quat_conj, quat_from_euler, quat_mult, wrap_angle
+from shipekf.filters.batch import run_ekf_batch
+from shipekf.filters.complementary import complementary_angles, run_complementary
+from shipekf.filters.config import CfConfig, EkfConfig
+from shipekf.filters.measurements import accel_angles
+from shipekf.filters.mekf import MekfConfig, run_mekf
+from shipekf.filters import peers
+from shipekf.sensors.imu_data import ImuData
+from shipekf.study.metrics import mean_ci
+from shipekf.study.scenario import Scenario
+from shipekf.study.scores import broad_scores
+from shipekf.study.simulation import simulate
+
+__all__ = ["HullCase", "HULL_CASES", "TRAIN_SEEDS", "TEST_SEEDS", "SCORE_AFTER", "FILTERS",
+           "hull_scenario", "hull_runs", "training_runs", "test_runs", "evaluate", "pick", "worst_axis_rmse",
+           "run_filter", "tune", "score", "summary", "broad_loo", "tilt_nees", "ablation",
+           "ABLATION", "deg"]
+
+SCORE_AFTER = 200.0
+"""Seconds at the start of each hull run left out of its score (the filters' start-up)."""
+TRAIN_SEEDS = (11,)
+"""Seeds of the training runs (one per case, 600 s each, like the test runs)."""
+TEST_SEEDS = (201, 202)
+"""Seeds of the test runs (600 s each); no tuning sees them."""
+
+
+@dataclass(frozen=True)
+class HullCase:
+    """One sea, heading, speed and mounting of the hull study."""
+
+    beaufort: int
+    heading_deg: float
+    speed: float
+    lever_arm: tuple
+
+    @property
+    def label(self) -> str:
+        x, y, z = self.lever_arm
+        return (f"B{self.beaufort}, {self.heading_deg:.0f} deg, {self.speed:g} m/s, "
+                f"r=({x:g}, {y:g}, {z:g}) m")
+
+
+HULL_CASES = (
+    HullCase(4, 150.0, 8.0, (10.0, 0.0, 0.0)),
+    HullCase(5, 120.0, 3.0, (20.0, -5.0, -8.0)),
+    HullCase(6, 135.0, 0.0, (5.0, 2.0, -10.0)),
+    HullCase(7, 165.0, 6.0, (40.0, 0.0, -12.0)),
+    HullCase(8, 180.0, 5.0, (30.0, 5.0, -15.0)),
+    HullCase(9, 90.0, 0.0, (0.0, 0.0, -5.0)),
+)
+
+
+def hull_scenario(case: HullCase, duration: float = 600.0, fs: float = 100.0) -> Scenario:
+    """The paper's scenario at ``case``'s Beaufort number, with the RAO hull, its heading and
+    speed, and the rigid-body specific force at the lever arm."""
+    return Scenario.paper().at_beaufort(case.beaufort).replace(
+        fs=fs, duration=duration, **{"ship.model": "rao", "ship.heading_deg": case.heading_deg,
+                                     "ship.speed": case.speed, "sensor.accel_model": "rigid-body",
+                                     "sensor.lever_arm": case.lever_arm})
+
+
+@dataclass(frozen=True, eq=False)
+class HullRun:
+    """What the filters and the scores need of one simulated run."""
+
+    case: HullCase
+    seed: int
+    imu: ImuData
+    euler: np.ndarray
+    after: float = SCORE_AFTER
+
+
+def hull_runs(cases: Sequence[HullCase], seeds: Sequence[int], duration: float = 600.0,
+              fs: float = 100.0, after: float = SCORE_AFTER) -> list:
+    """One :class:`HullRun` per case and seed (case-major), scored after ``after`` s."""
+    out = []
+    for case in cases:
+        sc = hull_scenario(case, duration, fs)
+        for seed in seeds:
+            sim = simulate(sc, seed)
+            out.append(HullRun(case=case, seed=int(seed), imu=sim.imu, euler=sim.euler, after=after))
+    return out
+
+
+def training_runs(cases: Sequence[HullCase] = HULL_CASES) -> list:
+    """The training runs: :data:`TRAIN_SEEDS`, 600 s each, scored after :data:`SCORE_AFTER` s."""
+    return hull_runs(cases, TRAIN_SEEDS, 600.0, after=SCORE_AFTER)
+
+
+def test_runs(cases: Sequence[HullCase] = HULL_CASES) -> list:
+    """The test runs: :data:`TEST_SEEDS`, 600 s each, scored after :data:`SCORE_AFTER` s."""
+    return hull_runs(cases, TEST_SEEDS, 600.0, after=SCORE_AFTER)
+
+
+def worst_axis_rmse(euler, truth, t, after: float = SCORE_AFTER) -> float:
+    """Worst of the roll and pitch RMSE (rad) over ``t >= t[0] + after``."""
+    m = np.asarray(t) >= t[0] + after
+    e = wrap_angle(np.asarray(euler)[m, :2] - np.asarray(truth)[m, :2])
+    return float(np.sqrt((e**2).mean(axis=0)).max())
+
+
+# ------------------------------------------------------------------------------ the filters
+def _mekf(lever: bool):
+    def run(imu, value, lever_arm):
+        r = lever_arm if lever else (0.0, 0.0, 0.0)
+        return run_mekf(imu, MekfConfig(lever_arm=r, velocity_gain=value)).euler
+    return run
+
+
+def _vqf(imu, value, lever_arm):
+    return peers.run_vqf(imu, tauAcc=value).euler
+
+
+def _madgwick(imu, value, lever_arm):
+    return peers.run_madgwick(imu, beta=value, engine="native").euler
+
+
+def _cf(imu, value, lever_arm):
+    return run_complementary(imu, CfConfig(tau=value)).euler
+
+
+def _cf_multi(imu, values, lever_arm):
+    """The complementary filter for several time constants in one pass."""
+    cfg = CfConfig()
+    acc = accel_angles(imu.accel, imu.fs, cfg.lowpass_hz, cfg.lowpass_order)
+    out = complementary_angles(imu.gyro, acc, imu.dt, np.asarray(values, dtype=float))
+    return [out[:, i] for i in range(len(values))]
+
+
+def _ekf_adaptive(imus, value):
+    return run_ekf_batch(imus, EkfConfig(adaptive_r=value), store="none").euler
+
+
+@dataclass(frozen=True)
+class FilterSpec:
+    """A compared filter: its free parameter, default and tuning grid; ``run(imu, value,
+    lever_arm)`` gives Euler angles (N, 3), or ``batch(imus, value)`` (B, N, 3) for all runs
+    at once."""
+
+    label: str
+    parameter: str
+    default: float
+    grid: tuple
+    run: Callable | None = None
+    batch: Callable | None = None
+    multi: Callable | None = None
+
+
+FILTERS = {
+    "ekf-adaptive": FilterSpec("paper's EKF + adaptive R", "adaptive_r", 1e4,
+                               (1e4, 1e5, 1e6), batch=_ekf_adaptive),
+    "cf": FilterSpec("complementary", "tau (s)", 1.0, (1.0, 3.0, 10.0, 30.0, 100.0), run=_cf,
+                     multi=_cf_multi),
+    "madgwick": FilterSpec("Madgwick", "beta (rad/s)", peers.BROAD_MADGWICK_BETA,
+                           (0.003, 0.01, 0.03, 0.12), run=_madgwick),
+    "vqf": FilterSpec("VQF", "tauAcc (s)", 3.0, (1.0, 3.0, 10.0, 30.0, 100.0), run=_vqf),
+    "mekf-nolever": FilterSpec("MEKF, lever arm not given", "velocity_gain", 1.0,
+                               (0.1, 0.3, 1.0, 3.0, 10.0), run=_mekf(False)),
+    "mekf": FilterSpec("MEKF, lever arm given", "velocity_gain", 1.0, (0.1, 0.3, 1.0, 3.0, 10.0),
+                       run=_mekf(True)),
+}
+"""The compared filters, by key."""
+
+
+def _spec(key) -> FilterSpec:
+    if key not in FILTERS:
+        raise ValueError(f"filter {key!r} is not one of {sorted(FILTERS)}")
+    return FILTERS[key]
+
+
+def run_filter(key: str, runs: Sequence[HullRun], value: float) -> np.ndarray:
+    """Scores (rad), one per run, of filter ``key`` with its free parameter at ``value``."""
+    return _grid_scores(key, runs, (value,))[0]
+
+
+def _grid_scores(key, runs, values) -> np.ndarray:
+    """Scores (V, R) of ``key`` at each of ``values`` on each run."""
+    spec = _spec(key)
+    out = np.empty((len(values), len(runs)))
+    if spec.batch is not None:
+        by_len = {}
+        for j, r in enumerate(runs):                  # the batch kernel wants equal lengths
+            by_len.setdefault(r.imu.t.size, []).append(j)
+        for i, v in enumerate(values):
+            for idx in by_len.values():
+                eul = spec.batch([runs[j].imu for j in idx], v)
+                for b, j in enumerate(idx):
+                    out[i, j] = worst_axis_rmse(eul[b], runs[j].euler, runs[j].imu.t, runs[j].after)
+        return out
+    for j, r in enumerate(runs):
+        if spec.multi is not None:
+            euls = spec.multi(r.imu, values, r.case.lever_arm)
+        else:
+            euls = [spec.run(r.imu, v, r.case.lever_arm) for v in values]
+        for i, eul in enumerate(euls):
+            out[i, j] = worst_axis_rmse(eul, r.euler, r.imu.t, r.after)
+    return out
+
+
+def evaluate(runs: Sequence[HullRun], plan: dict) -> dict:
+    """Scores of several filters and parameter values on the same runs.
+
+    Parameters
+    ----------
+    runs : sequence of HullRun
+    plan : dict
+        ``{filter key: sequence of parameter values}``.
+
+    Returns
+    -------
+    dict
+        ``{filter key: ndarray (V, R)}``: the score (rad) of each value on each run.
+    """
+    return {key: _grid_scores(key, runs, tuple(values)) for key, values in plan.items()}
+
+
+def pick(key: str, train_scores: np.ndarray) -> tuple[float, pd.Series]:
+    """The tuning rule: the grid value with the lowest mean training score; and the mean
+    training score (rad) of every grid value."""
+    spec = _spec(key)
+    means = pd.Series(np.asarray(train_scores).mean(axis=1), index=list(spec.grid), name=key)
+    return float(means.idxmin()), means
+
+
+def tune(key: str, train: Sequence[HullRun]) -> tuple[float, pd.Series]:
+    """The grid value of ``key``'s parameter with the lowest mean training score, and the
+    mean training score (rad) of every grid value."""
+    return pick(key, _grid_scores(key, train, _spec(key).grid))
+
+
+def score(key: str, test: Sequence[HullRun], value: float) -> np.ndarray:
+    """Test scores (rad) of ``key`` at ``value``: :func:`run_filter` on runs no tuning saw."""
+    return run_filter(key, test, value)
+
+
+def summary(scores_rad: dict, runs: Sequence[HullRun]) -> pd.DataFrame:
+    """One row per filter: mean worst-axis RMSE (deg) over the test runs with its 95 %
+    t-interval, the worst run, and n."""
+    rows = {}
+    for key, s in scores_rad.items():
+        d = np.degrees(np.asarray(s))
+        m, lo, hi = mean_ci(d)
+        rows[key] = {"mean_deg": m, "ci_lo_deg": lo, "ci_hi_deg": hi, "max_deg": float(d.max()),
+                     "n": int(d.size)}
+    return pd.DataFrame.from_dict(rows, orient="index")
+
+
+# ------------------------------------------------------------------------------ BROAD
+def _broad_run(key, rec, value):
+    spec = _spec(key)
+    imu6 = ImuData(rec.imu.t, rec.imu.gyro, rec.imu.accel)
+    if spec.batch is not None:
+        eul = spec.batch([imu6], value)[0]
+    else:
+        eul = spec.run(imu6, value, (0.0, 0.0, 0.0))
+    return broad_scores(eul, rec)["inclination"]
+
+
+ABLATION = {
+    "full": {},
+    "lever arm not given": {"lever_arm": (0.0, 0.0, 0.0)},
+    "accelerometer average (leak 3 s) instead of zero-mean velocity": {"velocity_leak": 3.0},
+    "fixed velocity level (no adaptation)": {"velocity_adapt": False},
+    "no rate-proportional gyro error": {"gyro_scale_noise": 0.0},
+    "no rest detection": {"rest_detect": False},
+    "no bias states (bias frozen at 0)": {"gyro_bias_std": 1e-12, "gyro_bias_walk": 0.0},
+}
+"""MEKF variants of the ablation: each changes one thing of the default (with the lever arm
+given, unless the change is to drop it)."""
+
+
+def ablation(runs: Sequence[HullRun], trials: dict, variants: dict = ABLATION) -> pd.DataFrame:
+    """Mean hull score (deg) with 95 % interval over ``runs`` and BROAD inclination RMSE (deg)
+    per trial of each MEKF variant."""
+    rows = {}
+    for label, change in variants.items():
+        s = []
+        for r in runs:
+            kw = {"lever_arm": r.case.lever_arm, **change}
+            s.append(worst_axis_rmse(run_mekf(r.imu, MekfConfig(**kw)).euler, r.euler, r.imu.t, r.after))
+        m, lo, hi = mean_ci(np.degrees(s))
+        row = {"hull_mean_deg": m, "hull_lo_deg": lo, "hull_hi_deg": hi, "hull_max_deg": float(np.degrees(max(s)))}
+        bchange = {k: v for k, v in change.items() if k != "lever_arm"}
+        for name, rec in trials.items():
+            imu6 = ImuData(rec.imu.t, rec.imu.gyro, rec.imu.accel)
+            row[name[:2]] = deg(broad_scores(run_mekf(imu6, MekfConfig(**bchange)), rec)["inclination"])
+        rows[label] = row
+    return pd.DataFrame.from_dict(rows, orient="index")
+
+
+def broad_loo(key: str, trials: dict) -> pd.DataFrame:
+    """Inclination RMSE (rad) of ``key`` on each BROAD trial: at its default, and at the grid
+    value that the other trials chose (leave-one-trial-out)."""
+    spec = _spec(key)
+    names = sorted(trials)
+    if spec.multi is not None:
+        cols = {}
+        for n in names:
+            rec = trials[n]
+            imu6 = ImuData(rec.imu.t, rec.imu.gyro, rec.imu.accel)
+            cols[n] = [broad_scores(e, rec)["inclination"] for e in spec.multi(imu6, spec.grid, (0.0, 0.0, 0.0))]
+        table = {v: {n: cols[n][i] for n in names} for i, v in enumerate(spec.grid)}
+    else:
+        table = {v: {n: _broad_run(key, trials[n], v) for n in names} for v in spec.grid}
+    default = {n: (table[spec.default][n] if spec.default in table
+                   else _broad_run(key, trials[n], spec.default)) for n in names}
+    rows = []
+    for n in names:
+        others = [o for o in names if o != n]
+        chosen = min(spec.grid, key=lambda v: np.mean([table[v][o] for o in others]))
+        rows.append({"trial": n, "default": default[n], "loo_value": chosen, "loo": table[chosen][n]})
+    return pd.DataFrame(rows).set_index("trial")
+
+
+# ------------------------------------------------------------------------------ consistency
+def tilt_nees(est, truth_euler) -> np.ndarray:
+    """Tilt NEES per sample, shape (N,), of an MEKF estimate: the earth-frame attitude error
+    :math:`\\delta\\boldsymbol\\theta = \\operatorname{Log}(R R̂^T)` (the filter's own error
+    definition), its horizontal part against the 2x2 block of ``est.P``; chi-square with 2
+    degrees of freedom for a consistent filter.  Yaw is left out: without a heading sensor its
+    variance only grows, and its NEES says nothing."""
+    qt = quat_from_euler(np.asarray(truth_euler))
+    d = quat_mult(qt, quat_conj(est.quat))
+    d = d * np.sign(d[:, :1] + (d[:, :1] == 0))
+    s = np.linalg.norm(d[:, 1:], axis=1)
+    angle = 2.0 * np.arctan2(s, d[:, 0])
+    with np.errstate(invalid="ignore", divide="ignore"):
+        k = np.where(s > 1e-15, angle / s, 2.0)
+    dth = d[:, 1:3] * k[:, None]
+    P = est.P[:, :2, :2]
+    det = P[:, 0, 0] * P[:, 1, 1] - P[:, 0, 1] ** 2
+    a, b, c = dth[:, 0], dth[:, 1], P
+    return (a * a * c[:, 1, 1] - 2 * a * b * c[:, 0, 1] + b * b * c[:, 0, 0]) / det
+
+
+def deg(x) -> float:
+    """Radians to degrees, as a plain float (for tables and glue)."""
+    return float(math.degrees(float(x)))

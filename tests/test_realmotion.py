@@ -1,0 +1,59 @@
+"""The fair-comparison machinery of the chapter "A filter for real motion"."""
+import math
+
+import numpy as np
+import pytest
+
+from shipekf.core.conventions import quat_from_euler, quat_mult
+from shipekf.filters.mekf import MekfEstimate, quat_exp
+from shipekf.logs.broad import shipped_broad
+from shipekf.study import realmotion as rm
+
+
+def test_pick_keeps_the_grid_value_with_the_lowest_mean_training_score():
+    grid = rm.FILTERS["vqf"].grid
+    scores = np.ones((len(grid), 4))
+    scores[2] = [0.5, 0.6, 2.0, 0.1]            # lowest mean, though not lowest on every run
+    scores[3] = [0.4, 0.4, 0.4, 4.0]
+    value, means = rm.pick("vqf", scores)
+    assert value == grid[2] and means.idxmin() == grid[2]
+    with pytest.raises(ValueError, match="not one of"):
+        rm.pick("kalman", scores)
+
+
+def test_evaluate_equals_run_filter_and_training_and_test_seeds_are_disjoint():
+    assert not set(rm.TRAIN_SEEDS) & set(rm.TEST_SEEDS)
+    runs = rm.hull_runs(rm.HULL_CASES[2:3], (5,), duration=120.0, after=30.0)
+    ev = rm.evaluate(runs, {"vqf": (1.0, 3.0), "mekf": (1.0,)})
+    assert ev["vqf"].shape == (2, 1) and ev["mekf"].shape == (1, 1)
+    assert ev["vqf"][1, 0] == rm.run_filter("vqf", runs, 3.0)[0]
+    assert ev["vqf"][0, 0] != ev["vqf"][1, 0]
+
+
+def test_leave_one_out_never_tunes_on_the_scored_trial():
+    trials = shipped_broad()
+    loo = rm.broad_loo("vqf", trials)
+    grid = rm.FILTERS["vqf"].grid
+    for name in trials:
+        others = [o for o in trials if o != name]
+        table = {v: np.mean([rm._broad_run("vqf", trials[o], v) for o in others]) for v in grid}
+        assert loo.loc[name, "loo_value"] == min(table, key=table.get)
+    assert (loo["default"] > 0).all()
+
+
+def _estimate(q_est, P):
+    n = q_est.shape[0]
+    return MekfEstimate(t=np.arange(n) * 0.01, euler=np.zeros((n, 3)), gyro_bias=np.zeros((n, 3)),
+                        P=P, quat=q_est)
+
+
+def test_tilt_nees_is_the_quadratic_form_of_the_earth_frame_tilt_error():
+    truth = np.radians([[10.0, -5.0, 40.0], [0.0, 0.0, 0.0]])
+    qt = quat_from_euler(truth)
+    dth = np.array([[0.01, -0.02, 0.3], [0.0, 0.0, 0.0]])         # earth-frame error, yaw part large
+    # R_true = Exp(dth) R_est  =>  q_est = Exp(-dth) (x) q_true
+    q_est = np.array([quat_mult(quat_exp(-d), q) for d, q in zip(dth, qt)])
+    P = np.tile(np.diag([1e-4, 4e-4, 1.0, 1e-8, 1e-8, 1e-8]), (2, 1, 1))
+    nees = rm.tilt_nees(_estimate(q_est, P), truth)
+    assert nees[1] == pytest.approx(0.0, abs=1e-20)
+    assert nees[0] == pytest.approx(0.01**2 / 1e-4 + 0.02**2 / 4e-4, rel=1e-6)
