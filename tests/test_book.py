@@ -26,6 +26,7 @@ NOTEBOOKS = [
     "06-comparison",
     "07-sea-states",
     "08-real-data",
+    "09-real-motion",
 ]
 
 # Page -> the paper's figure its captions must name.
@@ -155,3 +156,10 @@ def test_figure_captions_name_the_paper_figure(book_html: Path, name: str, figur
 def test_paper_equations_carry_the_papers_numbers(book_html: Path, name: str, number: str):
     page = (book_html / "notebooks" / f"{name}.html").read_text(encoding="utf-8")
     assert re.search(r'class="eqno">\(' + re.escape(number) + r'\)', page), f"({number}) not on {name}"
+
+
+def test_the_introduction_links_the_which_filter_box(book_html: Path):
+    intro = (book_html / "book" / "intro.html").read_text(encoding="utf-8")
+    assert "09-real-motion.html#sec-which-filter" in intro
+    page = (book_html / "notebooks" / "09-real-motion.html").read_text(encoding="utf-8")
+    assert 'id="sec-which-filter"' in page and "Which filter to use" in page

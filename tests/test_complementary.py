@@ -83,3 +83,17 @@ def test_tune_grid_matches_single_runs_and_has_an_interior_minimum():
 def test_default_tau_is_the_tuned_one():
     assert se.CfConfig().tau == 1.0
     assert se.Scenario.paper().cf.tau == 1.0
+
+
+def test_the_compiled_filter_equals_the_numpy_reference():
+    from shipekf.filters.complementary import complementary_angles, complementary_angles_reference
+    rng = np.random.default_rng(7)
+    n = 3000
+    gyro = rng.normal(0.0, 1.5, (n, 3))                     # fast enough to wrap the roll
+    acc = np.column_stack([rng.uniform(-np.pi, np.pi, n), rng.uniform(-1.4, 1.4, n)])
+    dt = rng.uniform(0.005, 0.02, n - 1)
+    taus = np.array([0.3, 1.0, 30.0])
+    a = complementary_angles(gyro, acc, dt, taus)
+    b = complementary_angles_reference(gyro, acc, dt, taus)
+    assert np.abs(a - b).max() <= 1e-9
+    assert np.abs(a[:, :, 0]).max() > 3.0                   # the roll did reach the wrap

@@ -27,7 +27,10 @@ accelerometer's low-pass lag :math:`\tau_g\dot\phi` passes through attenuated by
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
+from numba import njit
 
 from shipekf.core.conventions import euler_rates_from_body, wrap_angle
 from shipekf.filters.config import PAPER_LOWPASS_HZ, CfConfig
@@ -36,8 +39,51 @@ from shipekf.filters.measurements import accel_angles
 from shipekf.sensors.imu_data import ImuData
 
 
+@njit(cache=True)
+def _wrap(a):
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+@njit(cache=True)
+def _cf_kernel(gyro, acc, dt, taus):
+    """The loop of :func:`complementary_angles_reference`, compiled, one time constant after
+    the other (same arithmetic per step; tested against it)."""
+    n, T = gyro.shape[0], taus.size
+    out = np.empty((n, T, 3))
+    for j in range(T):
+        e0, e1, e2 = acc[0, 0], acc[0, 1], 0.0
+        out[0, j, 0], out[0, j, 1], out[0, j, 2] = e0, e1, e2
+        for k in range(1, n):
+            h = dt[k - 1]
+            p, q, r = gyro[k - 1, 0], gyro[k - 1, 1], gyro[k - 1, 2]
+            sr, cr = math.sin(e0), math.cos(e0)
+            cp, tp = math.cos(e1), math.tan(e1)
+            qs = q * sr + r * cr
+            p0 = e0 + h * (p + qs * tp)
+            p1 = e1 + h * (q * cr - r * sr)
+            e2 = e2 + h * (qs / cp)
+            a = taus[j] / (taus[j] + h)
+            e0 = _wrap(p0 + (1.0 - a) * _wrap(acc[k, 0] - p0))
+            e1 = p1 + (1.0 - a) * _wrap(acc[k, 1] - p1)
+            out[k, j, 0], out[k, j, 1], out[k, j, 2] = e0, e1, e2
+    return out
+
+
 def complementary_angles(gyro: np.ndarray, acc: np.ndarray, dt: np.ndarray, taus: np.ndarray) -> np.ndarray:
-    """Run the filter for several time constants at once.
+    """Run the filter for several time constants at once (compiled).
+
+    gyro (N, 3) rad/s, acc (N, 2) rad, dt (N-1,) s, taus (T,) s -> euler (N, T, 3) rad.
+    Agrees with :func:`complementary_angles_reference` to rounding error (tested).
+    """
+    c = np.ascontiguousarray
+    return _cf_kernel(c(gyro, dtype=float), c(acc, dtype=float), c(dt, dtype=float),
+                      c(np.atleast_1d(taus), dtype=float))
+
+
+def complementary_angles_reference(gyro: np.ndarray, acc: np.ndarray, dt: np.ndarray,
+                                   taus: np.ndarray) -> np.ndarray:
+    """The filter in plain NumPy, vectorised over the time constants: the reference the
+    compiled :func:`complementary_angles` is tested against.
 
     gyro (N, 3) rad/s, acc (N, 2) rad, dt (N-1,) s, taus (T,) s -> euler (N, T, 3) rad.
     """

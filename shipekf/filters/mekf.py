@@ -87,7 +87,11 @@ its period :math:`T_p` (twice the mean interval between zero crossings) give
 with the gain :math:`c` (``velocity_gain``) tuned once, on training runs (the chapter *A filter
 for real motion* says which).  :math:`\overline{v_h^2}T_p^2` is, up to :math:`4\pi^2`, the
 variance of the horizontal displacement: the rule trusts the velocity less the farther the
-platform sways.  The averages start from ``velocity_std`` and a 5 s period.
+platform sways.  The averages start from ``velocity_std`` and a 5 s period, weighted as
+``adapt_prior_s`` seconds of data, and are cumulative means until ``adapt_time`` has passed:
+the level is the data's own within seconds (on the paper's gravity-only scenario, where the
+velocity carries almost no motion, a level that stayed at its start value for a minute left
+the tilt to the gyro for most of the 90 s record).
 
 Heading
 -------
@@ -219,6 +223,10 @@ class MekfConfig:
         c of that rule, in (0, 1e3].
     adapt_time : float
         Time constant (s) of its running averages, in (0, 1e5].
+    adapt_prior_s : float
+        Seconds of data the initial values of those averages count for, in (0, 1e5]: until
+        ``adapt_time`` has passed the averages are cumulative means, so the level is the
+        data's own after the first seconds.
     gyro_scale_noise : float
         s_g, the density (1/sqrt(Hz)) of the gyro error that grows with the rate (scale factor,
         misalignment, g-sensitivity), in [0, 1]: attitude process noise of density s_g
@@ -262,6 +270,7 @@ class MekfConfig:
     rest_accel_th: float = 0.02
     rest_time: float = 2.0
     zupt_std: float = 0.001
+    adapt_prior_s: float = 1.0
 
     def __post_init__(self):
         object.__setattr__(self, "lever_arm", check_vector("mekf.lever_arm", self.lever_arm, 3, -200.0, 200.0))
@@ -275,7 +284,8 @@ class MekfConfig:
                   "velocity_gain": (0.0, 1e3, True), "adapt_time": (0.0, 1e5, True),
                   "gyro_scale_noise": (0.0, 1.0, False), "rest_filter_tau": (0.0, 100.0, True),
                   "rest_gyro_th": (0.0, 1.0, True), "rest_accel_th": (0.0, 10.0, True),
-                  "rest_time": (0.0, 100.0, True), "zupt_std": (0.0, 10.0, True)}
+                  "rest_time": (0.0, 100.0, True), "zupt_std": (0.0, 10.0, True),
+                  "adapt_prior_s": (0.0, 1e5, True)}
         for flag in ("velocity_adapt", "rest_detect"):
             if not isinstance(getattr(self, flag), (bool, np.bool_)):
                 raise ValueError(f"mekf.{flag} = {getattr(self, flag)!r} must be True or False")
@@ -361,6 +371,29 @@ def _qmul(p, q):
 
 
 @njit(cache=True)
+def _integrate(q, phi):
+    """``q <- q (x) Exp(phi)`` in place: :func:`_qmul` of :func:`_qexp`, the same arithmetic
+    without the two temporary arrays (this runs at every sample)."""
+    a = math.sqrt(phi[0] * phi[0] + phi[1] * phi[1] + phi[2] * phi[2])
+    if a < 1e-8:
+        ew = 1.0 - 0.125 * a * a
+        s = 0.5
+    else:
+        ew = math.cos(0.5 * a)
+        s = math.sin(0.5 * a) / a
+    ex, ey, ez = s * phi[0], s * phi[1], s * phi[2]
+    w = q[0] * ew - q[1] * ex - q[2] * ey - q[3] * ez
+    x = q[0] * ex + q[1] * ew + q[2] * ez - q[3] * ey
+    y = q[0] * ey - q[1] * ez + q[2] * ew + q[3] * ex
+    z = q[0] * ez + q[1] * ey - q[2] * ex + q[3] * ew
+    n = math.sqrt(w * w + x * x + y * y + z * z)
+    q[0] = w / n
+    q[1] = x / n
+    q[2] = y / n
+    q[3] = z / n
+
+
+@njit(cache=True)
 def _rot(q, R):
     w, x, y, z = q[0], q[1], q[2], q[3]
     R[0, 0] = 1 - 2 * (y * y + z * z)
@@ -389,7 +422,7 @@ def _euler(q):
 @njit(cache=True)
 def _jac_F(R, force, leak, F):
     """Continuous-time error dynamics F (9, 9) into ``F`` (module docstring)."""
-    F[:, :] = 0.0
+    # only the entries below are ever non-zero: F must come in zeroed once (np.zeros)
     ax = R[0, 0] * force[0] + R[0, 1] * force[1] + R[0, 2] * force[2]      # R f, no BLAS call
     ay = R[1, 0] * force[0] + R[1, 1] * force[1] + R[1, 2] * force[2]
     az = R[2, 0] * force[0] + R[2, 1] * force[1] + R[2, 2] * force[2]
@@ -569,7 +602,7 @@ def _kernel(t, gyro, accel, mag, use_mag, r, q0, P0, q_white, leak, rv, vel_dt, 
     P = P0.copy()
     dx = np.zeros(N_ERR)
     R = np.empty((3, 3))
-    F = np.empty((N_ERR, N_ERR))
+    F = np.zeros((N_ERR, N_ERR))
     A = np.empty((N_ERR, N_ERR))
     phi = np.empty(3)
     H = np.empty((3, N_ERR))
@@ -586,6 +619,9 @@ def _kernel(t, gyro, accel, mag, use_mag, r, q0, P0, q_white, leak, rv, vel_dt, 
     last_sign = np.zeros(2)
     last_cross = np.full(2, np.nan)
     rv_k = rv
+    n_upd = 0
+    last_h, decay, al = -1.0, 1.0, 0.0
+    prior_n = rest_par[7]                         # weight of the initial level, in updates
     for k in range(n):
         if k > 0:
             h = t[k] - t[k - 1]
@@ -599,12 +635,14 @@ def _kernel(t, gyro, accel, mag, use_mag, r, q0, P0, q_white, leak, rv, vel_dt, 
                     w2 += (gyro[k, i] - b[i]) ** 2
                 for i in range(3):
                     P[i, i] += scale_q * w2 * h
-            decay = math.exp(-h / leak)
+            if h != last_h:                      # uniform sampling: two exp() once, not per sample
+                decay = math.exp(-h / leak)
+                al = 1.0 - math.exp(-h / rest_tau)
+                last_h = h
             for i in range(3):
                 v[i] = decay * v[i] + h * (R[i, 0] * f[0] + R[i, 1] * f[1] + R[i, 2] * f[2] + gz[i])
                 phi[i] = (gyro[k, i] - b[i]) * h
-            q = _qmul(q, _qexp(phi))
-            al = 1.0 - math.exp(-h / rest_tau)
+            _integrate(q, phi)
             moved = False
             for i in range(3):
                 lpg[i] += al * (gyro[k, i] - lpg[i])
@@ -623,7 +661,8 @@ def _kernel(t, gyro, accel, mag, use_mag, r, q0, P0, q_white, leak, rv, vel_dt, 
             w_now = gyro[k] - b
             y = -(v - R @ np.cross(w_now, r))
             if adapt:
-                a = min(1.0, vel_dt / adapt_time)
+                n_upd += 1                        # cumulative mean until adapt_time has passed
+                a = max(min(1.0, vel_dt / adapt_time), 1.0 / (n_upd + prior_n))
                 ms += a * (0.5 * (y[0] * y[0] + y[1] * y[1]) - ms)
                 for i in range(2):
                     s = 1.0 if y[i] >= 0.0 else -1.0
@@ -692,7 +731,7 @@ def mekf_jacobians(q, omega_hat, force, lever_arm, leak: float):
     """
     R = np.empty((3, 3))
     _rot(np.asarray(q, dtype=float), R)
-    F = np.empty((N_ERR, N_ERR))
+    F = np.zeros((N_ERR, N_ERR))
     H = np.empty((3, N_ERR))
     _jac_F(R, np.asarray(force, dtype=float), float(leak), F)
     _jac_H(R, np.asarray(omega_hat, dtype=float), np.asarray(lever_arm, dtype=float), H)
@@ -778,7 +817,7 @@ def run_mekf(imu: ImuData, config: MekfConfig | None = None, name: str = "mekf")
         cfg.mag_reference_s, MAG_GATE, bool(cfg.velocity_adapt), cfg.velocity_gain, cfg.adapt_time,
         cfg.velocity_std**2, cfg.gyro_scale_noise**2,
         np.array([float(cfg.rest_detect), cfg.rest_filter_tau, cfg.rest_gyro_th, cfg.rest_accel_th, cfg.rest_time,
-                  cfg.zupt_std**2, cfg.gyro_noise_density**2 * rate]))
+                  cfg.zupt_std**2, cfg.gyro_noise_density**2 * rate, cfg.adapt_prior_s * rate]))
     bad = ~(np.isfinite(qs).all(axis=1) & np.isfinite(Ps).all(axis=(1, 2)))
     if bad.any():
         raise ValueError(f"run_mekf: the filter state became non-finite at sample {int(np.flatnonzero(bad)[0])}")

@@ -2,6 +2,7 @@
 the R the paper does not give (:mod:`~shipekf.study.noise_model`), metrics (:mod:`~shipekf.study.metrics`),
 consistency tests (:mod:`~shipekf.study.consistency`), tuning on training seeds
 (:mod:`~shipekf.study.tuning`), sweeps over sea states (:mod:`~shipekf.study.sweep`), scores against a
-recorded reference (:mod:`~shipekf.study.scores`) and the verdicts on the paper's claims
-(:mod:`~shipekf.study.verdicts`).
+recorded reference (:mod:`~shipekf.study.scores`), the verdicts on the paper's claims
+(:mod:`~shipekf.study.verdicts`) and the fair comparison of filters on realistic hulls and
+BROAD (:mod:`~shipekf.study.realmotion`).
 """

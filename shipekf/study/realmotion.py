@@ -40,7 +40,7 @@ from shipekf.study.scenario import Scenario
 from shipekf.study.scores import broad_scores
 from shipekf.study.simulation import simulate
 
-__all__ = ["HullCase", "HULL_CASES", "TRAIN_SEEDS", "TEST_SEEDS", "SCORE_AFTER", "FILTERS",
+__all__ = ["HullCase", "HullRun", "FilterSpec", "HULL_CASES", "TRAIN_SEEDS", "TEST_SEEDS", "SCORE_AFTER", "FILTERS",
            "hull_scenario", "hull_runs", "training_runs", "test_runs", "evaluate", "pick", "worst_axis_rmse",
            "run_filter", "tune", "score", "summary", "broad_loo", "tilt_nees", "ablation",
            "ABLATION", "deg"]
@@ -77,6 +77,7 @@ HULL_CASES = (
     HullCase(8, 180.0, 5.0, (30.0, 5.0, -15.0)),
     HullCase(9, 90.0, 0.0, (0.0, 0.0, -5.0)),
 )
+"""The six hull cases (Beaufort number, wave heading, ship speed, lever arm) of the study."""
 
 
 def hull_scenario(case: HullCase, duration: float = 600.0, fs: float = 100.0) -> Scenario:
@@ -294,8 +295,8 @@ ABLATION = {
     "no rest detection": {"rest_detect": False},
     "no bias states (bias frozen at 0)": {"gyro_bias_std": 1e-12, "gyro_bias_walk": 0.0},
 }
-"""MEKF variants of the ablation: each changes one thing of the default (with the lever arm
-given, unless the change is to drop it)."""
+"""The MEKF variants of the ablation, each of which changes one thing of the default (with the
+lever arm given, unless the change is to drop it)."""
 
 
 def ablation(runs: Sequence[HullRun], trials: dict, variants: dict = ABLATION) -> pd.DataFrame:
