@@ -818,8 +818,10 @@ def run_mekf(imu: ImuData, config: MekfConfig | None = None, name: str = "mekf")
         cfg.velocity_std**2, cfg.gyro_scale_noise**2,
         np.array([float(cfg.rest_detect), cfg.rest_filter_tau, cfg.rest_gyro_th, cfg.rest_accel_th, cfg.rest_time,
                   cfg.zupt_std**2, cfg.gyro_noise_density**2 * rate, cfg.adapt_prior_s * rate]))
-    bad = ~(np.isfinite(qs).all(axis=1) & np.isfinite(Ps).all(axis=(1, 2)))
-    if bad.any():
+    # a NaN never leaves the state again (every step multiplies it in), so the last sample
+    # tells; the full scan runs only to name the first bad sample
+    if not (np.isfinite(qs[-1]).all() and np.isfinite(Ps[-1]).all()):
+        bad = ~(np.isfinite(qs).all(axis=1) & np.isfinite(Ps).all(axis=(1, 2)))
         raise ValueError(f"run_mekf: the filter state became non-finite at sample {int(np.flatnonzero(bad)[0])}")
     return MekfEstimate(t=imu.t, euler=euler_from_quat(qs), gyro_bias=bs, P=Ps, innovation=ys,
                         innovation_cov=Ss, name=name, quat=qs, velocity=vs,
