@@ -60,3 +60,15 @@ def test_plain_log_ticks_labels_decades_and_2_3_5():
     assert [minor(v, 0) for v in (0.2, 3.0, 50.0, 4.0, 70.0)] == ["0.2", "3", "50", "", ""]
     plt.close(fig)
     assert np.isfinite(plots.DPI)
+
+
+def test_a_second_setting_of_an_estimator_is_hatched_in_grouped_bars():
+    import pandas as pd
+    from shipekf.book import plots
+    t = pd.DataFrame({"VQF": [1.0, 2.0], "VQF, rest detection off": [1.5, 2.5], "CF": [3.0, 1.0]}, index=["a", "b"])
+    fig = plots.grouped_bar_figure(t, "x", legend_below=True)
+    bars = [p for p in fig.axes[0].patches]
+    hatches = [b.get_hatch() for b in bars]
+    assert hatches[:2] == [None, None] and hatches[2:4] == ["///", "///"] and hatches[4:] == [None, None]
+    assert bars[0].get_facecolor() == bars[2].get_facecolor()
+    plots.close_all()

@@ -719,20 +719,25 @@ def peer_error_figure(sim, estimates: dict, skip_s: float = 0.0):
 
 
 def grouped_bar_figure(table, ylabel: str, title: str | None = None, log: bool = False,
-                       height: float = 3.8, fmt: str = "{:.2f}"):
+                       height: float = 3.8, fmt: str = "{:.2f}", legend_below: bool = False):
     """Grouped bars: one group per row of ``table`` (a DataFrame), one bar per column.
 
-    Columns named in :data:`ESTIMATOR_COLORS` get their colours; each bar is labelled with its
-    value (``fmt``).  ``log`` draws a logarithmic value axis.
+    Columns named in :data:`ESTIMATOR_COLORS` get their colours; a column whose colour an
+    earlier one already has (another setting of the same estimator) is hatched.  Each bar is
+    labelled with its value (``fmt``).  ``log`` draws a logarithmic value axis;
+    ``legend_below`` puts the legend under the axes (for long or many labels).
     """
     fig, ax = _subplots(1, 1, height=height)
     groups, names = list(table.index), list(table.columns)
     width = 0.8 / len(names)
     x = np.arange(len(groups))
+    seen = set()
     for k, name in enumerate(names):
         v = table[name].to_numpy(dtype=float)
+        color = estimator_color(name, k)
         bars = ax.bar(x + (k - (len(names) - 1) / 2) * width, v, width * 0.92, label=name,
-                      color=estimator_color(name, k))
+                      color=color, hatch="///" if color in seen else None, edgecolor="white", lw=0)
+        seen.add(color)
         for b_, val in zip(bars, v):
             if np.isfinite(val):
                 ax.text(b_.get_x() + b_.get_width() / 2, val, fmt.format(val), ha="center",
@@ -746,7 +751,11 @@ def grouped_bar_figure(table, ylabel: str, title: str | None = None, log: bool =
     top = np.nanmax(table.to_numpy(dtype=float))
     ax.set_ylim(top=top * (3.0 if log else 1.25))
     ax.grid(axis="x", visible=False)
-    ax.legend(loc="upper left", ncol=min(len(names), 6), fontsize=7.5)
+    if legend_below:
+        ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.2), ncol=min(len(names), 3), fontsize=7.5,
+                  frameon=False)
+    else:
+        ax.legend(loc="upper left", ncol=min(len(names), 6), fontsize=7.5)
     if title:
         ax.set_title(title)
     fig.tight_layout()
