@@ -171,7 +171,7 @@ def run_filter(imu, kind: str = "mekf", lever_arm=None):
     from shipekf.sensors.imu_data import ImuData
 
     six = ImuData(imu.t, imu.gyro, imu.accel)
-    return peers.run_vqf(six) if kind == "vqf" else peers.run_madgwick(six, engine="native")
+    return peers.run_vqf(six) if kind == "vqf" else peers.run_madgwick(six, engine="numba")
 
 
 def filter_log(log, output, plot=None, kind: str = "mekf", lever_arm=None) -> Estimate:

@@ -104,3 +104,16 @@ def test_peers_reach_sane_accuracy_on_the_paper_scenario(paper_sim):
 def test_run_all_rejects_non_imu():
     with pytest.raises(ValueError, match="ImuData"):
         run_madgwick(np.zeros((10, 3)))
+
+
+def test_the_compiled_madgwick_equals_the_python_transcription():
+    sim = simulate(Scenario.paper().replace(duration=20.0), 4)
+    gyro = sim.imu.gyro.copy()
+    gyro[50] = 0.0                                   # ahrs' zero-rate early return, too
+    imu = ImuData(sim.imu.t, gyro, sim.imu.accel)
+    a = run_madgwick(imu, beta=0.05, engine="numba")
+    b = run_madgwick(imu, beta=0.05, engine="native")
+    assert np.abs(a.quat - b.quat).max() <= 1e-12
+    np.testing.assert_array_equal(a.quat[50], a.quat[49])
+    with pytest.raises(ValueError, match="engine"):
+        run_mahony(imu, engine="numba")

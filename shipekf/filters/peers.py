@@ -25,6 +25,9 @@ sample that is exactly zero (no accelerometer correction either).  Mahony estima
 bias (``b``, rad/s); the adapter records it at every step.  Madgwick's IMU form has none
 (zeros).
 
+``engine="numba"`` (Madgwick only) runs that transcription compiled, the whole loop in one
+call; the tests check it against ``engine="native"`` to 1e-12.
+
 ``engine="native"`` runs a plain-Python transcription of the same ``ahrs`` 0.4.0
 ``updateIMU`` arithmetic, without ``ahrs``' per-call overhead (the book's chapters use it
 for speed; no timing of it is kept here, and ``make bench`` does not time the peer filters);
@@ -42,6 +45,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from numba import njit
+
 from shipekf.core.conventions import euler_from_quat
 from shipekf.core.validate import check_choice, check_range
 from shipekf.filters.estimate import Estimate
@@ -50,7 +55,9 @@ from shipekf.sensors.imu_data import ImuData
 BROAD_MADGWICK_BETA = 0.12
 BROAD_MAHONY_KP = 0.74
 BROAD_MAHONY_KI = 0.0012
-ENGINES = ("ahrs", "native")
+ENGINES = ("ahrs", "native", "numba")
+"""``run_madgwick``'s engines; ``run_mahony`` takes the first two."""
+MAHONY_ENGINES = ("ahrs", "native")
 
 
 @dataclass(frozen=True, eq=False)
@@ -152,6 +159,25 @@ def _madgwick_step(q, g, a, beta, dt):
     return (w / n, x / n, y / n, z / n)
 
 
+_madgwick_step_compiled = njit(cache=True)(_madgwick_step)
+
+
+@njit(cache=True)
+def _madgwick_loop(q0, gyr, acc, beta, dt):
+    """Quaternions (N, 4) of :func:`_madgwick_step` over a record, compiled."""
+    n = gyr.shape[0]
+    out = np.empty((n, 4))
+    for i in range(4):
+        out[0, i] = q0[i]
+    q = (q0[0], q0[1], q0[2], q0[3])
+    for k in range(1, n):
+        q = _madgwick_step_compiled(q, (gyr[k, 0], gyr[k, 1], gyr[k, 2]), (acc[k, 0], acc[k, 1], acc[k, 2]),
+                                    beta, dt[k - 1])
+        for i in range(4):
+            out[k, i] = q[i]
+    return out
+
+
 def _mahony_step(q, b, g, a, kp, ki, dt):
     """One ``ahrs`` 0.4.0 ``Mahony.updateIMU`` step in plain floats; returns (q, b)."""
     qw, qx, qy, qz = q
@@ -186,8 +212,9 @@ def run_madgwick(imu: ImuData, beta: float = BROAD_MADGWICK_BETA, engine: str = 
         Each step uses its own interval.
     beta : float
         Gain (rad/s), > 0; default BROAD's 0.12.
-    engine : {"ahrs", "native"}
-        The ``ahrs`` package, or the plain-Python transcription (module docstring).
+    engine : {"ahrs", "native", "numba"}
+        The ``ahrs`` package, the plain-Python transcription, or that transcription compiled
+        (module docstring).
     name : str
 
     Returns
@@ -208,6 +235,10 @@ def run_madgwick(imu: ImuData, beta: float = BROAD_MADGWICK_BETA, engine: str = 
         f = Madgwick(frequency=imu.fs, gain=beta)
         for k in range(1, n):
             Q[k] = f.updateIMU(Q[k - 1], gyr[k], acc[k], dt=float(dt[k - 1]))
+    elif engine == "numba":
+        c = np.ascontiguousarray
+        Q = _madgwick_loop(Q[0] / np.linalg.norm(Q[0]), c(gyr, dtype=float), c(acc, dtype=float),
+                           float(beta), c(dt, dtype=float))
     else:
         q = tuple(Q[0] / np.linalg.norm(Q[0]))
         g, a, d = gyr.tolist(), acc.tolist(), dt.tolist()
@@ -239,7 +270,7 @@ def run_mahony(imu: ImuData, kp: float = BROAD_MAHONY_KP, ki: float = BROAD_MAHO
     """
 
     _check(imu)
-    check_choice("engine", engine, ENGINES)
+    check_choice("engine", engine, MAHONY_ENGINES)
     kp = check_range("kp", kp, 0.0, None, lo_open=True)
     ki = check_range("ki", ki, 0.0, None)
     gyr, acc, dt = imu.gyro, imu.accel, imu.dt

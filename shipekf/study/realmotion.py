@@ -142,7 +142,7 @@ def _vqf(imu, value, lever_arm):
 
 
 def _madgwick(imu, value, lever_arm):
-    return peers.run_madgwick(imu, beta=value, engine="native").euler
+    return peers.run_madgwick(imu, beta=value, engine="numba").euler
 
 
 def _cf(imu, value, lever_arm):
