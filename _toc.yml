@@ -11,6 +11,9 @@ parts:
       - file: notebooks/04-jacobians
       - file: notebooks/05-ekf
       - file: notebooks/06-comparison
+  - caption: Beyond the paper
+    numbered: true
+    chapters:
       - file: notebooks/07-sea-states
       - file: notebooks/08-real-data
       - file: notebooks/09-real-motion

@@ -163,3 +163,14 @@ def test_the_introduction_links_the_which_filter_box(book_html: Path):
     assert "09-real-motion.html#sec-which-filter" in intro
     page = (book_html / "notebooks" / "09-real-motion.html").read_text(encoding="utf-8")
     assert 'id="sec-which-filter"' in page and "Which filter to use" in page
+
+
+def test_the_introduction_names_every_chapter_and_beyond_the_paper_is_its_own_part(book_html: Path):
+    intro = (book_html / "book" / "intro.html").read_text(encoding="utf-8")
+    for name in NOTEBOOKS:
+        assert f"../notebooks/{name}.html#" in intro, f"the introduction does not link {name}"
+    import yaml
+    toc = yaml.safe_load((Path(__file__).resolve().parents[1] / "_toc.yml").read_text())
+    parts = {p["caption"]: [c["file"] for c in p["chapters"]] for p in toc["parts"]}
+    assert parts["Beyond the paper"] == ["notebooks/07-sea-states", "notebooks/08-real-data",
+                                         "notebooks/09-real-motion"]
