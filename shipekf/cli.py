@@ -168,9 +168,8 @@ def run_filter(imu, kind: str = "mekf", lever_arm=None):
 
         return run_complementary(imu)
     from shipekf.filters import peers
-    from shipekf.sensors.imu_data import ImuData
 
-    six = ImuData(imu.t, imu.gyro, imu.accel)
+    six = imu.without_mag()
     return peers.run_vqf(six) if kind == "vqf" else peers.run_madgwick(six, engine="numba")
 
 

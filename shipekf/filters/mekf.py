@@ -573,7 +573,7 @@ def _reset(q, b, v, P, dx):
 
 @njit(cache=True)
 def _kernel(t, gyro, accel, mag, use_mag, r, q0, P0, q_white, leak, rv, vel_dt, mag_var, decl, mag_tol,
-            m_ref, mag_ref_s, mag_gate, adapt, gain, adapt_time, ms0, scale_q, rest_par):
+            m_ref, mag_ref_s, mag_gate, adapt, gain, adapt_time, ms0, prior_n, scale_q, rest_par):
     n = t.shape[0]
     rest_on, rest_tau, rest_thg, rest_tha, rest_min = rest_par[0] > 0.0, rest_par[1], rest_par[2], rest_par[3], rest_par[4]
     Rz = np.eye(3) * rest_par[5]
@@ -621,7 +621,6 @@ def _kernel(t, gyro, accel, mag, use_mag, r, q0, P0, q_white, leak, rv, vel_dt, 
     rv_k = rv
     n_upd = 0
     last_h, decay, al = -1.0, 1.0, 0.0
-    prior_n = rest_par[7]                         # weight of the initial level, in updates
     for k in range(n):
         if k > 0:
             h = t[k] - t[k - 1]
@@ -815,9 +814,9 @@ def run_mekf(imu: ImuData, config: MekfConfig | None = None, name: str = "mekf")
         c(imu.t), c(imu.gyro), c(imu.accel), c(mag), use_mag, np.asarray(cfg.lever_arm, dtype=float), q0, P0, q_white,
         cfg.velocity_leak, rv, 1.0 / rate, cfg.mag_std**2, cfg.mag_declination, cfg.mag_norm_tol, m_ref,
         cfg.mag_reference_s, MAG_GATE, bool(cfg.velocity_adapt), cfg.velocity_gain, cfg.adapt_time,
-        cfg.velocity_std**2, cfg.gyro_scale_noise**2,
+        cfg.velocity_std**2, cfg.adapt_prior_s * rate, cfg.gyro_scale_noise**2,
         np.array([float(cfg.rest_detect), cfg.rest_filter_tau, cfg.rest_gyro_th, cfg.rest_accel_th, cfg.rest_time,
-                  cfg.zupt_std**2, cfg.gyro_noise_density**2 * rate, cfg.adapt_prior_s * rate]))
+                  cfg.zupt_std**2, cfg.gyro_noise_density**2 * rate]))
     # a NaN never leaves the state again (every step multiplies it in), so the last sample
     # tells; the full scan runs only to name the first bad sample
     if not (np.isfinite(qs[-1]).all() and np.isfinite(Ps[-1]).all()):

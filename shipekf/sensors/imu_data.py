@@ -76,6 +76,10 @@ class ImuData:
         dt = self.dt
         return bool(np.all(np.abs(dt - np.median(dt)) <= 1e-9 * np.median(dt)))
 
+    def without_mag(self) -> "ImuData":
+        """The same samples without the magnetometer (for 6D filters)."""
+        return ImuData(self.t, self.gyro, self.accel)
+
     def slice(self, start: int | None = None, stop: int | None = None) -> "ImuData":
         """Samples ``start:stop`` as a new `ImuData`."""
         s = slice(start, stop)

@@ -27,7 +27,7 @@ from typing import Callable, Sequence
 import numpy as np
 import pandas as pd
 
-from shipekf.core.conventions import quat_conj, quat_from_euler, quat_mult, wrap_angle
+from shipekf.core.conventions import quat_conj, quat_from_euler, quat_mult
 from shipekf.filters.batch import run_ekf_batch
 from shipekf.filters.complementary import complementary_angles, run_complementary
 from shipekf.filters.config import CfConfig, EkfConfig
@@ -35,7 +35,7 @@ from shipekf.filters.measurements import accel_angles
 from shipekf.filters.mekf import MekfConfig, run_mekf
 from shipekf.filters import peers
 from shipekf.sensors.imu_data import ImuData
-from shipekf.study.metrics import mean_ci
+from shipekf.study.metrics import mean_ci, rmse
 from shipekf.study.scenario import Scenario
 from shipekf.study.scores import broad_scores
 from shipekf.study.simulation import simulate
@@ -123,10 +123,10 @@ def test_runs(cases: Sequence[HullCase] = HULL_CASES) -> list:
 
 
 def worst_axis_rmse(euler, truth, t, after: float = SCORE_AFTER) -> float:
-    """Worst of the roll and pitch RMSE (rad) over ``t >= t[0] + after``."""
+    """Worst of the roll and pitch RMSE (rad, :func:`shipekf.study.metrics.rmse`) over
+    ``t >= t[0] + after``."""
     m = np.asarray(t) >= t[0] + after
-    e = wrap_angle(np.asarray(euler)[m, :2] - np.asarray(truth)[m, :2])
-    return float(np.sqrt((e**2).mean(axis=0)).max())
+    return float(rmse(np.asarray(euler)[m], np.asarray(truth)[m])[:2].max())
 
 
 # ------------------------------------------------------------------------------ the filters
@@ -278,7 +278,7 @@ def summary(scores_rad: dict, runs: Sequence[HullRun]) -> pd.DataFrame:
 # ------------------------------------------------------------------------------ BROAD
 def _broad_run(key, rec, value):
     spec = _spec(key)
-    imu6 = ImuData(rec.imu.t, rec.imu.gyro, rec.imu.accel)
+    imu6 = rec.imu.without_mag()
     if spec.batch is not None:
         eul = spec.batch([imu6], value)[0]
     else:
@@ -312,7 +312,7 @@ def ablation(runs: Sequence[HullRun], trials: dict, variants: dict = ABLATION) -
         row = {"hull_mean_deg": m, "hull_lo_deg": lo, "hull_hi_deg": hi, "hull_max_deg": float(np.degrees(max(s)))}
         bchange = {k: v for k, v in change.items() if k != "lever_arm"}
         for name, rec in trials.items():
-            imu6 = ImuData(rec.imu.t, rec.imu.gyro, rec.imu.accel)
+            imu6 = rec.imu.without_mag()
             row[name[:2]] = deg(broad_scores(run_mekf(imu6, MekfConfig(**bchange)), rec)["inclination"])
         rows[label] = row
     return pd.DataFrame.from_dict(rows, orient="index")
@@ -327,7 +327,7 @@ def broad_loo(key: str, trials: dict) -> pd.DataFrame:
         cols = {}
         for n in names:
             rec = trials[n]
-            imu6 = ImuData(rec.imu.t, rec.imu.gyro, rec.imu.accel)
+            imu6 = rec.imu.without_mag()
             cols[n] = [broad_scores(e, rec)["inclination"] for e in spec.multi(imu6, spec.grid, (0.0, 0.0, 0.0))]
         table = {v: {n: cols[n][i] for n in names} for i, v in enumerate(spec.grid)}
     else:
