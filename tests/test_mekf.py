@@ -254,3 +254,87 @@ def test_a_hull_in_a_moderate_sea_is_never_called_at_rest():
     # with VQF's looser thresholds (2 deg/s, 0.5 m/s^2) it would be, much of the time
     loose = run_mekf(sim.imu, MekfConfig(rest_gyro_th=math.radians(2.0), rest_accel_th=0.5, rest_time=1.5))
     assert loose.rest.mean() > 0.1
+
+
+# ------------------------------------------------------------------------------ the displacement variant
+def _rate_disp(state, gyro, force, r, leak, leak_p):
+    """Time derivative of (q, b, v, p): p the centre displacement, p' = v - R(w x r) - p / tau_p."""
+    q, b, v, p = state
+    qd, bd, vd = _rate((q, b, v), gyro, force, leak)
+    return qd, bd, vd, v - rotation_matrix_q(q) @ np.cross(gyro - b, r) - p / leak_p
+
+
+@pytest.mark.parametrize("trial", range(3))
+def test_F_of_the_displacement_states_is_the_derivative_of_their_dynamics(trial):
+    q = quat_from_euler(RNG.uniform(-1.0, 1.0, 3))
+    nom = (q, RNG.normal(0, 0.01, 3), RNG.normal(0, 1.0, 3), RNG.normal(0, 2.0, 3))
+    gyro, force, r = RNG.normal(0, 0.5, 3), RNG.normal(0, 3.0, 3) + [0, 0, G], RNG.uniform(-20, 20, 3)
+    leak, leak_p = 30.0, 20.0
+    F, _ = mekf_jacobians(q, gyro - nom[1], force, r, leak, displacement_leak=leak_p)
+    assert F.shape == (12, 12)
+
+    def step(s, h):
+        d = _rate_disp(s, gyro, force, r, leak, leak_p)
+        qn = s[0] + h * d[0]
+        return qn / np.linalg.norm(qn), s[1] + h * d[1], s[2] + h * d[2], s[3] + h * d[3]
+
+    def error(a, b):
+        return np.r_[_error(a[:3], b[:3]), a[3] - b[3]]
+
+    h, eps = 1e-6, 1e-5
+    num = np.empty((12, 12))
+    for j in range(12):
+        dx = np.zeros(12)
+        dx[j] = eps
+        cols = []
+        for s in (1.0, -1.0):
+            true = (*_perturb(nom[:3], s * dx), nom[3] + s * dx[9:])
+            cols.append((error(step(true, h), step(nom, h)) - s * dx) / h)
+        num[:, j] = (cols[0] - cols[1]) / (2 * eps)
+    np.testing.assert_array_equal(F[6:12, 2], 0.0)   # no heading from the motion model (docstring)
+    num[6:12, 2] = 0.0
+    np.testing.assert_allclose(F, num, atol=2e-4 * max(1.0, np.abs(F).max()))
+    # the first nine states' dynamics do not change with the extra ones
+    F9, _ = mekf_jacobians(q, gyro - nom[1], force, r, leak)
+    np.testing.assert_array_equal(F[:9, :9], F9)
+
+
+@pytest.mark.parametrize("n", [9, 12])
+def test_the_general_sparse_covariance_prediction_equals_the_dense_product(n):
+    from shipekf.filters.mekf import _propagate_general
+
+    q = quat_from_euler(RNG.uniform(-1.0, 1.0, 3))
+    F, _ = mekf_jacobians(q, RNG.normal(0, 0.3, 3), RNG.normal(0, 2.0, 3) + [0, 0, G], (1.0, 2.0, 3.0), 45.0,
+                          displacement_leak=20.0 if n == 12 else None)
+    M = RNG.normal(size=(n, n))
+    P = M @ M.T + np.eye(n)
+    qw, h = RNG.uniform(1e-8, 1e-4, n), 0.01
+    Phi = np.eye(n) + h * F
+    expected = Phi @ P @ Phi.T + np.diag(qw * h)
+    _propagate_general(P, F, h, qw, np.empty((n, n)))
+    np.testing.assert_allclose(P, expected, rtol=1e-13, atol=1e-13)
+    np.testing.assert_array_equal(P, P.T)
+
+
+def test_the_displacement_variant_reports_the_covariance_of_its_error_on_a_hull():
+    """The default's tilt covariance is several times its error on a hull; the displacement
+    variant's matches it (run-average NEES per dof near 1), at an accuracy as good."""
+    from shipekf.study.realmotion import tilt_nees
+
+    lever = (5.0, 2.0, -10.0)
+    sim = _hull(6, lever, seed=9106, duration=600.0)
+    late = sim.t >= 200.0
+    out = {}
+    for name, cfg in [("default", MekfConfig(lever_arm=lever)), ("disp", MekfConfig.displacement_model(lever_arm=lever))]:
+        est = run_mekf(sim.imu, cfg)
+        e = wrap_angle(est.euler[late, :2] - sim.euler[late, :2])
+        out[name] = (math.degrees(np.sqrt((e**2).mean(axis=0)).max()), tilt_nees(est, sim.euler)[late].mean() / 2)
+        assert est.displacement is None if name == "default" else est.displacement.shape == (sim.t.size, 3)
+    assert out["default"][1] < 0.3, out
+    assert 0.4 < out["disp"][1] < 2.5, out
+    assert out["disp"][0] < 0.1, out
+
+
+def test_zero_mean_must_be_one_of_the_two_models():
+    with pytest.raises(ValueError, match="zero_mean = 'position' must be one of velocity, displacement"):
+        MekfConfig(zero_mean="position")

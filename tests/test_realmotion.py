@@ -57,3 +57,14 @@ def test_tilt_nees_is_the_quadratic_form_of_the_earth_frame_tilt_error():
     nees = rm.tilt_nees(_estimate(q_est, P), truth)
     assert nees[1] == pytest.approx(0.0, abs=1e-20)
     assert nees[0] == pytest.approx(0.01**2 / 1e-4 + 0.02**2 / 4e-4, rel=1e-6)
+
+
+def test_tilt_nees_runs_runs_each_config_on_each_run():
+    from shipekf.filters.mekf import MekfConfig, run_mekf
+
+    runs = rm.hull_runs(rm.HULL_CASES[2:3], (5, 6), duration=60.0, after=10.0)
+    cfg = lambda r: MekfConfig.displacement_model(lever_arm=r.case.lever_arm)  # noqa: E731
+    nees = rm.tilt_nees_runs(runs, cfg)
+    assert nees.shape == (2, runs[0].imu.t.size)
+    np.testing.assert_array_equal(nees[1], rm.tilt_nees(run_mekf(runs[1].imu, cfg(runs[1])), runs[1].euler))
+    assert not np.array_equal(nees[0], nees[1])

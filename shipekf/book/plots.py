@@ -795,28 +795,30 @@ def inclination_figure(t, errors: dict, movement, singular=None, title: str | No
 
 # ------------------------------------------------------------------- a filter for real motion (09)
 def tilt_nees_figure(t, nees_avg, lo: float, hi: float, dof: int, n_runs: int, level: float = 0.95):
-    """M-run average tilt NEES of the MEKF per sample against its chi-square band.
+    """M-run average tilt NEES of one or more MEKF variants per sample against its chi-square band.
 
     Parameters
     ----------
     t : array_like, shape (N,)
         Time (s).
-    nees_avg : array_like, shape (N,)
+    nees_avg : array_like, shape (N,), or dict of label to such arrays
         The average over ``n_runs`` runs of the tilt NEES
-        (:func:`shipekf.study.realmotion.tilt_nees`).
+        (:func:`shipekf.study.realmotion.tilt_nees`), of one filter (labelled "MEKF") or of each.
     lo, hi : float
         Bounds of the average (:func:`shipekf.study.consistency.chi2_bounds`).
     dof, n_runs : int
         Degrees of freedom of one NEES, number of runs (for the labels).
     """
     t = np.asarray(t, dtype=float)
-    v = np.asarray(nees_avg, dtype=float) / dof
-    inside = float(np.mean((v >= lo / dof) & (v <= hi / dof)))
+    curves = nees_avg if isinstance(nees_avg, dict) else {"MEKF": nees_avg}
     fig, ax = _subplots(1, 1, height=3.4)
-    c = ESTIMATOR_COLORS["MEKF"]
-    ax.fill_between(t[[0, -1]], lo / dof, hi / dof, color=c, alpha=0.15, lw=0,
+    ax.fill_between(t[[0, -1]], lo / dof, hi / dof, color="0.5", alpha=0.15, lw=0,
                     label=f"{100 * level:.0f} % band of the {n_runs}-run average")
-    ax.plot(t, v, color=c, lw=0.8, label=f"MEKF tilt NEES / {dof}: {100 * inside:.0f} % of samples inside")
+    for k, (label, avg) in enumerate(curves.items()):
+        v = np.asarray(avg, dtype=float) / dof
+        inside = float(np.mean((v >= lo / dof) & (v <= hi / dof)))
+        c = ESTIMATOR_COLORS["MEKF"] if k == 0 else _EXTRA_COLORS[(k - 1) % len(_EXTRA_COLORS)]
+        ax.plot(t, v, color=c, lw=0.8, label=f"{label}: {100 * inside:.0f} % of samples inside")
     ax.axhline(1.0, color="0.4", lw=0.8, ls=":")
     ax.set_yscale("log")
     _plain_log_ticks(ax.yaxis)

@@ -93,6 +93,31 @@ the level is the data's own within seconds (on the paper's gravity-only scenario
 velocity carries almost no motion, a level that stayed at its start value for a minute left
 the tilt to the gyro for most of the 90 s record).
 
+A zero-mean displacement
+------------------------
+The equivalent-white variance above spreads the velocity's wave-band power evenly over all
+frequencies, and at the low frequencies where a tilt error shows (a drift) it over-states it
+by far: a velocity that is the derivative of a bounded displacement has almost no power
+there.  The filter is then accurate (its gains are tuned on training runs) but its covariance
+is several times its error (the chapter *A filter for real motion*, *Consistency*).  With
+``zero_mean="displacement"`` three more error states hold the displacement
+:math:`\mathbf p` of the centre of rotation, integrated from its velocity (trapezoid rule,
+leak :math:`\tau_p`):
+
+.. math:: \dot{\mathbf p} = \mathbf v - R(\hat{\boldsymbol\omega}\times\mathbf r)
+          - \mathbf p/\tau_p, \qquad
+          \delta\dot{\mathbf p} = H\,\delta\mathbf x_{1..9} - \delta\mathbf p/\tau_p,
+
+with :math:`H` the centre-velocity Jacobian above, and the pseudo-measurement is
+:math:`\mathbf 0 = \mathbf p + \mathbf e` in place of the velocity's.  A tilt error now
+shows as :math:`g\,\delta\theta\,t^2/2`, and the error :math:`\mathbf e`, the platform's
+displacement, has the level :math:`L = c\,\overline{x_h^2}\,T_p` (m^2 s, ``displacement_gain``
+c) from the same running averages, now of the displacement.  The rate-proportional gyro error
+is then needed only above a knee (``gyro_scale_knee``, 0.2 rad/s in
+:meth:`MekfConfig.displacement_model`): at a hull's rates its extra process noise buys a
+little accuracy at the price of a covariance several times the error, and this variant gives
+that up.
+
 Heading
 -------
 With magnetometer samples (``ImuData.mag``) the tilt-compensated yaw
@@ -170,6 +195,8 @@ __all__ = ["MekfConfig", "MekfEstimate", "run_mekf", "mekf_jacobians", "centre_v
 
 N_ERR = 9
 """Error-state dimension: attitude (3), gyro bias (3), velocity (3)."""
+ZERO_MEAN = ("velocity", "displacement")
+"""The choices of ``MekfConfig.zero_mean``."""
 MAG_GATE = 16.0
 """Chi-square gate (1 dof) on the magnetometer yaw innovation after the first
 ``MekfConfig.mag_reference_s`` seconds."""
@@ -243,6 +270,19 @@ class MekfConfig:
         Seconds a stretch must stay quiet to count as rest, in (0, 100].
     zupt_std : float
         Standard deviation of the zero-velocity measurement at rest (m/s), in (0, 10].
+    zero_mean : {"velocity", "displacement"}
+        What the acceleration model holds at zero on average: the centre of rotation's
+        velocity (the default) or its displacement, with three more error states (module
+        docstring, *A zero-mean displacement*; :meth:`displacement_model`).
+    displacement_gain : float
+        c of the displacement rule, in (0, 1e3].
+    displacement_leak : float
+        Time constant (s) of the leak on the integrated displacement, in (0, 1e6].
+    displacement_std : float
+        Initial RMS displacement of the centre of rotation (m), in (0, 1e3].
+    gyro_scale_knee : float
+        Rate (rad/s), in [0, 10], below which the rate-proportional gyro error is zero; above
+        it the density is s_g times the excess.
     """
 
     lever_arm: tuple = (0.0, 0.0, 0.0)
@@ -271,6 +311,11 @@ class MekfConfig:
     rest_time: float = 2.0
     zupt_std: float = 0.001
     adapt_prior_s: float = 1.0
+    zero_mean: str = "velocity"
+    displacement_gain: float = 3.0
+    displacement_leak: float = 20.0
+    displacement_std: float = 1.0
+    gyro_scale_knee: float = 0.0
 
     def __post_init__(self):
         object.__setattr__(self, "lever_arm", check_vector("mekf.lever_arm", self.lever_arm, 3, -200.0, 200.0))
@@ -285,7 +330,11 @@ class MekfConfig:
                   "gyro_scale_noise": (0.0, 1.0, False), "rest_filter_tau": (0.0, 100.0, True),
                   "rest_gyro_th": (0.0, 1.0, True), "rest_accel_th": (0.0, 10.0, True),
                   "rest_time": (0.0, 100.0, True), "zupt_std": (0.0, 10.0, True),
-                  "adapt_prior_s": (0.0, 1e5, True)}
+                  "adapt_prior_s": (0.0, 1e5, True), "displacement_gain": (0.0, 1e3, True),
+                  "displacement_leak": (0.0, 1e6, True), "displacement_std": (0.0, 1e3, True),
+                  "gyro_scale_knee": (0.0, 10.0, False)}
+        if self.zero_mean not in ZERO_MEAN:
+            raise ValueError(f"mekf.zero_mean = {self.zero_mean!r} must be one of {', '.join(ZERO_MEAN)}")
         for flag in ("velocity_adapt", "rest_detect"):
             if not isinstance(getattr(self, flag), (bool, np.bool_)):
                 raise ValueError(f"mekf.{flag} = {getattr(self, flag)!r} must be True or False")
@@ -299,6 +348,13 @@ class MekfConfig:
         ``changes``."""
         return cls(gyro_noise_density=spec.gyro_noise_density, gyro_bias_walk=spec.gyro_bias_walk,
                    accel_noise_density=spec.accel_noise_density, **changes)
+
+    @classmethod
+    def displacement_model(cls, **changes) -> "MekfConfig":
+        """The variant whose covariance matches its error on a hull (the chapter *A filter for
+        real motion*, *Consistency*): a zero-mean displacement, a 30 s velocity leak and no
+        rate-proportional gyro error below 0.2 rad/s, plus ``changes``."""
+        return cls(**{"zero_mean": "displacement", "velocity_leak": 30.0, "gyro_scale_knee": 0.2, **changes})
 
     def replace(self, **changes) -> "MekfConfig":
         return replace(self, **changes)
@@ -317,6 +373,9 @@ class MekfEstimate(Estimate):
         ``[w, x, y, z]``, body to earth.
     velocity : ndarray, shape (N, 3)
         The integrated, leaky earth-frame velocity of the sensor (m/s).
+    displacement : ndarray, shape (N, 3), or None
+        With ``zero_mean="displacement"``: the integrated, leaky earth-frame displacement of
+        the centre of rotation (m); None otherwise.
     mag_used : ndarray of bool, shape (N,), or None
         Samples whose magnetometer yaw updated the filter (None without a magnetometer).
     rest : ndarray of bool, shape (N,)
@@ -325,6 +384,7 @@ class MekfEstimate(Estimate):
 
     quat: np.ndarray | None = None
     velocity: np.ndarray | None = None
+    displacement: np.ndarray | None = None
     mag_used: np.ndarray | None = None
     rest: np.ndarray | None = None
 
@@ -438,6 +498,27 @@ def _jac_F(R, force, leak, F):
 
 
 @njit(cache=True)
+def _jac_F_displacement(R, force, leak, F, omega_hat, r, leak_p):
+    """:func:`_jac_F` with the rows of the three displacement states, F (12, 12) (module
+    docstring, *A zero-mean displacement*)."""
+    _jac_F(R, force, leak, F)
+    # displacement rows: the centre velocity's Jacobian
+    w0 = omega_hat[1] * r[2] - omega_hat[2] * r[1]
+    w1 = omega_hat[2] * r[0] - omega_hat[0] * r[2]
+    w2 = omega_hat[0] * r[1] - omega_hat[1] * r[0]
+    u0 = R[0, 0] * w0 + R[0, 1] * w1 + R[0, 2] * w2             # R (omega x r)
+    u1 = R[1, 0] * w0 + R[1, 1] * w1 + R[1, 2] * w2
+    u2 = R[2, 0] * w0 + R[2, 1] * w1 + R[2, 2] * w2
+    F[9, 1], F[10, 0], F[11, 0], F[11, 1] = -u2, u2, -u1, u0   # [R(w x r)]x, no yaw column
+    F[9, 0], F[10, 1] = 0.0, 0.0
+    for i in range(3):                        # -R [r]x
+        for j in range(3):
+            F[9 + i, 3 + j] = R[i, (j + 2) % 3] * r[(j + 1) % 3] - R[i, (j + 1) % 3] * r[(j + 2) % 3]
+        F[9 + i, 6 + i] = 1.0
+        F[9 + i, 9 + i] = -1.0 / leak_p
+
+
+@njit(cache=True)
 def _jac_H(R, omega_hat, r, H):
     """Jacobian (3, 9) of the centre-of-rotation velocity into ``H`` (module docstring)."""
     H[:, :] = 0.0
@@ -485,6 +566,43 @@ def _propagate(P, F, h, q_white, A):
 
 
 @njit(cache=True)
+def _propagate_general(P, F, h, q_white, A):
+    """:func:`_propagate` for 9 or 12 error states (the displacement rows too), for
+    :func:`_kernel_general`.
+
+    Written out for the sparsity of :func:`_jac_F` (attitude rows: bias columns only; velocity
+    rows: roll/pitch columns and the diagonal; displacement rows: roll/pitch, bias, velocity
+    and the diagonal), about a tenth of the dense product's work and
+    no BLAS calls; ``tests/test_mekf.py`` checks it against the dense product."""
+    n = P.shape[0]
+    for j in range(n):                            # A = (I + h F) P
+        for i in range(3):
+            A[i, j] = P[i, j] + h * (F[i, 3] * P[3, j] + F[i, 4] * P[4, j] + F[i, 5] * P[5, j])
+        for i in range(3, 6):
+            A[i, j] = P[i, j]
+        for i in range(6, 9):
+            A[i, j] = P[i, j] + h * (F[i, 0] * P[0, j] + F[i, 1] * P[1, j] + F[i, i] * P[i, j])
+        for i in range(9, n):                     # displacement rows: roll/pitch, bias, velocity, own
+            A[i, j] = P[i, j] + h * (F[i, 0] * P[0, j] + F[i, 1] * P[1, j] + F[i, 3] * P[3, j]
+                                     + F[i, 4] * P[4, j] + F[i, 5] * P[5, j] + P[i - 3, j] + F[i, i] * P[i, j])
+    for i in range(n):                            # P = A (I + h F)^T, symmetric
+        for j in range(i, n):
+            if j < 3:
+                s = A[i, 3] * F[j, 3] + A[i, 4] * F[j, 4] + A[i, 5] * F[j, 5]
+            elif j < 6:
+                s = 0.0
+            elif j < 9:
+                s = A[i, 0] * F[j, 0] + A[i, 1] * F[j, 1] + A[i, j] * F[j, j]
+            else:
+                s = (A[i, 0] * F[j, 0] + A[i, 1] * F[j, 1] + A[i, 3] * F[j, 3] + A[i, 4] * F[j, 4]
+                     + A[i, 5] * F[j, 5] + A[i, j - 3] + A[i, j] * F[j, j])
+            v = A[i, j] + h * s
+            P[i, j] = v
+            P[j, i] = v
+        P[i, i] += q_white[i] * h
+
+
+@njit(cache=True)
 def _matmul(X, Y, transpose_y):
     """``X @ Y`` (or ``X @ Y.T``) as plain loops: for these small matrices cheaper than the
     BLAS call that ``@`` makes."""
@@ -508,7 +626,7 @@ def _update(P, dx, H, Rm, y):
 
     Loops instead of ``@`` (no BLAS calls for these small matrices); S is inverted through
     its Cholesky factor."""
-    n, m = N_ERR, y.shape[0]
+    n, m = dx.shape[0], y.shape[0]
     U = _matmul(P, H, True)                       # P H^T
     S = _matmul(H, U, False) + Rm                 # H P H^T + R
     L = np.zeros((m, m))                          # S = L L^T
@@ -561,12 +679,14 @@ def _update(P, dx, H, Rm, y):
 
 
 @njit(cache=True)
-def _reset(q, b, v, P, dx):
+def _reset(q, b, v, p, dx):
     """Fold ``dx`` into the nominal state (P is kept: module docstring); returns q."""
     q = _qmul(_qexp(dx[0:3]), q)
     for i in range(3):
         b[i] += dx[3 + i]
         v[i] += dx[6 + i]
+    for i in range(dx.shape[0] - N_ERR):
+        p[i] += dx[N_ERR + i]
     dx[:] = 0.0
     return q
 
@@ -599,6 +719,7 @@ def _kernel(t, gyro, accel, mag, use_mag, r, q0, P0, q_white, leak, rv, vel_dt, 
     q = q0.copy()
     b = np.zeros(3)
     v = np.zeros(3)
+    p = np.zeros(0)                               # no displacement states here
     P = P0.copy()
     dx = np.zeros(N_ERR)
     R = np.empty((3, 3))
@@ -675,14 +796,14 @@ def _kernel(t, gyro, accel, mag, use_mag, r, q0, P0, q_white, leak, rv, vel_dt, 
                     Rv[i, i] = rv_k
             if at_rest:
                 _update(P, dx, Hz, Rz, -v)
-                q = _reset(q, b, v, P, dx)
+                q = _reset(q, b, v, p, dx)
                 _update(P, dx, Hb, Rb, lpg - b)
-                q = _reset(q, b, v, P, dx)
+                q = _reset(q, b, v, p, dx)
             else:
                 _jac_H(R, w_now, r, H)
                 Ss[k] = _update(P, dx, H, Rv, y)
                 ys[k] = y
-                q = _reset(q, b, v, P, dx)
+                q = _reset(q, b, v, p, dx)
         if use_mag:
             mk = mag[k]
             norm = math.sqrt(mk[0] * mk[0] + mk[1] * mk[1] + mk[2] * mk[2])
@@ -695,7 +816,7 @@ def _kernel(t, gyro, accel, mag, use_mag, r, q0, P0, q_white, leak, rv, vel_dt, 
                 yy = np.array([(z - yaw + math.pi) % (2 * math.pi) - math.pi])
                 if t[k] - t[0] <= mag_ref_s or yy[0] * yy[0] / (P[2, 2] + mag_var) <= mag_gate:
                     _update(P, dx, Hm, Rmag, yy)
-                    q = _reset(q, b, v, P, dx)
+                    q = _reset(q, b, v, p, dx)
                     used[k] = True
         qs[k] = q
         bs[k] = b
@@ -704,7 +825,172 @@ def _kernel(t, gyro, accel, mag, use_mag, r, q0, P0, q_white, leak, rv, vel_dt, 
     return qs, bs, vs, Ps, ys, Ss, used, rests
 
 
-def mekf_jacobians(q, omega_hat, force, lever_arm, leak: float):
+@njit(cache=True)
+def _kernel_general(t, gyro, accel, mag, use_mag, r, q0, P0, q_white, leak, rv, vel_dt, mag_var, decl, mag_tol,
+            m_ref, mag_ref_s, mag_gate, adapt, gain, adapt_time, ms0, prior_n, scale_q, rest_par, disp_par):
+    n = t.shape[0]
+    """:func:`_kernel` with, in addition, the displacement states (``zero_mean="displacement"``,
+    when P0 is 12 x 12) and the knee of the rate-proportional gyro error; kept apart so that
+    the default's loop stays as lean as it was (the extra branches cost it 15 %)."""
+    ne = P0.shape[0]                              # 9, or 12 with the displacement states
+    disp, leak_p, knee = ne > N_ERR, disp_par[0], disp_par[1]
+    rest_on, rest_tau, rest_thg, rest_tha, rest_min = rest_par[0] > 0.0, rest_par[1], rest_par[2], rest_par[3], rest_par[4]
+    Rz = np.eye(3) * rest_par[5]
+    Rb = np.eye(3) * rest_par[6]
+    Hz = np.zeros((3, ne))
+    Hb = np.zeros((3, ne))
+    Hp = np.zeros((3, ne))
+    for i in range(3):
+        Hz[i, 6 + i] = 1.0
+        Hb[i, 3 + i] = 1.0
+        if disp:
+            Hp[i, 9 + i] = 1.0
+    lpg = gyro[0].copy()
+    lpa = accel[0].copy()
+    ang = lpg.copy()
+    ana = lpa.copy()
+    rest_since = t[0]
+    rests = np.zeros(n, dtype=np.bool_)
+    qs = np.empty((n, 4))
+    bs = np.zeros((n, 3))
+    vs = np.zeros((n, 3))
+    ps = np.zeros((n, 3))
+    Ps = np.empty((n, 6, 6))
+    ys = np.full((n, 3), np.nan)
+    Ss = np.full((n, 3, 3), np.nan)
+    used = np.zeros(n, dtype=np.bool_)
+    q = q0.copy()
+    b = np.zeros(3)
+    v = np.zeros(3)
+    p = np.zeros(3)                               # centre displacement (with the displacement states)
+    P = P0.copy()
+    dx = np.zeros(ne)
+    R = np.empty((3, 3))
+    F = np.zeros((ne, ne))
+    A = np.empty((ne, ne))
+    phi = np.empty(3)
+    wk = np.empty(3)
+    vc0 = np.empty(3)
+    H = np.empty((3, ne))
+    Hm = np.zeros((1, ne))
+    Hm[0, 2] = 1.0
+    Rv = np.eye(3) * rv
+    Rmag = np.full((1, 1), mag_var)
+    gz = np.array([0.0, 0.0, -G])
+    qs[0] = q
+    Ps[0] = P[:6, :6]
+    t_vel = t[0]
+    ms = ms0                                      # running mean square of the horizontal v_c
+    tp = 5.0                                      # running period estimate (s)
+    last_sign = np.zeros(2)
+    last_cross = np.full(2, np.nan)
+    rv_k = rv
+    n_upd = 0
+    last_h, decay, al = -1.0, 1.0, 0.0
+    for k in range(n):
+        if k > 0:
+            h = t[k] - t[k - 1]
+            _rot(q, R)
+            f = accel[k - 1]
+            for i in range(3):
+                wk[i] = gyro[k, i] - b[i]
+            _jac_F_displacement(R, f, leak, F, wk, r, leak_p)
+            _propagate_general(P, F, h, q_white, A)
+            if scale_q > 0.0:                     # rate-proportional gyro error ("Gyro errors")
+                w2 = 0.0
+                for i in range(3):
+                    w2 += (gyro[k, i] - b[i]) ** 2
+                if knee > 0.0:
+                    w2 = max(0.0, math.sqrt(w2) - knee) ** 2
+                for i in range(3):
+                    P[i, i] += scale_q * w2 * h
+            if disp:
+                vc0[:] = v - R @ np.cross(wk, r)
+            if h != last_h:                      # uniform sampling: two exp() once, not per sample
+                decay = math.exp(-h / leak)
+                al = 1.0 - math.exp(-h / rest_tau)
+                last_h = h
+            for i in range(3):
+                v[i] = decay * v[i] + h * (R[i, 0] * f[0] + R[i, 1] * f[1] + R[i, 2] * f[2] + gz[i])
+                phi[i] = (gyro[k, i] - b[i]) * h
+            _integrate(q, phi)
+            if disp:                              # trapezoid of the centre velocity
+                _rot(q, R)
+                vc = v - R @ np.cross(wk, r)
+                dp = math.exp(-h / leak_p)
+                for i in range(3):
+                    p[i] = dp * p[i] + h * 0.5 * (vc[i] + vc0[i])
+            moved = False
+            for i in range(3):
+                lpg[i] += al * (gyro[k, i] - lpg[i])
+                lpa[i] += al * (accel[k, i] - lpa[i])
+                if abs(lpg[i] - ang[i]) > rest_thg or abs(lpa[i] - ana[i]) > rest_tha:
+                    moved = True
+            if moved:
+                ang[:] = lpg
+                ana[:] = lpa
+                rest_since = t[k]
+        at_rest = rest_on and t[k] - rest_since >= rest_min
+        rests[k] = at_rest
+        if k == 0 or t[k] - t_vel >= vel_dt * (1.0 - 1e-9):
+            t_vel = t[k]
+            _rot(q, R)
+            w_now = gyro[k] - b
+            y = -p.copy() if disp else -(v - R @ np.cross(w_now, r))
+            if adapt:
+                n_upd += 1                        # cumulative mean until adapt_time has passed
+                a = max(min(1.0, vel_dt / adapt_time), 1.0 / (n_upd + prior_n))
+                ms += a * (0.5 * (y[0] * y[0] + y[1] * y[1]) - ms)
+                for i in range(2):
+                    s = 1.0 if y[i] >= 0.0 else -1.0
+                    if last_sign[i] != 0.0 and s != last_sign[i]:
+                        if not math.isnan(last_cross[i]):
+                            tp += a * (min(60.0, max(0.2, 2.0 * (t[k] - last_cross[i]))) - tp)
+                        last_cross[i] = t[k]
+                    last_sign[i] = s
+                if disp:                          # L = c <x_h^2> T_p (module docstring)
+                    rv_k = max(gain * ms * tp, 1e-8) / vel_dt
+                else:
+                    rv_k = max(gain * ms * tp * tp, 1e-6) / vel_dt
+                for i in range(3):
+                    Rv[i, i] = rv_k
+            if at_rest:
+                _update(P, dx, Hz, Rz, -v)
+                q = _reset(q, b, v, p, dx)
+                _update(P, dx, Hb, Rb, lpg - b)
+                q = _reset(q, b, v, p, dx)
+            elif disp:
+                Ss[k] = _update(P, dx, Hp, Rv, y)
+                ys[k] = y
+                q = _reset(q, b, v, p, dx)
+            else:
+                _jac_H(R, w_now, r, H)
+                Ss[k] = _update(P, dx, H, Rv, y)
+                ys[k] = y
+                q = _reset(q, b, v, p, dx)
+        if use_mag:
+            mk = mag[k]
+            norm = math.sqrt(mk[0] * mk[0] + mk[1] * mk[1] + mk[2] * mk[2])
+            if abs(norm / m_ref - 1.0) <= mag_tol:
+                roll, pitch, yaw = _euler(q)
+                sr, cr, sp, cp = math.sin(roll), math.cos(roll), math.sin(pitch), math.cos(pitch)
+                hx = cp * mk[0] + sp * (sr * mk[1] + cr * mk[2])
+                hy = cr * mk[1] - sr * mk[2]
+                z = math.atan2(hx, hy) - decl
+                yy = np.array([(z - yaw + math.pi) % (2 * math.pi) - math.pi])
+                if t[k] - t[0] <= mag_ref_s or yy[0] * yy[0] / (P[2, 2] + mag_var) <= mag_gate:
+                    _update(P, dx, Hm, Rmag, yy)
+                    q = _reset(q, b, v, p, dx)
+                    used[k] = True
+        qs[k] = q
+        bs[k] = b
+        vs[k] = v
+        ps[k] = p
+        Ps[k] = P[:6, :6]
+    return qs, bs, vs, ps, Ps, ys, Ss, used, rests
+
+
+def mekf_jacobians(q, omega_hat, force, lever_arm, leak: float, displacement_leak: float | None = None):
     """The error-state matrices of one step (module docstring), as the filter computes them.
 
     Parameters
@@ -719,21 +1005,28 @@ def mekf_jacobians(q, omega_hat, force, lever_arm, leak: float):
         r^b (m).
     leak : float
         tau_v (s).
+    displacement_leak : float, optional
+        tau_p (s): given, the error state has the three displacement states too.
 
     Returns
     -------
-    F : ndarray, shape (9, 9)
+    F : ndarray, shape (9, 9), or (12, 12) with the displacement states
         Continuous-time error dynamics (1/s).
-    H : ndarray, shape (3, 9)
+    H : ndarray, shape (3, 9) or (3, 12)
         Jacobian of the centre-of-rotation velocity :func:`centre_velocity` with respect to
         the error state.
     """
     R = np.empty((3, 3))
     _rot(np.asarray(q, dtype=float), R)
-    F = np.zeros((N_ERR, N_ERR))
-    H = np.empty((3, N_ERR))
-    _jac_F(R, np.asarray(force, dtype=float), float(leak), F)
-    _jac_H(R, np.asarray(omega_hat, dtype=float), np.asarray(lever_arm, dtype=float), H)
+    ne = N_ERR if displacement_leak is None else N_ERR + 3
+    F = np.zeros((ne, ne))
+    H = np.empty((3, ne))
+    w, r = np.asarray(omega_hat, dtype=float), np.asarray(lever_arm, dtype=float)
+    if displacement_leak is None:
+        _jac_F(R, np.asarray(force, dtype=float), float(leak), F)
+    else:
+        _jac_F_displacement(R, np.asarray(force, dtype=float), float(leak), F, w, r, float(displacement_leak))
+    _jac_H(R, w, r, H)
     return F, H
 
 
@@ -784,8 +1077,8 @@ def run_mekf(imu: ImuData, config: MekfConfig | None = None, name: str = "mekf")
     MekfEstimate
         ``euler`` (N, 3) rad (ZYX, from ``quat``), ``quat`` (N, 4), ``gyro_bias`` (N, 3)
         rad/s, ``P`` (N, 6, 6), ``velocity`` (N, 3) m/s and ``mag_used``.  The innovation
-        fields hold the zero-mean-velocity innovations (m/s) and their covariances at the
-        samples where that update ran (NaN elsewhere).
+        fields hold the zero-mean innovations (m/s, or m with ``zero_mean="displacement"``)
+        and their covariances at the samples where that update ran (NaN elsewhere).
 
     Raises
     ------
@@ -802,21 +1095,29 @@ def run_mekf(imu: ImuData, config: MekfConfig | None = None, name: str = "mekf")
     q0, m_ref = _initial_attitude(imu, cfg)
     use_mag = imu.mag is not None
     yaw_std = cfg.mag_std if use_mag else cfg.yaw_std
+    disp = cfg.zero_mean == "displacement"
+    extra_p0 = np.full(3, cfg.displacement_std**2) if disp else np.zeros(0)
     P0 = np.diag(np.r_[cfg.tilt_std**2, cfg.tilt_std**2, yaw_std**2,
-                       np.full(3, cfg.gyro_bias_std**2), np.full(3, cfg.velocity_std**2)])
+                       np.full(3, cfg.gyro_bias_std**2), np.full(3, cfg.velocity_std**2), extra_p0])
     q_white = np.r_[np.full(3, cfg.gyro_noise_density**2), np.full(3, cfg.gyro_bias_walk**2),
-                    np.full(3, cfg.accel_noise_density**2)]
+                    np.full(3, cfg.accel_noise_density**2), np.zeros(extra_p0.size)]
     rate = min(cfg.velocity_rate, imu.fs)
-    rv = 2.0 * cfg.velocity_std**2 * cfg.velocity_time * rate
+    level_std = cfg.displacement_std if disp else cfg.velocity_std
+    rv = 2.0 * level_std**2 * cfg.velocity_time * rate
     mag = imu.mag if use_mag else np.zeros((1, 3))
     c = np.ascontiguousarray
-    qs, bs, vs, Ps, ys, Ss, used, rests = _kernel(
-        c(imu.t), c(imu.gyro), c(imu.accel), c(mag), use_mag, np.asarray(cfg.lever_arm, dtype=float), q0, P0, q_white,
-        cfg.velocity_leak, rv, 1.0 / rate, cfg.mag_std**2, cfg.mag_declination, cfg.mag_norm_tol, m_ref,
-        cfg.mag_reference_s, MAG_GATE, bool(cfg.velocity_adapt), cfg.velocity_gain, cfg.adapt_time,
-        cfg.velocity_std**2, cfg.adapt_prior_s * rate, cfg.gyro_scale_noise**2,
-        np.array([float(cfg.rest_detect), cfg.rest_filter_tau, cfg.rest_gyro_th, cfg.rest_accel_th, cfg.rest_time,
-                  cfg.zupt_std**2, cfg.gyro_noise_density**2 * rate]))
+    args = (c(imu.t), c(imu.gyro), c(imu.accel), c(mag), use_mag, np.asarray(cfg.lever_arm, dtype=float), q0, P0,
+            q_white, cfg.velocity_leak, rv, 1.0 / rate, cfg.mag_std**2, cfg.mag_declination, cfg.mag_norm_tol, m_ref,
+            cfg.mag_reference_s, MAG_GATE, bool(cfg.velocity_adapt),
+            cfg.displacement_gain if disp else cfg.velocity_gain, cfg.adapt_time, level_std**2,
+            cfg.adapt_prior_s * rate, cfg.gyro_scale_noise**2,
+            np.array([float(cfg.rest_detect), cfg.rest_filter_tau, cfg.rest_gyro_th, cfg.rest_accel_th,
+                      cfg.rest_time, cfg.zupt_std**2, cfg.gyro_noise_density**2 * rate]))
+    if disp or cfg.gyro_scale_knee > 0.0:
+        qs, bs, vs, ps, Ps, ys, Ss, used, rests = _kernel_general(
+            *args, np.array([cfg.displacement_leak, cfg.gyro_scale_knee]))
+    else:
+        qs, bs, vs, Ps, ys, Ss, used, rests = _kernel(*args)
     # a NaN never leaves the state again (every step multiplies it in), so the last sample
     # tells; the full scan runs only to name the first bad sample
     if not (np.isfinite(qs[-1]).all() and np.isfinite(Ps[-1]).all()):
@@ -824,4 +1125,5 @@ def run_mekf(imu: ImuData, config: MekfConfig | None = None, name: str = "mekf")
         raise ValueError(f"run_mekf: the filter state became non-finite at sample {int(np.flatnonzero(bad)[0])}")
     return MekfEstimate(t=imu.t, euler=euler_from_quat(qs), gyro_bias=bs, P=Ps, innovation=ys,
                         innovation_cov=Ss, name=name, quat=qs, velocity=vs,
+                        displacement=ps if disp else None,
                         mag_used=used if use_mag else None, rest=rests)

@@ -42,7 +42,7 @@ from shipekf.study.simulation import simulate
 
 __all__ = ["HullCase", "HullRun", "FilterSpec", "HULL_CASES", "TRAIN_SEEDS", "TEST_SEEDS", "SCORE_AFTER", "FILTERS",
            "hull_scenario", "hull_runs", "training_runs", "test_runs", "evaluate", "pick", "worst_axis_rmse",
-           "run_filter", "tune", "score", "summary", "broad_loo", "tilt_nees", "ablation",
+           "run_filter", "tune", "score", "summary", "broad_loo", "tilt_nees", "tilt_nees_runs", "ablation",
            "ABLATION", "deg"]
 
 SCORE_AFTER = 200.0
@@ -137,6 +137,10 @@ def _mekf(lever: bool):
     return run
 
 
+def _mekf_displacement(imu, value, lever_arm):
+    return run_mekf(imu, MekfConfig.displacement_model(lever_arm=lever_arm, displacement_gain=value)).euler
+
+
 def _vqf(imu, value, lever_arm):
     return peers.run_vqf(imu, tauAcc=value).euler
 
@@ -188,6 +192,8 @@ FILTERS = {
                                (0.1, 0.3, 1.0, 3.0, 10.0), run=_mekf(False)),
     "mekf": FilterSpec("MEKF, lever arm given", "velocity_gain", 1.0, (0.1, 0.3, 1.0, 3.0, 10.0),
                        run=_mekf(True)),
+    "mekf-displacement": FilterSpec("MEKF, zero-mean displacement", "displacement_gain", 3.0,
+                                    (1.0, 3.0, 10.0), run=_mekf_displacement),
 }
 """The compared filters, by key."""
 
@@ -343,6 +349,12 @@ def broad_loo(key: str, trials: dict) -> pd.DataFrame:
 
 
 # ------------------------------------------------------------------------------ consistency
+def tilt_nees_runs(runs: Sequence[HullRun], config: Callable) -> np.ndarray:
+    """Tilt NEES (:func:`tilt_nees`), shape (R, N), of :func:`shipekf.run_mekf` on each run
+    with ``config(run)`` (a :class:`~shipekf.MekfConfig`)."""
+    return np.array([tilt_nees(run_mekf(r.imu, config(r)), r.euler) for r in runs])
+
+
 def tilt_nees(est, truth_euler) -> np.ndarray:
     """Tilt NEES per sample, shape (N,), of an MEKF estimate: the earth-frame attitude error
     :math:`\\delta\\boldsymbol\\theta = \\operatorname{Log}(R R̂^T)` (the filter's own error
