@@ -801,9 +801,10 @@ def tilt_nees_figure(t, nees_avg, lo: float, hi: float, dof: int, n_runs: int, l
     ----------
     t : array_like, shape (N,)
         Time (s).
-    nees_avg : array_like, shape (N,), or dict of label to such arrays
+    nees_avg : array_like or dict
         The average over ``n_runs`` runs of the tilt NEES
-        (:func:`shipekf.study.realmotion.tilt_nees`), of one filter (labelled "MEKF") or of each.
+        (:func:`shipekf.study.realmotion.tilt_nees`), shape (N,): of one filter (labelled
+        "MEKF"), or a dict from each filter's label to its average.
     lo, hi : float
         Bounds of the average (:func:`shipekf.study.consistency.chi2_bounds`).
     dof, n_runs : int
@@ -811,13 +812,13 @@ def tilt_nees_figure(t, nees_avg, lo: float, hi: float, dof: int, n_runs: int, l
     """
     t = np.asarray(t, dtype=float)
     curves = nees_avg if isinstance(nees_avg, dict) else {"MEKF": nees_avg}
-    fig, ax = _subplots(1, 1, height=3.4)
+    fig, ax = _subplots(1, 1, height=3.4 + 0.25 * len(curves))
     ax.fill_between(t[[0, -1]], lo / dof, hi / dof, color="0.5", alpha=0.15, lw=0,
                     label=f"{100 * level:.0f} % band of the {n_runs}-run average")
     for k, (label, avg) in enumerate(curves.items()):
         v = np.asarray(avg, dtype=float) / dof
         inside = float(np.mean((v >= lo / dof) & (v <= hi / dof)))
-        c = ESTIMATOR_COLORS["MEKF"] if k == 0 else _EXTRA_COLORS[(k - 1) % len(_EXTRA_COLORS)]
+        c = ESTIMATOR_COLORS["MEKF"] if k == 0 else _EXTRA_COLORS[k % len(_EXTRA_COLORS)]
         ax.plot(t, v, color=c, lw=0.8, label=f"{label}: {100 * inside:.0f} % of samples inside")
     ax.axhline(1.0, color="0.4", lw=0.8, ls=":")
     ax.set_yscale("log")
@@ -825,6 +826,6 @@ def tilt_nees_figure(t, nees_avg, lo: float, hi: float, dof: int, n_runs: int, l
     ax.set_xlabel("time (s)")
     ax.set_ylabel("average NEES / dof")
     ax.set_xlim(t[0], t[-1])
-    ax.legend(loc="upper right", fontsize=7.5)
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.2), ncol=1, fontsize=7.5, frameon=False)
     fig.tight_layout()
     return fig

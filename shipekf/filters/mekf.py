@@ -114,7 +114,7 @@ shows as :math:`g\,\delta\theta\,t^2/2`, and the error :math:`\mathbf e`, the pl
 displacement, has the level :math:`L = c\,\overline{x_h^2}\,T_p` (m^2 s, ``displacement_gain``
 c) from the same running averages, now of the displacement.  The rate-proportional gyro error
 is then needed only above a knee (``gyro_scale_knee``, 0.2 rad/s in
-:meth:`MekfConfig.displacement_model`): at a hull's rates its extra process noise buys a
+:meth:`shipekf.MekfConfig.displacement_model`): at a hull's rates its extra process noise buys a
 little accuracy at the price of a covariance several times the error, and this variant gives
 that up.
 
