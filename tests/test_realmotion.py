@@ -68,3 +68,14 @@ def test_tilt_nees_runs_runs_each_config_on_each_run():
     assert nees.shape == (2, runs[0].imu.t.size)
     np.testing.assert_array_equal(nees[1], rm.tilt_nees(run_mekf(runs[1].imu, cfg(runs[1])), runs[1].euler))
     assert not np.array_equal(nees[0], nees[1])
+
+
+def test_every_case_and_seed_draws_its_own_simulation_seed():
+    seeds = [rm.case_seed(c, s) for c in rm.HULL_CASES for s in rm.TRAIN_SEEDS + rm.TEST_SEEDS]
+    assert len(set(seeds)) == len(seeds)
+    assert rm.case_seed(rm.HULL_CASES[0], 201) == rm.case_seed(rm.HULL_CASES[0], 201)
+    a, b = rm.hull_runs(rm.HULL_CASES[:2], (5,), duration=20.0, after=5.0)
+    assert a.seed == b.seed == 5
+    # same study seed, different cases: independent sensor noise (not the same draw rescaled)
+    na, nb = np.diff(a.imu.gyro[:, 2], 2), np.diff(b.imu.gyro[:, 2], 2)
+    assert abs(np.corrcoef(na, nb)[0, 1]) < 0.1

@@ -222,9 +222,18 @@ class MekfConfig:
         Initial bias standard deviation (rad/s), in (0, 0.2]; default 0.2 deg/s.
     tilt_std, yaw_std : float
         Initial attitude standard deviations (rad): roll/pitch about the first accelerometer
-        tilt, in (0, pi]; yaw, in (0, pi] (without a magnetometer yaw starts at 0).
+        tilt, in (0, pi], default 20 deg; yaw, in (0, pi] (without a magnetometer yaw starts
+        at 0).  The first sample's tilt is off by the platform's acceleration: on a hull at
+        Beaufort 8 with the sensor 30 m from the centre of rotation it was off by 17-20 deg,
+        and a start at 5 deg left the filter over-confident and 0.5 deg off after 200 s.
     velocity_std : float
-        sigma_v, the RMS velocity of the centre of rotation about its mean (m/s), in (0, 100].
+        sigma_v, the RMS velocity of the centre of rotation about its mean (m/s), in (0, 100]:
+        the fixed level (``velocity_adapt=False``) and the start value of the adapted one.
+    initial_velocity_std : float
+        Initial standard deviation of the velocity (m/s), in (0, 100].  Default 3 m/s, a hull
+        in a rough sea: the integrated velocity starts at 0 while the hull's is not, and with
+        1 m/s the filter blamed the difference on the tilt (a Beaufort 8 run was still 1 deg
+        off after 100 s).
     velocity_time : float
         T_v, its correlation time (s), in (0, 1e4].
     velocity_leak : float
@@ -279,7 +288,7 @@ class MekfConfig:
     displacement_leak : float
         Time constant (s) of the leak on the integrated displacement, in (0, 1e6].
     displacement_std : float
-        Initial RMS displacement of the centre of rotation (m), in (0, 1e3].
+        Initial RMS displacement of the centre of rotation (m), in (0, 1e3]; default 3 m.
     gyro_scale_knee : float
         Rate (rad/s), in [0, 10], below which the rate-proportional gyro error is zero; above
         it the density is s_g times the excess.
@@ -290,9 +299,10 @@ class MekfConfig:
     gyro_bias_walk: float = si("gyro_bias_stability") / math.sqrt(3600.0)
     accel_noise_density: float = si("accel_noise_density")
     gyro_bias_std: float = 0.2 * DEG
-    tilt_std: float = 5.0 * DEG
+    tilt_std: float = 20.0 * DEG
     yaw_std: float = math.pi
     velocity_std: float = 1.0
+    initial_velocity_std: float = 3.0
     velocity_time: float = 2.0
     velocity_leak: float = 60.0
     mag_std: float = 2.0 * DEG
@@ -314,7 +324,7 @@ class MekfConfig:
     zero_mean: str = "velocity"
     displacement_gain: float = 3.0
     displacement_leak: float = 20.0
-    displacement_std: float = 1.0
+    displacement_std: float = 3.0
     gyro_scale_knee: float = 0.0
 
     def __post_init__(self):
@@ -322,7 +332,7 @@ class MekfConfig:
         ranges = {"gyro_noise_density": (0.0, 0.1, False), "gyro_bias_walk": (0.0, 0.1, False),
                   "accel_noise_density": (0.0, 1.0, False), "gyro_bias_std": (0.0, 0.2, True),
                   "tilt_std": (0.0, math.pi, True), "yaw_std": (0.0, math.pi, True),
-                  "velocity_std": (0.0, 100.0, True), "velocity_time": (0.0, 1e4, True),
+                  "velocity_std": (0.0, 100.0, True), "initial_velocity_std": (0.0, 100.0, True), "velocity_time": (0.0, 1e4, True),
                   "velocity_leak": (0.0, 1e6, True), "mag_std": (0.0, math.pi, True),
                   "mag_declination": (-math.pi, math.pi, False), "mag_norm_tol": (0.0, 10.0, True),
                   "mag_reference_s": (0.0, 1e4, True), "velocity_rate": (0.0, 1e4, True),
@@ -1098,7 +1108,7 @@ def run_mekf(imu: ImuData, config: MekfConfig | None = None, name: str = "mekf")
     disp = cfg.zero_mean == "displacement"
     extra_p0 = np.full(3, cfg.displacement_std**2) if disp else np.zeros(0)
     P0 = np.diag(np.r_[cfg.tilt_std**2, cfg.tilt_std**2, yaw_std**2,
-                       np.full(3, cfg.gyro_bias_std**2), np.full(3, cfg.velocity_std**2), extra_p0])
+                       np.full(3, cfg.gyro_bias_std**2), np.full(3, cfg.initial_velocity_std**2), extra_p0])
     q_white = np.r_[np.full(3, cfg.gyro_noise_density**2), np.full(3, cfg.gyro_bias_walk**2),
                     np.full(3, cfg.accel_noise_density**2), np.zeros(extra_p0.size)]
     rate = min(cfg.velocity_rate, imu.fs)

@@ -13,7 +13,8 @@ Fair comparison
 Every filter has one free parameter (:data:`FILTERS`: its name, its default and a log-spaced
 grid around it).  :func:`tune` runs the grid on the *training* runs and keeps the value with
 the lowest mean score; that value is then scored on the *test* runs, whose seeds
-(:data:`TEST_SEEDS`) no tuning sees.  On BROAD's four shipped trials the same rule is applied
+(:data:`TEST_SEEDS`) no tuning sees.  Each case draws its runs with its own seeds
+(:func:`case_seed`), so the runs are independent.  On BROAD's four shipped trials the same rule is applied
 leave-one-trial-out (:func:`broad_loo`): each trial is scored with the value the other three
 chose.  Only what a filter on a ship has goes in: the IMU samples, the datasheet (each
 filter's defaults) and, for the lever-arm variant of the MEKF, the mounting.
@@ -40,17 +41,23 @@ from shipekf.study.scenario import Scenario
 from shipekf.study.scores import broad_scores
 from shipekf.study.simulation import simulate
 
-__all__ = ["HullCase", "HullRun", "FilterSpec", "HULL_CASES", "TRAIN_SEEDS", "TEST_SEEDS", "SCORE_AFTER", "FILTERS",
-           "hull_scenario", "hull_runs", "training_runs", "test_runs", "evaluate", "pick", "worst_axis_rmse",
+__all__ = ["HullCase", "HullRun", "FilterSpec", "HULL_CASES", "TRAIN_SEEDS", "TEST_SEEDS", "PAPER_SEEDS", "SCORE_AFTER", "FILTERS",
+           "hull_scenario", "case_seed", "hull_runs", "training_runs", "test_runs", "evaluate", "pick", "worst_axis_rmse",
            "run_filter", "tune", "score", "summary", "broad_loo", "tilt_nees", "tilt_nees_runs", "ablation",
            "ABLATION", "deg"]
 
+PAPER_SEEDS = tuple(range(601, 621))
+"""Seeds of the comparison on the paper's own scenario (90 s each): twenty, because one 90 s
+record says little (the two test seeds alone put the MEKF ahead on one set of seeds and behind
+on another)."""
 SCORE_AFTER = 200.0
 """Seconds at the start of each hull run left out of its score (the filters' start-up)."""
 TRAIN_SEEDS = (11,)
 """Seeds of the training runs (one per case, 600 s each, like the test runs)."""
-TEST_SEEDS = (201, 202)
-"""Seeds of the test runs (600 s each); no tuning sees them."""
+TEST_SEEDS = (501, 502)
+"""Seeds of the test runs (600 s each); no tuning sees them.  Seeds 201-204 and 401-402 were
+looked at while the MEKF's start values (``tilt_std``, ``initial_velocity_std``) were chosen,
+so they are not used again."""
 
 
 @dataclass(frozen=True)
@@ -89,9 +96,20 @@ def hull_scenario(case: HullCase, duration: float = 600.0, fs: float = 100.0) ->
                                      "sensor.lever_arm": case.lever_arm})
 
 
+def case_seed(case: HullCase, seed: int) -> int:
+    """The simulation seed of ``case``'s run ``seed``: a different one for every case, so that
+    no two runs of the study share their wave phases or sensor noise (the runs of one seed
+    would otherwise be correlated across the cases, which intervals over runs do not allow for)."""
+    x, y, z = case.lever_arm
+    key = [int(seed), int(case.beaufort)] + [int(round(100 * v)) + 2**20 for v in
+                                             (case.heading_deg, case.speed, x, y, z)]
+    return int(np.random.SeedSequence(key).generate_state(1)[0])
+
+
 @dataclass(frozen=True, eq=False)
 class HullRun:
-    """What the filters and the scores need of one simulated run."""
+    """What the filters and the scores need of one simulated run: ``seed`` is the study's
+    seed, drawn as :func:`case_seed` of the case."""
 
     case: HullCase
     seed: int
@@ -107,7 +125,7 @@ def hull_runs(cases: Sequence[HullCase], seeds: Sequence[int], duration: float =
     for case in cases:
         sc = hull_scenario(case, duration, fs)
         for seed in seeds:
-            sim = simulate(sc, seed)
+            sim = simulate(sc, case_seed(case, seed))
             out.append(HullRun(case=case, seed=int(seed), imu=sim.imu, euler=sim.euler, after=after))
     return out
 
