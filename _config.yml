@@ -60,6 +60,7 @@ sphinx:
   local_extensions:
     dedupe_scripts: book/_ext   # Sphinx 7.4 repeats inline scripts: a console error per page
     paper_equations: book/_ext  # labels paper-eq-N show the paper's equation numbers
+    plain_marks: book/_ext      # the execution table says ok/failed, not emoji an old font shows as boxes
   config:
     nb_execution_raise_on_error: true   # a failing cell fails the build
     nb_execution_show_tb: true          # put the traceback in the build log

@@ -174,3 +174,15 @@ def test_the_introduction_names_every_chapter_and_beyond_the_paper_is_its_own_pa
     parts = {p["caption"]: [c["file"] for c in p["chapters"]] for p in toc["parts"]}
     assert parts["Beyond the paper"] == ["notebooks/07-sea-states", "notebooks/08-real-data",
                                          "notebooks/09-real-motion"]
+
+
+def test_the_status_page_lists_every_asked_for_package_and_no_emoji(book_html: Path):
+    page = (book_html / "book" / "status.html").read_text(encoding="utf-8")
+    assert "\u2705" not in page and "\u274c" not in page
+    rows = re.findall(r"<tr>\s*<td>([^<]+)</td>\s*<td>([^<]+)</td>\s*<td>([^<]*)</td>\s*<td>([^<]*)</td>", page)
+    table = {name: (have, want, same) for name, have, want, same in rows}
+    first = (Path(__file__).resolve().parents[1] / "environment.txt").read_text().splitlines()[0]
+    for name in ("numpy", "filterpy", "sympy", "vqf", "ahrs", "numba", "import-linter"):
+        assert name in first and table[name][2] == "yes", (name, table.get(name))
+    exec_table = page[page.index("Run Time (s)"):]
+    assert exec_table.count("<p>ok</p>") >= len(NOTEBOOKS)

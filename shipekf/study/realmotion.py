@@ -47,9 +47,8 @@ __all__ = ["HullCase", "HullRun", "FilterSpec", "HULL_CASES", "TRAIN_SEEDS", "TE
            "ABLATION", "deg"]
 
 PAPER_SEEDS = tuple(range(601, 621))
-"""Seeds of the comparison on the paper's own scenario (90 s each): twenty, because one 90 s
-record says little (the two test seeds alone put the MEKF ahead on one set of seeds and behind
-on another)."""
+"""Twenty seeds for the comparison on the paper's own scenario, 90 s each.  One 90 s record
+says little; two test seeds put the MEKF ahead on one set of seeds and behind on another."""
 SCORE_AFTER = 200.0
 """Seconds at the start of each hull run left out of its score (the filters' start-up)."""
 TRAIN_SEEDS = (11,)
