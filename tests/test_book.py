@@ -176,13 +176,18 @@ def test_the_introduction_names_every_chapter_and_beyond_the_paper_is_its_own_pa
                                          "notebooks/09-real-motion"]
 
 
-def test_the_status_page_lists_every_asked_for_package_and_no_emoji(book_html: Path):
-    page = (book_html / "book" / "status.html").read_text(encoding="utf-8")
-    assert "\u2705" not in page and "\u274c" not in page
-    rows = re.findall(r"<tr>\s*<td>([^<]+)</td>\s*<td>([^<]+)</td>\s*<td>([^<]*)</td>\s*<td>([^<]*)</td>", page)
-    table = {name: (have, want, same) for name, have, want, same in rows}
-    first = (Path(__file__).resolve().parents[1] / "environment.txt").read_text().splitlines()[0]
-    for name in ("numpy", "filterpy", "sympy", "vqf", "ahrs", "numba", "import-linter"):
-        assert name in first and table[name][2] == "yes", (name, table.get(name))
-    exec_table = page[page.index("Run Time (s)"):]
-    assert exec_table.count("<p>ok</p>") >= len(NOTEBOOKS)
+def test_figures_have_twice_the_pixels_they_are_shown_at(book_html: Path):
+    from PIL import Image
+
+    seen = 0
+    for name in NOTEBOOKS:
+        page = (book_html / "notebooks" / f"{name}.html").read_text(encoding="utf-8")
+        for tag in re.findall(r'<img [^>]*src="\.\./_images/[^"]+\.png"[^>]*>', page):
+            src = re.search(r'src="\.\./(_images/[^"]+)"', tag).group(1)
+            width = re.search(r'width:\s*(\d+)px', tag)
+            assert width, f"{name}: {src} has no display width"
+            assert "height" not in tag, f"{name}: {src} has a fixed height (squashed when the page is narrow)"
+            pixels = Image.open(book_html / src).size[0]
+            assert pixels >= 1.9 * int(width.group(1)), (name, src, pixels, width.group(1))
+            seen += 1
+    assert seen >= 20

@@ -103,11 +103,15 @@ def test_status_page_lists_every_notebook_and_the_versions(book_build):
     rows = cells(tables[0])
     for docname in executed:
         assert docname in rows, f"{docname} missing from the execution table"
-    assert rows.count("\u2705") == len(executed), "not every notebook is marked as a success"
-    versions = dict(zip(*[iter(cells(tables[1]))] * 2))
+    assert rows.count("ok") == len(executed), "not every notebook is marked as a success"
+    assert "\u2705" not in text and "\u274c" not in text, "emoji marks (empty boxes without an emoji font)"
+    versions = {r[0]: r[1:] for r in zip(*[iter(cells(tables[1]))] * 4)}   # installed, pinned, as pinned
     for name in ("python", "numpy", "scipy", "matplotlib", "pandas", "filterpy", "jupyter-book",
                  "myst-nb", "sphinx", "shipekf"):
-        assert re.fullmatch(r"\d+(\.\w+)+", versions.get(name, "")), f"{name}: {versions.get(name)!r}"
+        assert re.fullmatch(r"\d+(\.\w+)+", versions.get(name, ("",))[0]), f"{name}: {versions.get(name)!r}"
+    asked = (Path(__file__).resolve().parents[1] / "environment.txt").read_text().splitlines()[0]
+    for name in ("numpy", "filterpy", "sympy", "vqf", "ahrs", "numba", "import-linter"):
+        assert name in asked and versions[name][2] == "yes", (name, versions.get(name))
 
 
 # --------------------------------------------------------------------------- the browser

@@ -30,7 +30,9 @@ def _seed(value) -> int:
 
 
 def _inline_figures() -> None:
-    """In IPython, show figures inline whatever MPLBACKEND says (``make book`` sets Agg)."""
+    """In IPython, show figures inline whatever MPLBACKEND says (``make book`` sets Agg), as
+    "retina" PNGs: twice the pixels, displayed at the same size, so that they are sharp on a
+    high-density screen."""
     try:
         from IPython import get_ipython
     except ImportError:
@@ -38,6 +40,24 @@ def _inline_figures() -> None:
     ip = get_ipython()
     if ip is not None:
         ip.run_line_magic("matplotlib", "inline")
+        from matplotlib.figure import Figure
+        from matplotlib_inline.backend_inline import set_matplotlib_formats
+
+        set_matplotlib_formats("retina")
+        png = ip.display_formatter.formatters["image/png"]
+        png.for_type(Figure, _width_only(png.lookup_by_type(Figure)))
+
+
+def _width_only(retina):
+    """IPython's "retina" PNG formatter (twice the dpi, shown at half the pixel size) without
+    the display height it also fixes, which squashes a figure when the page is narrower."""
+    def formatter(fig):
+        out = retina(fig)
+        if out is None:                           # an empty figure
+            return None
+        data, meta = out
+        return data, {"width": meta["width"]}
+    return formatter
 
 
 def setup(scenario_file=None, beaufort=None, seed=None) -> tuple[Scenario, int]:
