@@ -191,3 +191,11 @@ def test_figures_have_twice_the_pixels_they_are_shown_at(book_html: Path):
             assert pixels >= 1.9 * int(width.group(1)), (name, src, pixels, width.group(1))
             seen += 1
     assert seen >= 20
+
+
+def test_no_page_says_between_a_number_and_itself_or_counts_zero_as_only(book_html: Path):
+    for page in sorted(book_html.rglob("*.html")):
+        text = " ".join(re.sub(r"<[^>]+>", " ", page.read_text(encoding="utf-8")).split())
+        same = re.search(r"between (-?\d[\d.]*) and \1(?![\d.])", text)
+        assert not same, f"{page.name}: {same.group(0)!r}"
+        assert not re.search(r"\bonly 0 \w", text), f"{page.name}: 'only 0 ...'"

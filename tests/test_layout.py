@@ -92,3 +92,13 @@ def test_book_variant_cli_and_api_give_the_same_sea(tmp_path, repo_root):
     cli_hs = _hs("".join("".join(o.get("text", "")) for c in nb["cells"] for o in c.get("outputs", [])))
 
     assert book_hs == cli_hs == api
+
+
+def test_prose_helpers_say_what_the_numbers_say():
+    from shipekf.book.notebook import count_text, range_text
+
+    assert range_text(1.00242, 1.002421, ".4f") == "1.0024"
+    assert range_text(1.0, 2.0, ".1f") == "between 1.0 and 2.0"
+    assert count_text(0, "seed has", "seeds have", only=True) == "no seed has"
+    assert count_text(1, "seed has", "seeds have", only=True) == "only 1 seed has"
+    assert count_text(3, "seed has", "seeds have") == "3 seeds have"

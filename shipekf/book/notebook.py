@@ -105,3 +105,20 @@ def glue(name: str, value, fmt: str | None = None):
     if fmt is not None:
         value = format(value, fmt)
     _glue(name, value, display=False)
+
+
+def range_text(lo: float, hi: float, fmt: str) -> str:
+    """"between 1.0 and 2.0" for prose, or just "1.0" when the two bounds print the same
+    (``format(value, fmt)``), so that a page never says "between 1.0024 and 1.0024"."""
+    a, b = format(float(lo), fmt), format(float(hi), fmt)
+    return a if a == b else f"between {a} and {b}"
+
+
+def count_text(n: int, one: str, many: str, only: bool = False) -> str:
+    """A count with its noun and verb for prose: "no seed has", "1 seed has", "3 seeds have"
+    (``one`` = "seed has", ``many`` = "seeds have"); ``only`` puts "only" before a count
+    above zero."""
+    n = int(n)
+    if n == 0:
+        return f"no {one}"
+    return ("only " if only else "") + f"{n} {one if n == 1 else many}"
