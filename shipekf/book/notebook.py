@@ -109,7 +109,7 @@ def glue(name: str, value, fmt: str | None = None):
 
 def range_text(lo: float, hi: float, fmt: str) -> str:
     """"between 1.0 and 2.0" for prose, or just "1.0" when the two bounds print the same
-    (``format(value, fmt)``), so that a page never says "between 1.0024 and 1.0024"."""
+    (``format(value, fmt)``), so that a page never puts "between" two equal numbers."""
     a, b = format(float(lo), fmt), format(float(hi), fmt)
     return a if a == b else f"between {a} and {b}"
 
