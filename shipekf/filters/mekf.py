@@ -488,6 +488,17 @@ def _euler(q):
     return roll, pitch, yaw
 
 
+@njit(cache=True)
+def _euler_rows(qs):
+    """:func:`_euler` of every row of ``qs`` (N, 4) into (N, 3): the same formulas as
+    :func:`shipekf.core.conventions.euler_from_quat`, without its temporary arrays (the rows
+    are unit quaternions already)."""
+    out = np.empty((qs.shape[0], 3))
+    for k in range(qs.shape[0]):
+        out[k, 0], out[k, 1], out[k, 2] = _euler(qs[k])
+    return out
+
+
 # ------------------------------------------------------------------------------ the model
 @njit(cache=True)
 def _jac_F(R, force, leak, F):
@@ -1133,7 +1144,7 @@ def run_mekf(imu: ImuData, config: MekfConfig | None = None, name: str = "mekf")
     if not (np.isfinite(qs[-1]).all() and np.isfinite(Ps[-1]).all()):
         bad = ~(np.isfinite(qs).all(axis=1) & np.isfinite(Ps).all(axis=(1, 2)))
         raise ValueError(f"run_mekf: the filter state became non-finite at sample {int(np.flatnonzero(bad)[0])}")
-    return MekfEstimate(t=imu.t, euler=euler_from_quat(qs), gyro_bias=bs, P=Ps, innovation=ys,
+    return MekfEstimate(t=imu.t, euler=_euler_rows(qs), gyro_bias=bs, P=Ps, innovation=ys,
                         innovation_cov=Ss, name=name, quat=qs, velocity=vs,
                         displacement=ps if disp else None,
                         mag_used=used if use_mag else None, rest=rests)
