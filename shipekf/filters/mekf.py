@@ -361,7 +361,7 @@ class MekfConfig:
 
     @classmethod
     def displacement_model(cls, **changes) -> "MekfConfig":
-        """The variant whose covariance matches its error on a hull (the chapter *A filter for
+        """The variant whose covariance is close to its error on a hull (the chapter *A filter for
         real motion*, *Consistency*): a zero-mean displacement, a 30 s velocity leak and no
         rate-proportional gyro error below 0.2 rad/s, plus ``changes``."""
         return cls(**{"zero_mean": "displacement", "velocity_leak": 30.0, "gyro_scale_knee": 0.2, **changes})
