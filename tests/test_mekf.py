@@ -338,3 +338,15 @@ def test_the_displacement_variant_reports_the_covariance_of_its_error_on_a_hull(
 def test_zero_mean_must_be_one_of_the_two_models():
     with pytest.raises(ValueError, match="zero_mean = 'position' must be one of velocity, displacement"):
         MekfConfig(zero_mean="position")
+
+
+def test_a_knee_alone_runs_the_general_kernel_with_nine_states_and_the_same_result():
+    """gyro_scale_knee > 0 without the displacement states takes the general kernel with a
+    9 x 9 covariance; a knee of ~0 must give the default's estimate (to rounding)."""
+    sim = _hull(6, (5.0, 2.0, -10.0), seed=9107, duration=120.0)
+    cfg = MekfConfig(lever_arm=(5.0, 2.0, -10.0))
+    a = run_mekf(sim.imu, cfg)
+    b = run_mekf(sim.imu, cfg.replace(gyro_scale_knee=1e-300))
+    assert b.displacement is None
+    np.testing.assert_allclose(b.quat, a.quat, atol=1e-12)
+    np.testing.assert_allclose(b.P, a.P, rtol=1e-9, atol=1e-18)

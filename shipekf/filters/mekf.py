@@ -915,7 +915,10 @@ def _kernel_general(t, gyro, accel, mag, use_mag, r, q0, P0, q_white, leak, rv, 
             f = accel[k - 1]
             for i in range(3):
                 wk[i] = gyro[k, i] - b[i]
-            _jac_F_displacement(R, f, leak, F, wk, r, leak_p)
+            if disp:
+                _jac_F_displacement(R, f, leak, F, wk, r, leak_p)
+            else:
+                _jac_F(R, f, leak, F)
             _propagate_general(P, F, h, q_white, A)
             if scale_q > 0.0:                     # rate-proportional gyro error ("Gyro errors")
                 w2 = 0.0
