@@ -121,7 +121,8 @@ def _cmd_sweep(args) -> int:
     beauforts = args.beaufort if args.beaufort is not None else [6]
     base = _with_overrides(_file_scenario(args), args)
     table = run_sweep(base, beauforts, n_seeds=args.seeds, first_seed=args.first_seed,
-                      workers=args.workers, dask_address=args.dask, progress=not args.quiet)
+                      workers=args.workers, dask_address=args.dask, progress=not args.quiet,
+                      per_sea_r=args.per_sea_r)
     from shipekf.core.files import atomic_path
     with atomic_path(args.output) as tmp:
         table.to_csv(tmp, index=False, float_format="%.8g")
@@ -276,6 +277,9 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument("--workers", type=_positive(int), default=None, metavar="K",
                    help="local worker processes (default: the number of cores)")
     w.add_argument("--dask", metavar="ADDRESS", help="send the chunks to this Dask scheduler instead")
+    w.add_argument("--per-sea-r", action="store_true",
+                   help="derive the EKF's R again for each sea (the filter is told the sea: an oracle); "
+                        "default: every sea keeps the scenario's R")
     w.add_argument("--quiet", action="store_true", help="no progress bar")
     w.add_argument("-o", "--output", default="results.csv", metavar="OUT.csv", help="default results.csv")
     w.set_defaults(func=_cmd_sweep)

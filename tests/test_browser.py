@@ -5,7 +5,9 @@ other tests open every page of ``_build/html`` from ``file://`` in Debian's Chro
 (``/usr/bin/chromium``, or ``$SHIPEKF_CHROMIUM``) driven by Playwright, with every request
 that is not ``file:``/``data:``/``blob:`` aborted and recorded, and check that the
 equations are typeset, every image loaded, nothing was logged as an error and every
-internal link and anchor resolves.  Screenshots go to ``_build/screenshots/``.
+internal link and anchor resolves, and that at the 1280 x 900 viewport no displayed
+equation or table is wider than its text column.  Screenshots go to
+``_build/screenshots/``.
 
 Without Chromium or the ``playwright`` package these tests are skipped, unless
 ``SHIPEKF_REQUIRE_BROWSER=1`` (set by ``.ci/run``): then they fail.
@@ -151,6 +153,8 @@ class PageReport:
     broken_images: list[str] = field(default_factory=list)
     links: list[str] = field(default_factory=list)
     ids: set[str] = field(default_factory=set)
+    measured: dict[str, int] = field(default_factory=dict)   # {"equations": n, "tables": n}
+    too_wide: list[str] = field(default_factory=list)
     load_error: str | None = None
 
 
@@ -199,6 +203,57 @@ async () => {
       .map(a => a.href);
   out.ids = [...document.querySelectorAll('[id]')].map(e => e.id)
       .concat([...document.querySelectorAll('a[name]')].map(e => e.getAttribute('name')));
+
+  // Widths in the text column.  The column is the content box of the article; an element
+  // fits when its own box (not that of the theme's scrolling wrapper, div.math or the cell
+  // output, which would hide the overflow) lies inside it.  A displayed equation must fit
+  // beside its number: in its mjx-container, which the floated (N) narrows.  Collapsed
+  // cells (<details>) are opened for the measure and closed again.
+  out.measured = {equations: 0, tables: 0};
+  out.tooWide = [];
+  const col = document.querySelector('main .bd-article');
+  if (col) {
+    const closed = [...col.querySelectorAll('details:not([open])')];
+    closed.forEach(d => { d.open = true; });
+    const cs = getComputedStyle(col), cr = col.getBoundingClientRect();
+    const left = cr.left + parseFloat(cs.paddingLeft), right = cr.right - parseFloat(cs.paddingRight);
+    const px = x => Math.round(x);
+    const tex = c => {
+      try {
+        const item = MathJax.startup.document.getMathItemsWithin(c)[0];
+        if (item) return item.math.trim().replace(/\s+/g, ' ');
+      } catch (e) { /* fall through */ }
+      return c.textContent.trim();
+    };
+    for (const c of col.querySelectorAll('mjx-container[display="true"]')) {
+      const m = c.querySelector('mjx-math');
+      if (!m || !c.checkVisibility()) continue;
+      out.measured.equations += 1;
+      const mr = m.getBoundingClientRect(), box = c.getBoundingClientRect();
+      const room = Math.min(c.clientWidth, right - box.left);
+      if (mr.width > room + 1 || mr.right > right + 1 || mr.left < left - 1) {
+        const holder = c.closest('[id]');
+        const eqno = c.parentElement && c.parentElement.querySelector('.eqno');
+        const label = [eqno ? eqno.textContent.replace('#', '').trim() : '',
+                       holder && holder !== col ? '#' + holder.id : ''].filter(Boolean).join(' ');
+        out.tooWide.push(`equation ${label || '(unnumbered)'} '${tex(c).slice(0, 60)}': ` +
+                         `${px(mr.width)} px wide, ${px(room)} px of room (column ${px(right - left)} px)`);
+      }
+    }
+    for (const t of col.querySelectorAll('table')) {
+      if (!t.checkVisibility()) continue;
+      out.measured.tables += 1;
+      const tr = t.getBoundingClientRect();
+      if (tr.width > right - left + 1 || tr.right > right + 1 || tr.left < left - 1) {
+        const head = [...t.querySelectorAll('tr')].slice(0, 2)
+            .map(row => [...row.children].map(x => x.textContent.trim()).filter(Boolean).join(' | '))
+            .filter(Boolean).join(' / ');
+        out.tooWide.push(`table '${head.slice(0, 80)}': ${px(tr.width)} px wide, ` +
+                         `column ${px(right - left)} px (from ${px(tr.left - left)} px)`);
+      }
+    }
+    closed.forEach(d => { d.open = false; });
+  }
   return out;
 }
 """.replace("RAW_TEX", RAW_TEX.pattern.replace("/", r"\/"))
@@ -250,6 +305,8 @@ class BookBrowser:
             report.broken_images = data["brokenImages"]
             report.links = data["links"]
             report.ids = set(data["ids"])
+            report.measured = data["measured"]
+            report.too_wide = data["tooWide"]
             if screenshot is not None:
                 screenshot.parent.mkdir(parents=True, exist_ok=True)
                 page.screenshot(path=str(screenshot))
@@ -354,6 +411,16 @@ def test_equations_are_typeset(reports):
     assert not problems, "equations not typeset:\n" + _fmt(problems)
     math_pages = [p for p, r in reports.items() if r.mjx_containers]
     assert "book/conventions.html" in math_pages and any(p.startswith("notebooks/") for p in math_pages)
+
+
+def test_equations_and_tables_fit_the_text_column(reports):
+    """At 1280 x 900 px no displayed equation is wider than the room beside its number and
+    no table is wider than the article's text column (1 px of slack): the theme puts both
+    in horizontally scrolling boxes, so a wide one is clipped, not visibly broken."""
+    wide = {p: r.too_wide for p, r in reports.items() if r.too_wide}
+    assert not wide, "equations or tables wider than the text column at 1280 px:\n" + _fmt(wide)
+    measured = {kind: sum(r.measured.get(kind, 0) for r in reports.values()) for kind in ("equations", "tables")}
+    assert measured["equations"] >= 20 and measured["tables"] >= 10, measured
 
 
 def test_every_image_loads(reports):

@@ -116,4 +116,17 @@ def test_the_compiled_madgwick_equals_the_python_transcription():
     assert np.abs(a.quat - b.quat).max() <= 1e-12
     np.testing.assert_array_equal(a.quat[50], a.quat[49])
     with pytest.raises(ValueError, match="engine"):
-        run_mahony(imu, engine="numba")
+        run_mahony(imu, engine="cuda")
+
+
+def test_the_compiled_mahony_equals_the_python_transcription():
+    sim = simulate(Scenario.paper().replace(duration=20.0), 4)
+    gyro = sim.imu.gyro.copy()
+    gyro[50] = 0.0
+    imu = ImuData(sim.imu.t, gyro, sim.imu.accel)
+    a = run_mahony(imu, kp=0.3, ki=0.01, engine="numba")
+    b = run_mahony(imu, kp=0.3, ki=0.01, engine="native")
+    assert np.abs(a.quat - b.quat).max() <= 1e-12
+    assert np.abs(a.gyro_bias - b.gyro_bias).max() <= 1e-12
+    assert np.abs(b.gyro_bias[-1]).max() > 1e-4          # the integral term did work
+    np.testing.assert_array_equal(a.quat[50], a.quat[49])

@@ -137,3 +137,13 @@ def test_one_beaufort_validator(value, message):
     assert check_beaufort(" 7 ", from_text=True) == 7
     with pytest.raises(ValueError, match="not an integer"):
         check_beaufort("7.5", from_text=True)
+
+
+def test_beaufort_of_wind_inverts_at_beaufort():
+    from shipekf.sea.beaufort import BEAUFORT_U10_LOW, beaufort_of_wind
+    for n in range(13):
+        assert beaufort_of_wind(Scenario.paper().at_beaufort(n).sea.u10) == n
+        assert beaufort_of_wind(BEAUFORT_U10_LOW[n] + 0.01) == n
+    for bad in (-0.1, float("nan")):
+        with pytest.raises(ValueError, match="u10"):
+            beaufort_of_wind(bad)

@@ -33,9 +33,24 @@ def test_table_rows_and_columns(local_table):
     assert t.loc[t["beaufort"] == 3, "u10"].iloc[0] == pytest.approx(Scenario.paper().at_beaufort(3).sea.u10)
 
 
+def test_every_sea_keeps_the_design_settings_unless_per_sea_r():
+    base = BASE.replace(**{"cf.tau": 2.5})
+    fixed = sw.make_chunks(base, [3, 7], n_seeds=2)
+    assert {c.scenario.ekf for c in fixed} == {base.ekf}
+    assert {c.scenario.cf.tau for c in fixed} == {2.5}
+    assert fixed[1].scenario.sea == base.at_beaufort(7).sea
+    oracle = sw.make_chunks(base, [3, 7], n_seeds=2, per_sea_r=True)
+    assert [c.scenario.ekf.r_std for c in oracle] == [base.at_beaufort(n).ekf.r_std for n in (3, 7)]
+    assert oracle[1].scenario.ekf.r_std != base.ekf.r_std
+    calls = []
+    sw.make_chunks(base, [3, 7], n_seeds=2, ekf_config=lambda sc: calls.append(sc.sea.u10) or sc.ekf)
+    assert calls == [base.sea.u10]                 # the design sea's config, once
+    with pytest.raises(ValueError, match="per_sea_r"):
+        sw.make_chunks(base, [3], per_sea_r="yes")
+
+
 def test_rows_equal_the_single_run_estimators(local_table):
-    sc = BASE.at_beaufort(7)
-    assert sc.ekf.r_std != BASE.ekf.r_std          # R re-derived for the new sea
+    sc = BASE.at_beaufort(7).replace(ekf=BASE.ekf)
     sim = simulate(sc, 6)
     row = local_table.set_index(["beaufort", "seed", "estimator"]).loc[(7, 6)]
     cf = np.degrees(rmse(run_complementary(sim.imu, sc.cf).euler, sim.euler))
@@ -101,6 +116,13 @@ def test_cli_sweep_writes_the_table(tmp_path, capsys):
     assert sorted(t["beaufort"].unique()) == [2, 3] and sorted(t["seed"].unique()) == [0, 1]
     assert (t["duration_s"] == 10.0).all()
     assert "wrote 12 rows" in cap.out
+    oracle = tmp_path / "oracle.csv"
+    assert main(["sweep", "--beaufort", "2-3", "--seeds", "2", "--duration", "10", "-o", str(oracle),
+                 "--quiet", "--per-sea-r"]) == 0
+    o = pd.read_csv(oracle)
+    ekf = t["estimator"] == "ekf"
+    pd.testing.assert_frame_equal(t[~ekf], o[~ekf])             # only the EKF's R changes
+    assert not np.allclose(t.loc[ekf, "rmse_roll_deg"], o.loc[ekf, "rmse_roll_deg"])
 
 
 def test_cli_unreachable_dask_exits_2_with_one_line(tmp_path, capsys, monkeypatch):

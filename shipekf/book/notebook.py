@@ -66,7 +66,9 @@ def setup(scenario_file=None, beaufort=None, seed=None) -> tuple[Scenario, int]:
     In IPython it also switches matplotlib to the inline backend, so a plotting cell shows its
     figure once.  Each argument, when ``None``, falls back to an environment variable: ``SHIPEKF_SCENARIO``
     (path of a scenario TOML file), ``SHIPEKF_BEAUFORT`` (0-12) and ``SHIPEKF_SEED``
-    (a non-negative integer); then to :meth:`shipekf.Scenario.paper` and seed 0.  A Beaufort number
+    (a non-negative integer); then to :meth:`shipekf.Scenario.paper` and the scenario's
+    :func:`shipekf.study.simulation.representative_seed` (a run with an ordinary sensor-error
+    draw, so that single-run figures show a typical run).  A Beaufort number
     is applied with :meth:`shipekf.Scenario.at_beaufort`, the rule the CLI and the sweep use too.
 
     Returns
@@ -84,7 +86,11 @@ def setup(scenario_file=None, beaufort=None, seed=None) -> tuple[Scenario, int]:
     scenario = Scenario.load(scenario_file) if scenario_file is not None else Scenario.paper()
     if beaufort is not None:
         scenario = scenario.at_beaufort(check_beaufort(beaufort, from_text=True))
-    seed = 0 if seed is None else _seed(seed)
+    if seed is None:
+        from shipekf.study.simulation import representative_seed
+        seed = representative_seed(scenario)
+    else:
+        seed = _seed(seed)
     plots.set_style()
     return scenario, seed
 

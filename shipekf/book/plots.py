@@ -57,7 +57,7 @@ ESTIMATOR_ALIASES = {"ekf": "EKF", "ekf estimate": "EKF", "cf": "CF", "complemen
 _EXTRA_COLORS = ("#8a8a8a", "#b15928", "#6a3d9a", "#1b9e77")
 
 
-__all__ = ["DPI", "WIDTH", "COLORS", "ESTIMATOR_COLORS", "ESTIMATOR_ALIASES", "EKF_COLOR", "SEA_ESTIMATORS", "estimator_color", "set_style", "wave_figure", "motion_figure", "rao_figure", "rates_figure", "tilt_figure", "bias_figure", "angle_estimate_figure", "yaw_figure", "cf_tuning_figure", "error_psd_figure", "close_all", "sea_state_rmse_figure", "consistency_figure", "recorded_estimate_figure", "peer_error_figure", "grouped_bar_figure", "inclination_figure", "tilt_nees_figure"]
+__all__ = ["DPI", "WIDTH", "COLORS", "ESTIMATOR_COLORS", "ESTIMATOR_ALIASES", "EKF_COLOR", "SEA_ESTIMATORS", "estimator_color", "set_style", "wave_figure", "motion_figure", "rao_figure", "rates_figure", "tilt_figure", "bias_figure", "angle_estimate_figure", "yaw_figure", "cf_tuning_figure", "error_psd_figure", "close_all", "sea_state_rmse_figure", "consistency_figure", "tuning_sea_figure", "recorded_estimate_figure", "peer_error_figure", "grouped_bar_figure", "inclination_figure", "tilt_nees_figure"]
 
 
 def estimator_color(label: str, k: int = 0) -> str:
@@ -638,6 +638,49 @@ def consistency_figure(t, series: dict, level: float = 0.95):
     return fig
 
 
+
+
+def tuning_sea_figure(tables: dict, level: float = 0.95):
+    """EKF tunings across sea states: NEES, full-state NEES, roll and yaw RMSE per Beaufort number.
+
+    Parameters
+    ----------
+    tables : dict of str -> pandas.DataFrame
+        Tuning label -> the EKF rows of a :func:`shipekf.study.sweep.run_sweep` table
+        (``beaufort``, ``nees``, ``nees_att``, ``rmse_roll_deg``, ``rmse_yaw_deg``; one row per run).
+    level : float
+        Confidence level of the Student-t interval of the mean drawn as error bars.
+
+    Notes
+    -----
+    Four panels: the runs' step-averaged roll/pitch NEES over its 2 degrees of freedom, the
+    full-state NEES over 6 (dotted line: 1, consistent), the roll RMSE and the yaw RMSE (deg),
+    each the mean over seeds with its interval (:func:`shipekf.study.metrics.group_mean_ci`), log
+    scales.  The tunings are drawn side by side at each Beaufort number; the legend is below
+    the panels.
+    """
+    panels = (("nees_att", 2.0, "roll/pitch NEES / 2"), ("nees", 6.0, "full-state NEES / 6"),
+              ("rmse_roll_deg", 1.0, "roll RMSE (deg)"), ("rmse_yaw_deg", 1.0, "yaw RMSE (deg)"))
+    fig, axes = _subplots(2, 2, height=6.4, sharex=True)
+    colors = [EKF_COLOR, COLORS["measured"], COLORS["alt"], COLORS["truth"]]
+    offsets = np.linspace(-0.2, 0.2, len(tables)) if len(tables) > 1 else np.zeros(1)
+    for ax, (col, dof, ylabel) in zip(axes.flat, panels):
+        for k, (off, (label, sub)) in enumerate(zip(offsets, tables.items())):
+            bft, stats = group_mean_ci(sub[col] / dof, sub["beaufort"], level)
+            ax.errorbar(bft + off, stats[:, 0], yerr=[stats[:, 0] - stats[:, 1], stats[:, 2] - stats[:, 0]],
+                        color=colors[k % len(colors)], marker="o", ms=3.5, lw=1.0, capsize=2.0,
+                        label=label if ax is axes.flat[0] else None)
+        if col.startswith("nees"):
+            ax.axhline(1.0, color="0.4", lw=0.8, ls=":")
+        ax.set_yscale("log")
+        _plain_log_ticks(ax.yaxis, minor=True)
+        ax.set_ylabel(ylabel)
+    for ax in axes[-1]:
+        ax.set_xlabel("Beaufort number")
+        ax.set_xticks(sorted(next(iter(tables.values()))["beaufort"].unique()))
+    fig.legend(loc="lower center", ncol=min(len(tables), 2), fontsize=8, frameon=False)
+    fig.tight_layout(rect=(0, 0.025 + 0.03 * ((len(tables) + 1) // 2), 1, 1))
+    return fig
 
 
 # ------------------------------------------------------------------- beyond the paper (08)

@@ -64,10 +64,31 @@ Wave heading :math:`\beta` is the direction the waves travel relative to the bow
 :math:`0^\circ` following seas, :math:`90^\circ` beam seas travelling towards port
 (coming from starboard), :math:`180^\circ` head seas; the encounter frequency is
 :math:`\omega_e = \omega - \omega^2 U\cos\beta / g` for ship speed :math:`U`.
+
+Compass heading and NED (SNAME)
+-------------------------------
+A ship's navigation reports a *compass heading* (clockwise from North) and the marine
+(SNAME) attitude: earth frame NED (North, East, Down), body x forward, y to starboard,
+z down, ZYX Euler angles with roll positive starboard down, pitch positive **bow up** and
+yaw equal to the heading.  Both frames differ from the book's by fixed axis changes,
+:data:`NED_FROM_ENU` (:math:`T_e`) and :data:`SNAME_FROM_BODY` (:math:`T_b`), so
+
+.. math::
+    R^{NED}_{SNAME} = T_e\,R^n_b\,T_b
+    = R_z(\pi/2 - \psi)\,R_y(-\theta)\,R_x(\phi),
+
+    \phi' = \phi,\quad \theta' = -\theta,\quad
+    \psi' = (\pi/2 - \psi) \bmod 2\pi,
+
+and the quaternion is :math:`q' = \tfrac{1}{\sqrt 2}[w+z,\ x+y,\ x-y,\ w-z]`:
+:func:`compass_heading`, :func:`euler_ned_from_enu`, :func:`quat_ned_from_enu` and their
+inverses.
 """
 from __future__ import annotations
 
 import numpy as np
+
+from shipekf.core.validate import real_array
 
 G = 9.80665
 """Standard gravity (m/s^2), the paper's value."""
@@ -229,3 +250,207 @@ def quat_conj(q) -> np.ndarray:
     q = np.array(q, dtype=float)
     q[..., 1:] *= -1.0
     return q
+
+
+# ------------------------------------------------------------ compass heading, NED / SNAME
+NED_FROM_ENU = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
+""":math:`T_e`: earth coordinates East-North-Up to North-East-Down, :math:`v^{NED} = T_e v^n`
+(a proper rotation, its own inverse)."""
+
+
+SNAME_FROM_BODY = np.diag([1.0, -1.0, -1.0])
+""":math:`T_b`: the book's body axes (x forward, y port, z up) to the SNAME body axes (x forward,
+y starboard, z down), :math:`v^{SNAME} = T_b v^b` (a rotation by pi about x, its own inverse)."""
+
+
+_TWO_PI = 2.0 * np.pi
+_HALF_SQRT2 = np.sqrt(0.5)
+
+
+def _finite_array(name: str, value, width: int | None = None, what: str = "") -> np.ndarray:
+    """``value`` as a float array of finite numbers (last axis ``width`` when given), or a one-line
+    ``ValueError`` naming ``name`` and the first bad element."""
+    a = real_array(name, value)
+    if width is not None and (a.ndim == 0 or a.shape[-1] != width):
+        raise ValueError(f"{name} must have shape (..., {width}){what}, got shape {a.shape}")
+    bad = np.flatnonzero(~np.isfinite(a))
+    if bad.size:
+        idx = np.unravel_index(int(bad[0]), a.shape)
+        at = f"[{', '.join(map(str, idx))}]" if idx else ""
+        raise ValueError(f"{name}{at} = {float(a[idx])!r} is not finite")
+    return a
+
+
+def _heading(yaw: np.ndarray) -> np.ndarray:
+    h = np.mod(np.pi / 2 - yaw, _TWO_PI)
+    return np.where(h >= _TWO_PI, h - _TWO_PI, h)   # a tiny negative angle rounds up to 2 pi
+
+
+def compass_heading(yaw):
+    r"""Compass heading (clockwise from North) from the book's yaw (counter-clockwise from East).
+
+    :math:`\chi = (\pi/2 - \psi) \bmod 2\pi`: yaw 0 (bow East) is heading pi/2, yaw pi/2
+    (bow North) is heading 0.  Referenced to whatever North the yaw is: a yaw from a
+    magnetometer with zero declination gives the magnetic heading.
+
+    Parameters
+    ----------
+    yaw : float or array_like, shape (...)
+        The book's yaw :math:`\psi` (rad), any finite value (not necessarily wrapped).
+
+    Returns
+    -------
+    float or ndarray, shape (...)
+        Heading :math:`\chi` (rad), in [0, 2*pi).
+
+    Raises
+    ------
+    ValueError
+        If ``yaw`` is not real or holds a non-finite value.
+    """
+    h = _heading(_finite_array("yaw", yaw))
+    return h[()] if h.ndim == 0 else h
+
+
+def yaw_from_compass_heading(heading):
+    r"""The book's yaw (counter-clockwise from East) from a compass heading (clockwise from North).
+
+    The inverse of :func:`compass_heading`: :math:`\psi = \pi/2 - \chi`, wrapped.
+
+    Parameters
+    ----------
+    heading : float or array_like, shape (...)
+        Heading :math:`\chi` (rad), any finite value.
+
+    Returns
+    -------
+    float or ndarray, shape (...)
+        Yaw :math:`\psi` (rad), in [-pi, pi).
+
+    Raises
+    ------
+    ValueError
+        If ``heading`` is not real or holds a non-finite value.
+    """
+    y = wrap_angle(np.pi / 2 - _finite_array("heading", heading))
+    return y[()] if y.ndim == 0 else y
+
+
+def euler_ned_from_enu(euler) -> np.ndarray:
+    r"""Marine (SNAME) Euler angles from the book's: NED earth frame, body x forward, y starboard,
+    z down.
+
+    :math:`T_e R^n_b T_b = R_z(\pi/2 - \psi)\,R_y(-\theta)\,R_x(\phi)` (module docstring),
+    so roll keeps its sign (positive starboard down in both), pitch changes sign (the book's
+    is positive bow down, SNAME's bow up) and yaw becomes the compass heading.
+
+    Parameters
+    ----------
+    euler : array_like, shape (..., 3)
+        The book's ``[roll, pitch, yaw]`` (rad), body to ENU, ZYX.
+
+    Returns
+    -------
+    ndarray, shape (..., 3)
+        SNAME ``[roll, pitch, yaw]`` (rad), body to NED, ZYX; yaw is the heading, in [0, 2*pi).
+
+    Raises
+    ------
+    ValueError
+        If ``euler`` does not have 3 elements on its last axis or holds a non-finite value.
+    """
+    e = _finite_array("euler", euler, 3, " ([roll, pitch, yaw] in rad)")
+    return np.stack([e[..., 0], -e[..., 1], _heading(e[..., 2])], axis=-1)
+
+
+def euler_enu_from_ned(euler_ned) -> np.ndarray:
+    """The book's Euler angles from marine (SNAME) ones, the inverse of :func:`euler_ned_from_enu`.
+
+    Parameters
+    ----------
+    euler_ned : array_like, shape (..., 3)
+        SNAME ``[roll, pitch, yaw]`` (rad): body (x forward, y starboard, z down) to NED, ZYX,
+        roll positive starboard down, pitch positive bow up, yaw the heading.
+
+    Returns
+    -------
+    ndarray, shape (..., 3)
+        The book's ``[roll, pitch, yaw]`` (rad), body to ENU; yaw in [-pi, pi).
+
+    Raises
+    ------
+    ValueError
+        If ``euler_ned`` does not have 3 elements on its last axis or holds a non-finite value.
+    """
+    e = _finite_array("euler_ned", euler_ned, 3, " ([roll, pitch, yaw] in rad)")
+    return np.stack([e[..., 0], -e[..., 1], wrap_angle(np.pi / 2 - e[..., 2])], axis=-1)
+
+
+def _swap_quat(name: str, q) -> np.ndarray:
+    q = _finite_array(name, q, 4, " ([w, x, y, z])")
+    norm = np.linalg.norm(q, axis=-1, keepdims=True)
+    zero = np.flatnonzero(norm.reshape(-1) == 0.0)
+    if zero.size:
+        idx = np.unravel_index(int(zero[0]), q.shape[:-1])
+        at = f"[{', '.join(map(str, idx))}]" if idx else ""
+        raise ValueError(f"{name}{at} = [0, 0, 0, 0] is not a rotation (zero norm)")
+    q = q / norm
+    w, x, y, z = (q[..., i] for i in range(4))
+    return _HALF_SQRT2 * np.stack([w + z, x + y, x - y, w - z], axis=-1)
+
+
+def quat_ned_from_enu(quat) -> np.ndarray:
+    r"""Marine (SNAME) attitude quaternion from the book's: body (x forward, y starboard, z down)
+    to NED.
+
+    :math:`q' = q_e \otimes q \otimes q_b` with :math:`q_b = [0, 1, 0, 0]` (:data:`SNAME_FROM_BODY`)
+    and :math:`q_e = -[0, 1, 1, 0]/\sqrt 2` (:data:`NED_FROM_ENU`), which is
+
+    .. math:: q' = \tfrac{1}{\sqrt 2}\,[w + z,\ x + y,\ x - y,\ w - z] .
+
+    The map is linear, so a continuous series stays continuous (no sign flips are added), and it
+    is its own inverse.  It is the rotation of :func:`euler_ned_from_enu`:
+    ``quat_from_euler(euler_ned_from_enu(e))`` equals it up to the sign of the quaternion.
+
+    Parameters
+    ----------
+    quat : array_like, shape (..., 4)
+        The book's ``[w, x, y, z]`` (Hamilton, body to ENU, e.g. the ``q_w``..``q_z`` columns of
+        ``shipekf filter`` or BROAD's ``opt_quat`` without its missing rows); normalised first.
+
+    Returns
+    -------
+    ndarray, shape (..., 4)
+        Unit ``[w, x, y, z]``, Hamilton, SNAME body to NED.
+
+    Raises
+    ------
+    ValueError
+        If ``quat`` does not have 4 elements on its last axis, holds a non-finite value or a
+        zero quaternion.
+    """
+    return _swap_quat("quat", quat)
+
+
+def quat_enu_from_ned(quat_ned) -> np.ndarray:
+    """The book's attitude quaternion (body to ENU) from a marine (SNAME, body to NED) one.
+
+    The inverse of :func:`quat_ned_from_enu`, which is the same formula (the map is its own
+    inverse).
+
+    Parameters
+    ----------
+    quat_ned : array_like, shape (..., 4)
+        ``[w, x, y, z]``, Hamilton, body (x forward, y starboard, z down) to NED; normalised first.
+
+    Returns
+    -------
+    ndarray, shape (..., 4)
+        Unit ``[w, x, y, z]``, body (x forward, y port, z up) to ENU.
+
+    Raises
+    ------
+    ValueError
+        As :func:`quat_ned_from_enu`.
+    """
+    return _swap_quat("quat_ned", quat_ned)

@@ -2,8 +2,8 @@ r"""Filter settings: `EkfConfig`, `CfConfig`, and the paper's P0 and Q converted
 
 The paper states P0 and Q in degrees (Section 3):
 
-.. math:: P_0 = \operatorname{diag}(5^2, 5^2, 10^2, 1^2, 1^2, 1^2)\ \mathrm{deg^2,\ (deg/s)^2},\qquad
-          Q = T_s \operatorname{diag}(0.05^2, 0.05^2, 0.5^2, \sigma_b^2, \sigma_b^2, \sigma_b^2).
+.. math:: P_0 &= \operatorname{diag}(5^2, 5^2, 10^2, 1^2, 1^2, 1^2)\ \mathrm{deg^2,\ (deg/s)^2},\\
+          Q &= T_s \operatorname{diag}(0.05^2, 0.05^2, 0.5^2, \sigma_b^2, \sigma_b^2, \sigma_b^2).
 
 We read Q as ``T_s`` times a continuous-time intensity ``q`` (deg^2/s for the angles,
 (deg/s)^2/s for the biases), so each step uses ``Q_k = q * dt_k`` with its own ``dt_k``, and

@@ -25,8 +25,8 @@ sample that is exactly zero (no accelerometer correction either).  Mahony estima
 bias (``b``, rad/s); the adapter records it at every step.  Madgwick's IMU form has none
 (zeros).
 
-``engine="numba"`` (Madgwick only) runs that transcription compiled, the whole loop in one
-call; the tests check it against ``engine="native"`` to 1e-12.
+``engine="numba"`` runs that transcription compiled, the whole loop in one call; the tests
+check it against ``engine="native"`` to 1e-12.
 
 ``engine="native"`` runs a plain-Python transcription of the same ``ahrs`` 0.4.0
 ``updateIMU`` arithmetic, without ``ahrs``' per-call overhead (the book's chapters use it
@@ -56,8 +56,8 @@ BROAD_MADGWICK_BETA = 0.12
 BROAD_MAHONY_KP = 0.74
 BROAD_MAHONY_KI = 0.0012
 ENGINES = ("ahrs", "native", "numba")
-"""``run_madgwick``'s engines; ``run_mahony`` takes the first two."""
-MAHONY_ENGINES = ("ahrs", "native")
+"""The engines of ``run_madgwick`` and ``run_mahony``."""
+MAHONY_ENGINES = ENGINES
 
 
 @dataclass(frozen=True, eq=False)
@@ -202,6 +202,29 @@ def _mahony_step(q, b, g, a, kp, ki, dt):
     return (w / n, x / n, y / n, z / n), b
 
 
+_mahony_step_compiled = njit(cache=True)(_mahony_step)
+
+
+@njit(cache=True)
+def _mahony_loop(q0, gyr, acc, kp, ki, dt):
+    """Quaternions (N, 4) and biases (N, 3) of :func:`_mahony_step` over a record, compiled."""
+    n = gyr.shape[0]
+    Q = np.empty((n, 4))
+    B = np.zeros((n, 3))
+    for i in range(4):
+        Q[0, i] = q0[i]
+    q = (q0[0], q0[1], q0[2], q0[3])
+    b = (0.0, 0.0, 0.0)
+    for k in range(1, n):
+        q, b = _mahony_step_compiled(q, b, (gyr[k, 0], gyr[k, 1], gyr[k, 2]),
+                                     (acc[k, 0], acc[k, 1], acc[k, 2]), kp, ki, dt[k - 1])
+        for i in range(4):
+            Q[k, i] = q[i]
+        for i in range(3):
+            B[k, i] = b[i]
+    return Q, B
+
+
 def run_madgwick(imu: ImuData, beta: float = BROAD_MADGWICK_BETA, engine: str = "ahrs",
                  name: str = "madgwick") -> Estimate:
     """Madgwick's gradient-descent filter (IMU form, ``ahrs.filters.Madgwick``) on ``imu``.
@@ -259,7 +282,8 @@ def run_mahony(imu: ImuData, kp: float = BROAD_MAHONY_KP, ki: float = BROAD_MAHO
     kp, ki : float
         Proportional (rad/s) and integral (rad/s^2) gains, >= 0 (``kp`` > 0); default
         BROAD's 0.74 and 0.0012.
-    engine : {"ahrs", "native"}
+    engine : {"ahrs", "native", "numba"}
+        As for :func:`run_madgwick`.
     name : str
 
     Returns
@@ -285,6 +309,10 @@ def run_mahony(imu: ImuData, kp: float = BROAD_MAHONY_KP, ki: float = BROAD_MAHO
         for k in range(1, n):
             Q[k] = f.updateIMU(Q[k - 1], gyr[k], acc[k], dt=float(dt[k - 1]))
             B[k] = f.b
+    elif engine == "numba":
+        c = np.ascontiguousarray
+        Q, B = _mahony_loop(Q[0] / np.linalg.norm(Q[0]), c(gyr, dtype=float), c(acc, dtype=float),
+                            float(kp), float(ki), c(dt, dtype=float))
     else:
         q = tuple(Q[0] / np.linalg.norm(Q[0]))
         b = (0.0, 0.0, 0.0)

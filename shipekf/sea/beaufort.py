@@ -10,7 +10,8 @@ import math
 
 import numpy as np
 
-__all__ = ["BEAUFORT_U10", "BEAUFORT_U10_LOW", "BEAUFORT_PROBABLE_HEIGHT", "BEAUFORT_MAX", "check_beaufort"]
+__all__ = ["BEAUFORT_U10", "BEAUFORT_U10_LOW", "BEAUFORT_PROBABLE_HEIGHT", "BEAUFORT_MAX", "check_beaufort",
+           "beaufort_of_wind"]
 
 #: Upper limit of each Beaufort wind band (m/s at 10 m; WMO / Met Office table).  Beaufort
 #: 12 has no upper limit; its lower limit, 32.7 m/s, is used.
@@ -47,3 +48,31 @@ def check_beaufort(value, *, from_text: bool = False) -> int:
     if not 0 <= v <= BEAUFORT_MAX:
         raise ValueError(f"beaufort = {value!r} is out of range; allowed: integers 0 to {BEAUFORT_MAX}")
     return int(v)
+
+
+def beaufort_of_wind(u10: float) -> int:
+    """The Beaufort number of a wind speed: the band of the WMO table that holds ``u10``.
+
+    Parameters
+    ----------
+    u10 : float
+        Wind speed at 10 m, m/s, >= 0.  Band edges belong to the lower band (the book's seas
+        sit at the top of their band, :meth:`shipekf.SeaState.at_beaufort`); speeds above
+        32.6 m/s are Beaufort 12.
+
+    Returns
+    -------
+    int
+
+    Examples
+    --------
+    >>> beaufort_of_wind(13.8), beaufort_of_wind(13.85), beaufort_of_wind(40.0)
+    (6, 7, 12)
+    """
+    u = float(u10)
+    if not math.isfinite(u) or u < 0.0:
+        raise ValueError(f"u10 = {u10!r} is out of range; allowed: a wind speed >= 0 m/s")
+    for n, top in enumerate(BEAUFORT_U10[:-1]):
+        if u <= top:
+            return n
+    return BEAUFORT_MAX

@@ -18,7 +18,7 @@ r"""Ship response to waves: the paper's eq. (38) and a frequency-dependent RAO m
     elevation at the origin; a hull that follows the surface exactly therefore has
 
     .. math::
-        \phi = -i\,k\sin\beta\;\eta, \qquad \theta = +i\,k\cos\beta\;\eta,\qquad
+        \phi = -i\,k\sin\beta\;\eta, \qquad \theta = +i\,k\cos\beta\;\eta,\\
         (x, y) = -i(\cos\beta, \sin\beta)\;\eta, \qquad z = \eta,
 
     (roll is the slope towards port, pitch is bow *down*, :math:`k=\omega^2/g`).  A real hull
@@ -26,14 +26,13 @@ r"""Ship response to waves: the paper's eq. (38) and a frequency-dependent RAO m
     one,
 
     .. math::
-        H_\phi &= -i\,G_\phi\, k\sin\beta\; E\; D(\omega_e; T_\phi, \zeta_\phi),\qquad
-        H_\theta = +i\,G_\theta\, k\cos\beta\; E\; D(\omega_e; T_\theta, \zeta_\theta),\\
-        H_\psi &= -i\,G_\psi\, k\sin 2\beta\; E\; D(\omega_e; T_\psi, \zeta_\psi),\qquad
-        H_z = E\,D(\omega_e; T_z, \zeta_z),\\
-        H_x &= -i\cos\beta\; E\,D(\omega_e; T_z, \zeta_z),\qquad
-        H_y = -i\sin\beta\; E\,D(\omega_e; T_z, \zeta_z),\\
+        H_\phi &= -i\,G_\phi\, k\sin\beta\; E\; D(\omega_e; T_\phi, \zeta_\phi),\\
+        H_\theta &= +i\,G_\theta\, k\cos\beta\; E\; D(\omega_e; T_\theta, \zeta_\theta),\\
+        H_\psi &= -i\,G_\psi\, k\sin 2\beta\; E\; D(\omega_e; T_\psi, \zeta_\psi),\\
+        H_z &= E\,D(\omega_e; T_z, \zeta_z),\qquad
+        (H_x, H_y) = -i(\cos\beta, \sin\beta)\; H_z,\\
         D(\omega_e; T, \zeta) &= \frac{\omega_n^2}{\omega_n^2 - \omega_e^2 + 2i\zeta\omega_n\omega_e},
-        \quad \omega_n = \frac{2\pi}{T},\qquad E = e^{-k d},
+        \qquad \omega_n = \frac{2\pi}{T},\qquad E = e^{-k d},
 
     where :math:`E` is the Smith factor: the wave pressure decays with depth, so a hull of
     draught :math:`d` averages out waves much shorter than itself and the response falls off

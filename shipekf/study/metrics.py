@@ -101,6 +101,28 @@ def mean_ci(values, level: float = 0.95) -> tuple[float, float, float]:
     return mean, mean - half, mean + half
 
 
+def proportion_ci(k: int, n: int, level: float = 0.95) -> tuple[float, float, float]:
+    """A proportion k/n with its Wilson score confidence interval (``scipy.stats.binomtest``).
+
+    Parameters
+    ----------
+    k, n : int
+        Successes and trials, 0 <= k <= n, n >= 1.
+    level : float
+        Confidence level, in (0, 1).
+
+    Returns
+    -------
+    (p, lo, hi) : tuple of float
+        In [0, 1].
+    """
+    level = check_range("level", level, 0.0, 1.0, lo_open=True, hi_open=True)
+    if isinstance(k, bool) or isinstance(n, bool) or int(k) != k or int(n) != n or not 0 <= k <= n or n < 1:
+        raise ValueError(f"k = {k!r}, n = {n!r}: need integers with 0 <= k <= n and n >= 1")
+    ci = stats.binomtest(int(k), int(n)).proportion_ci(confidence_level=level, method="wilson")
+    return float(k) / float(n), float(ci.low), float(ci.high)
+
+
 def error_psd(err, fs: float, nperseg: int | None = None):
     """Welch power spectral density of an error signal.
 

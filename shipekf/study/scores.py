@@ -5,8 +5,8 @@ the error quaternion in earth coordinates is :math:`q_e = q \otimes q_{ref}^*`. 
 splits into a rotation about the vertical (heading) and one about a horizontal axis
 (inclination):
 
-.. math:: e_{incl} = 2\arccos\sqrt{w_e^2 + z_e^2},\qquad e_{head} = 2\arctan|z_e/w_e|,
-          \qquad e_{total} = 2\arccos|w_e| .
+.. math:: e_{incl} = 2\arccos\sqrt{w_e^2 + z_e^2},\qquad e_{head} = 2\arctan|z_e/w_e|,\\
+          e_{total} = 2\arccos|w_e| .
 
 A constant heading offset :math:`q = q_z(\delta)\,q_{ref}` gives :math:`q_e = q_z(\delta)` and no
 inclination error, which is why gyro-and-accelerometer (6D) filters, whose yaw is not

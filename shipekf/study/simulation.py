@@ -154,3 +154,38 @@ def simulate_batch(scenario, seeds: Iterable[int]):
         te.append(sim.euler)
         tb.append(sim.gyro_bias)
     return imus, np.stack(te), np.stack(tb)
+
+
+REPRESENTATIVE_SEEDS = tuple(range(20))
+"""The seeds :func:`representative_seed` chooses from: the book's comparison seeds."""
+
+
+def representative_seed(scenario, seeds: Iterable[int] = REPRESENTATIVE_SEEDS) -> int:
+    """The seed of ``seeds`` with the most ordinary gyro turn-on bias, for single-run figures.
+
+    The book's figures of one run show one draw of the sensor errors; a draw far in a tail
+    (a turn-on bias of several standard deviations) makes that run's yaw and bias errors
+    unlike the typical run's.  For each axis, the seeds are ranked by the absolute value of
+    their turn-on bias on that axis; the chosen seed is the one whose ranks are all closest to
+    the middle (smallest largest distance from the median rank; the smaller seed on a tie).
+    It looks at the simulated sensor only, not at any filter.
+
+    Parameters
+    ----------
+    scenario : shipekf.Scenario
+    seeds : iterable of int
+        At least one non-negative integer.
+
+    Returns
+    -------
+    int
+    """
+    seeds = [int(s) for s in seeds]
+    if not seeds:
+        raise ValueError("seeds is empty; give at least one seed")
+    short = scenario.replace(duration=min(scenario.duration, 1.0))
+    b0 = np.abs(np.array([simulate(short, s).gyro_bias[0] for s in seeds]))      # (S, 3)
+    ranks = b0.argsort(axis=0, kind="stable").argsort(axis=0, kind="stable")
+    spread = np.abs(ranks - (len(seeds) - 1) / 2.0).max(axis=1)
+    order = sorted(range(len(seeds)), key=lambda i: (spread[i], seeds[i]))
+    return seeds[order[0]]

@@ -1,9 +1,12 @@
 r"""The Monte Carlo study over sea states and seeds (``shipekf sweep``).
 
-For each Beaufort number :math:`n` the scenario is ``base.at_beaufort(n)``
-(:meth:`shipekf.Scenario.at_beaufort`: the wind of that Beaufort band in ``base``'s sea, R derived
-again when ``base``'s was derived), the same rule as the book's and the CLI's.  Every seed is simulated once and three estimators are
-scored on it:
+For each Beaufort number :math:`n` the sea is ``base.at_beaufort(n)``'s
+(:meth:`shipekf.Scenario.at_beaufort`: the wind of that Beaufort band in ``base``'s sea), the
+same rule as the book's and the CLI's.  The filters keep ``base``'s settings in every sea (its
+EKF, R included, and its complementary filter's tau): a filter on a ship is not told the sea
+it is in (:mod:`shipekf.study.tuning`).  ``per_sea_r=True`` instead derives R again for each
+sea, as if the filter knew it; that is an oracle, for contrast only.  Every seed is simulated
+once and three estimators are scored on it:
 
 ``ekf``
     The batched EKF (:func:`shipekf.filters.batch.ekf_batch_metrics`: running sums only, nothing kept
@@ -120,7 +123,8 @@ def _beauforts(beauforts) -> list[int]:
 
 def make_chunks(base: Scenario, beauforts: Iterable[int], n_seeds: int = 20, first_seed: int = 0,
                 chunk_size: int = DEFAULT_CHUNK_SIZE, estimators: Sequence[str] = ESTIMATORS,
-                ekf_config: Callable[[Scenario], EkfConfig] | None = None) -> list[Chunk]:
+                ekf_config: Callable[[Scenario], EkfConfig] | None = None,
+                per_sea_r: bool = False) -> list[Chunk]:
     """The chunks of a sweep (arguments as in :func:`run_sweep`), in table order."""
     if not isinstance(base, Scenario):
         raise ValueError(f"base must be a shipekf.Scenario, got {type(base).__name__}")
@@ -132,15 +136,21 @@ def make_chunks(base: Scenario, beauforts: Iterable[int], n_seeds: int = 20, fir
     if bad or not est:
         raise ValueError(f"estimators = {list(est)!r}; allowed: a non-empty subset of {', '.join(ESTIMATORS)}")
     est = tuple(e for e in ESTIMATORS if e in est)
+    if not isinstance(per_sea_r, (bool, np.bool_)):
+        raise ValueError(f"per_sea_r = {per_sea_r!r} must be True or False")
     seeds = list(range(first_seed, first_seed + n_seeds))
+
+    def config_for(sc):
+        cfg = sc.ekf if ekf_config is None else ekf_config(sc)
+        if not isinstance(cfg, EkfConfig):
+            raise ValueError(f"ekf_config must return an EkfConfig, got {type(cfg).__name__}")
+        return cfg
+
+    design = None if per_sea_r else config_for(base)
     chunks = []
     for n in _beauforts(beauforts):
         sc = base.at_beaufort(n)
-        if ekf_config is not None:
-            cfg = ekf_config(sc)
-            if not isinstance(cfg, EkfConfig):
-                raise ValueError(f"ekf_config must return an EkfConfig, got {type(cfg).__name__}")
-            sc = sc.replace(ekf=cfg)
+        sc = sc.replace(ekf=config_for(sc) if per_sea_r else design)
         for i in range(0, n_seeds, chunk_size):
             chunks.append(Chunk(n, sc, tuple(seeds[i:i + chunk_size]), est))
     return chunks
@@ -221,7 +231,8 @@ def _run_dask(chunks, address: str, bar) -> list[pd.DataFrame]:
 def run_sweep(base: Scenario, beauforts, n_seeds: int = 20, first_seed: int = 0,
               workers: int | None = None, dask_address: str | None = None, progress: bool = True,
               chunk_size: int = DEFAULT_CHUNK_SIZE, estimators: Sequence[str] = ESTIMATORS,
-              ekf_config: Callable[[Scenario], EkfConfig] | None = None) -> pd.DataFrame:
+              ekf_config: Callable[[Scenario], EkfConfig] | None = None,
+              per_sea_r: bool = False) -> pd.DataFrame:
     """Run the Monte Carlo study (module docstring) and return its tidy table.
 
     Parameters
@@ -248,9 +259,13 @@ def run_sweep(base: Scenario, beauforts, n_seeds: int = 20, first_seed: int = 0,
     estimators : subset of ("ekf", "cf", "accel")
         Which estimators to score (default all).
     ekf_config : callable, optional
-        ``ekf_config(scenario) -> EkfConfig`` for each sea state's scenario, to sweep a
-        tuning other than the scenario's (e.g.
-        :func:`shipekf.study.tuning.proposed_ekf_config`).
+        ``ekf_config(scenario) -> EkfConfig``, to sweep a tuning other than ``base.ekf`` (e.g.
+        :func:`shipekf.study.tuning.proposed_ekf_config`).  Called once with ``base``, and
+        the result kept in every sea; with ``per_sea_r``, called with each sea's scenario.
+    per_sea_r : bool
+        False (default): every sea runs ``base``'s EKF settings, R included.  True: R is
+        derived again for each sea (an R derived from ``base``; an R set by hand stays),
+        and ``ekf_config`` is called per sea: the filter is told the sea, an oracle.
 
     Returns
     -------
@@ -266,7 +281,8 @@ def run_sweep(base: Scenario, beauforts, n_seeds: int = 20, first_seed: int = 0,
     ValueError
         Bad arguments; Dask not installed; scheduler unreachable.
     """
-    chunks = make_chunks(base, beauforts, n_seeds, first_seed, chunk_size, estimators, ekf_config)
+    chunks = make_chunks(base, beauforts, n_seeds, first_seed, chunk_size, estimators, ekf_config,
+                         per_sea_r)
     if dask_address is not None:
         if not isinstance(dask_address, str) or not dask_address.strip():
             raise ValueError(f"dask_address = {dask_address!r} must be a scheduler address such as tcp://host:8786")
