@@ -199,3 +199,117 @@ def test_no_page_says_between_a_number_and_itself_or_counts_zero_as_only(book_ht
         same = re.search(r"between (-?\d[\d.]*) and \1(?![\d.])", text)
         assert not same, f"{page.name}: {same.group(0)!r}"
         assert not re.search(r"\bonly 0 \w", text), f"{page.name}: 'only 0 ...'"
+
+
+# --------------------------------------------------------------------------- the claims table
+class _TableParser(HTMLParser):
+    """The text of every cell of every ``<table>`` row: ``rows`` is a list of lists of str."""
+
+    def __init__(self) -> None:
+        super().__init__(convert_charrefs=True)
+        self.rows: list[list[str]] = []
+        self._cell: list[str] | None = None
+
+    def handle_starttag(self, tag, attrs):
+        if tag == "tr":
+            self.rows.append([])
+        elif tag in ("td", "th") and self.rows:
+            self._cell = []
+
+    def handle_endtag(self, tag):
+        if tag in ("td", "th") and self._cell is not None:
+            self.rows[-1].append(" ".join("".join(self._cell).split()))
+            self._cell = None
+
+    def handle_data(self, data):
+        if self._cell is not None:
+            self._cell.append(data)
+
+
+def claims_rule_problems(measured: str) -> list[str]:
+    """What a "We measure" cell of the claims table lacks: a statistical row (one that speaks
+    of seeds or runs) must give n, and one that reports a mean or a share must give its 95 %
+    interval."""
+    problems = []
+    statistical = re.search(r"\b(seeds|runs)\b", measured)       # one named seed is one run
+    if statistical and "n =" not in measured:
+        problems.append("no n")
+    if statistical and re.search(r"\bmean\b|% of", measured) and "interval" not in measured:
+        problems.append("no interval")
+    return problems
+
+
+def test_the_claims_rule_fails_on_a_row_without_interval_or_n():
+    assert claims_rule_problems("mean RMSE 0.08 deg over 20 seeds") == ["no n", "no interval"]
+    assert claims_rule_problems("mean RMSE 0.08 deg (95 % interval 0.07 to 0.09), n = 20 seeds") == []
+    assert claims_rule_problems("Hs = 5.28 m") == []
+    assert claims_rule_problems("maxima of one record (seed 11): 8.4 deg") == []
+
+
+def test_every_statistical_row_of_the_claims_table_has_an_interval_and_n(book_html: Path):
+    parser = _TableParser()
+    parser.feed((book_html / "book" / "claims.html").read_text(encoding="utf-8"))
+    rows = [r for r in parser.rows if len(r) == 4 and r[0] != "The paper says"]
+    assert len(rows) >= 15, len(rows)
+    bad = {r[0][:60]: claims_rule_problems(r[1]) for r in rows if claims_rule_problems(r[1])}
+    assert not bad, bad
+
+
+class _ProseParser(HTMLParser):
+    """The text a reader reads on a page: everything inside ``<main>`` but code (``pre``,
+    ``code``, ``script``, ``style``), so prose, captions and output tables."""
+
+    SKIP = {"pre", "code", "script", "style", "math"}
+
+    def __init__(self) -> None:
+        super().__init__(convert_charrefs=True)
+        self.text: list[str] = []
+        self._in_main = 0
+        self._skip = 0
+
+    def handle_starttag(self, tag, attrs):
+        if tag == "main":
+            self._in_main += 1
+        elif tag in self.SKIP:
+            self._skip += 1
+
+    def handle_endtag(self, tag):
+        if tag == "main":
+            self._in_main -= 1
+        elif tag in self.SKIP and self._skip:
+            self._skip -= 1
+
+    def handle_data(self, data):
+        if self._in_main and not self._skip:
+            self.text.append(data)
+
+
+NON_NUMBERS = re.compile(r"\b(?:nan|NaN|inf)\b|\bNone\b(?! of)|np\.float64\(|np\.int64\(")
+
+
+def non_numbers(text: str) -> list[str]:
+    """Places in ``text`` where a missing or non-finite value, or a NumPy scalar repr, was printed."""
+    return [text[max(0, m.start() - 40):m.end() + 20] for m in NON_NUMBERS.finditer(text)]
+
+
+def test_the_non_number_check_can_fail():
+    assert non_numbers("the RMSE is nan deg")
+    assert non_numbers("gain np.float64(1.0)")
+    assert non_numbers("the value is None here")
+    assert not non_numbers("a nano-second, infinite, Nonetheless; None of them")
+
+
+@pytest.mark.parametrize("name", NOTEBOOKS)
+def test_no_chapter_prints_nan_none_inf_or_a_numpy_scalar(book_html: Path, name: str):
+    parser = _ProseParser()
+    parser.feed((book_html / "notebooks" / f"{name}.html").read_text(encoding="utf-8"))
+    found = non_numbers(" ".join("".join(parser.text).split()))
+    assert not found, f"{name}: {found[:5]}"
+
+
+@pytest.mark.parametrize("page", ["intro", "claims", "errata"])    # the pages that carry glue
+def test_no_book_page_prints_nan_none_inf_or_a_numpy_scalar(book_html: Path, page: str):
+    parser = _ProseParser()
+    parser.feed((book_html / "book" / f"{page}.html").read_text(encoding="utf-8"))
+    found = non_numbers(" ".join("".join(parser.text).split()))
+    assert not found, f"{page}: {found[:5]}"

@@ -97,3 +97,17 @@ def test_design_scenario_and_tune_and_compare_apply_the_same_rule():
     res = tuning.tune_and_compare(SC, {k: f[k] for k in ("EKF", "CF")}, seeds, (7,))
     assert res.picks["EKF"] == sc.ekf.r_std[0]
     assert res.picks["CF"] == sc.cf.tau
+
+
+def test_moving_rms_ignores_missing_samples_and_matches_a_direct_window():
+    from shipekf.study.metrics import moving_rms
+    rng = np.random.default_rng(3)
+    x = rng.normal(size=200)
+    x[50:60] = np.nan
+    r = moving_rms(x, fs=10.0, window_s=0.5)                   # 5 samples, centred
+    i = 100
+    np.testing.assert_allclose(r[i], np.sqrt(np.mean(x[i - 2:i + 3] ** 2)), rtol=1e-12)
+    ok = x[53:58]
+    assert np.isnan(r[55]) and np.all(np.isnan(ok))
+    with pytest.raises(ValueError, match="window_s"):
+        moving_rms(x, 10.0, 0.0)

@@ -608,20 +608,24 @@ def consistency_figure(t, series: dict, level: float = 0.95):
     Notes
     -----
     Three panels (full state, roll and pitch, innovations), each average divided by its
-    degrees of freedom (1 = consistent), log scale, the bounds shaded per tuning.
+    degrees of freedom (1 = consistent), log scale, the bounds shaded per tuning; each title
+    gives the share of steps inside the bounds per tuning (by the first word of its label),
+    and one legend below the panels names the tunings.
     """
     t = np.asarray(t, dtype=float)
     fig, axes = _subplots(3, 1, height=7.2, sharex=True)
     colors = [COLORS["truth"], COLORS["measured"], COLORS["data"], COLORS["alt"]]
     titles = {"nees": "NEES, full state", "nees_att": "NEES, roll and pitch", "nis": "NIS"}
     for ax, key in zip(axes, titles):
+        inside = []
         for k, (label, s) in enumerate(series.items()):
             c = colors[k % len(colors)]
             tst = s["tests"][key]
             dof = tst["dof"]
             ax.fill_between(t[[0, -1]], tst["lo"] / dof, tst["hi"] / dof, color=c, alpha=0.15, lw=0)
             ax.plot(t, np.asarray(s[key], dtype=float) / dof, color=c, lw=1.0,
-                    label=f"{label}: {100 * tst['inside']:.0f} % of steps inside")
+                    label=label if ax is axes[0] else None)
+            inside.append(f"{label.split(' ')[0]} {100 * tst['inside']:.0f} %")
         ax.axhline(1.0, color="0.4", lw=0.8, ls=":")
         ax.set_yscale("log")
         vals = np.concatenate([np.asarray(s[key], dtype=float) / s["tests"][key]["dof"] for s in series.values()])
@@ -630,11 +634,12 @@ def consistency_figure(t, series: dict, level: float = 0.95):
         if vals.size:
             ax.set_ylim(bottom=0.5 * min(min(lows), np.percentile(vals, 1)))
         ax.set_ylabel("average / dof")
-        ax.set_title(f"{titles[key]} (shaded: {100 * level:.0f} % bounds)")
-        ax.legend(loc="center right" if key == "nis" else "best", fontsize=7.5)
+        ax.set_title(f"{titles[key]}; steps inside the {100 * level:.0f} % bounds (shaded): "
+                     + ", ".join(inside), fontsize=9)
     axes[-1].set_xlabel("time (s)")
     axes[-1].set_xlim(t[0], t[-1])
-    fig.tight_layout()
+    fig.legend(loc="lower center", ncol=len(series), fontsize=8, frameon=False)
+    fig.tight_layout(rect=(0, 0.035, 1, 1))
     return fig
 
 
@@ -727,35 +732,42 @@ def recorded_estimate_figure(est, title: str | None = None, nsigma: float = 1.0)
     return fig
 
 
-def peer_error_figure(sim, estimates: dict, skip_s: float = 0.0):
+def peer_error_figure(sim, estimates: dict, skip_s: float = 0.0, window_s: float = 2.0):
     """Roll and pitch errors (deg) of several estimators on one simulated run, and the error
     of their roll- and pitch-rate bias estimate (deg/s) where they estimate one.
 
     ``estimates``: label -> `Estimate`; an estimate whose ``gyro_bias`` is all zero has no
-    bias curve.  The y-ranges are fitted after ``skip_s`` seconds.
+    bias curve.  The angle errors are drawn as their centred moving RMS over ``window_s``
+    seconds (:func:`shipekf.study.metrics.moving_rms`) on a log scale, so that filters whose
+    errors differ by a factor stay apart; their y-ranges are fitted after ``skip_s`` seconds.
     """
+    from shipekf.study.metrics import moving_rms
+
     fig, axes = _subplots(3, 1, height=7.0, sharex=True)
     late = sim.t >= sim.t[0] + skip_s
+    fs = (sim.t.size - 1) / (sim.t[-1] - sim.t[0])
+    lows, highs = [np.inf, np.inf], [0.0, 0.0]
     for k, (label, est) in enumerate(estimates.items()):
         c = estimator_color(label, k)
         err = np.degrees(est.euler[:, :2] - sim.euler[:, :2])
         for i in range(2):
-            axes[i].plot(sim.t, err[:, i], color=c, lw=0.9, label=label)
+            rms = moving_rms(err[:, i], fs, window_s)
+            axes[i].plot(sim.t, rms, color=c, lw=1.0, label=label)
+            lows[i], highs[i] = min(lows[i], np.nanmin(rms[late])), max(highs[i], np.nanmax(rms[late]))
         if np.any(est.gyro_bias != 0.0):
             be = np.degrees(np.hypot(*(est.gyro_bias[:, :2] - sim.gyro_bias[:, :2]).T))
             axes[2].plot(sim.t, be, color=c, lw=1.0, label=label)
     for i, name in enumerate(("roll", "pitch")):
         ax = axes[i]
-        ax.axhline(0.0, color="0.5", lw=0.6)
-        lim = max(np.abs(np.degrees(est.euler[late, i] - sim.euler[late, i])).max()
-                  for est in estimates.values())
-        ax.set_ylim(-1.1 * lim, 1.1 * lim)
-        ax.set_ylabel(f"{name} error (deg)")
+        ax.set_yscale("log")
+        _plain_log_ticks(ax.yaxis)
+        ax.set_ylim(0.7 * lows[i], 1.4 * highs[i])
+        ax.set_ylabel(f"{name} error, {window_s:g} s RMS (deg)")
     axes[2].set_ylabel(r"$|(b_p, b_q)|$ error (deg/s)")
     axes[2].set_yscale("log")
     axes[0].legend(loc="lower left", bbox_to_anchor=(0.0, 1.0), ncol=len(estimates), borderaxespad=0.2,
                    fontsize=7.5)
-    axes[2].legend(loc="upper right", fontsize=7.5)
+    axes[2].legend(loc="lower left", fontsize=7.5)
     _time_axis(axes, sim.t)
     fig.tight_layout()
     return fig
@@ -805,29 +817,34 @@ def grouped_bar_figure(table, ylabel: str, title: str | None = None, log: bool =
     return fig
 
 
-def inclination_figure(t, errors: dict, movement, singular=None, title: str | None = None):
+def inclination_figure(t, errors: dict, movement, singular=None, title: str | None = None,
+                       window_s: float = 2.0):
     """Inclination error (deg) over time of several estimators on one recorded trial.
 
     ``errors``: label -> inclination error (rad), shape (N,) (NaN where there is no
-    reference).  Grey: samples outside the scored movement phase; red: samples the EKF
-    flagged near pitch ±90 deg (``singular``, optional).  Log scale.
+    reference).  Each curve is the error's centred moving RMS over ``window_s`` seconds
+    (:func:`shipekf.study.metrics.moving_rms`), so that curves that jitter sample by sample stay
+    apart.  Grey: samples outside the scored movement phase; red: samples the EKF flagged
+    near pitch ±90 deg (``singular``, optional).  Log scale; the legend is below the axes.
     """
+    from shipekf.study.metrics import moving_rms
+
     t = np.asarray(t, dtype=float)
-    fig, ax = _subplots(1, 1, height=3.6)
+    fs = (t.size - 1) / (t[-1] - t[0])
+    fig, ax = _subplots(1, 1, height=4.0)
     _shade(ax, t, ~np.asarray(movement, dtype=bool), "0.6", "not scored (rest)", alpha=0.15)
     if singular is not None and np.any(singular):
         _shade(ax, t, singular, COLORS["measured"], "EKF: pitch near ±90 deg", alpha=0.35)
     step = max(1, t.size // 4000)   # enough points for the eye, a light figure
     for k, (label, e) in enumerate(errors.items()):
-        ax.plot(t[::step], np.degrees(np.asarray(e, dtype=float))[::step], color=estimator_color(label, k),
-                lw=0.8, label=label)
+        rms = moving_rms(np.degrees(np.asarray(e, dtype=float)), fs, window_s)
+        ax.plot(t[::step], rms[::step], color=estimator_color(label, k), lw=1.1, label=label)
     ax.set_yscale("log")
     _plain_log_ticks(ax.yaxis)
-    ax.set_ylim(0.01, 180.0)
     ax.set_xlim(t[0], t[-1])
     ax.set_xlabel("time (s)")
-    ax.set_ylabel("inclination error (deg)")
-    ax.legend(loc="upper left", ncol=4, fontsize=7.0)
+    ax.set_ylabel(f"inclination error, {window_s:g} s RMS (deg)")
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.2), ncol=4, fontsize=7.5, frameon=False)
     if title:
         ax.set_title(title)
     fig.tight_layout()

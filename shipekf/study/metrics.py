@@ -123,6 +123,41 @@ def proportion_ci(k: int, n: int, level: float = 0.95) -> tuple[float, float, fl
     return float(k) / float(n), float(ci.low), float(ci.high)
 
 
+def moving_rms(x, fs: float, window_s: float) -> np.ndarray:
+    r"""Centred moving RMS of a signal over ``window_s`` seconds, ignoring NaN samples.
+
+    Parameters
+    ----------
+    x : array_like, shape (N,)
+        The signal (any unit); NaN where it is missing.
+    fs : float
+        Sampling rate (Hz), > 0.
+    window_s : float
+        Window length (s), > 0; at least one sample.
+
+    Returns
+    -------
+    ndarray, shape (N,)
+        :math:`\sqrt{\overline{x^2}}` over the window around each sample (same unit as
+        ``x``), NaN where the window holds no valid sample.  The window is shortened at the ends
+        (``scipy.ndimage.uniform_filter1d`` with ``mode="constant"``, normalised by the number of
+        valid samples).
+    """
+    from scipy.ndimage import uniform_filter1d
+
+    fs = check_range("fs", fs, 0.0, None, lo_open=True)
+    window_s = check_range("window_s", window_s, 0.0, None, lo_open=True)
+    x = np.asarray(x, dtype=float)
+    if x.ndim != 1:
+        raise ValueError(f"x must be one-dimensional, got shape {x.shape}")
+    n = max(1, int(round(window_s * fs)))
+    ok = np.isfinite(x)
+    num = uniform_filter1d(np.where(ok, x * x, 0.0), n, mode="constant")
+    den = uniform_filter1d(ok.astype(float), n, mode="constant")
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(den > 1e-12, np.sqrt(np.maximum(num, 0.0) / np.where(den > 1e-12, den, 1.0)), np.nan)
+
+
 def error_psd(err, fs: float, nperseg: int | None = None):
     """Welch power spectral density of an error signal.
 
