@@ -367,11 +367,14 @@ def bias_figure(sim, est, nsigma: float = 1.0, skip_s: float = 2.0):
 
 
 def angle_estimate_figure(sim, est, acc, axis: int, acc_label: str = "accelerometer",
-                          claim_deg: float | None = None, claim_label: str | None = None):
+                          claim_deg: float | None = None, claim_label: str | None = None,
+                          zoom_s: float = 6.0):
     """The paper's Figures 6 (roll, ``axis=0``) and 7 (pitch, ``axis=1``).
 
-    Top: true angle, accelerometer angle and EKF estimate (deg).  Bottom: the errors of the
-    accelerometer angle and of the EKF (deg), with dashed lines at ``±claim_deg`` if given.
+    Top left: true angle, accelerometer angle and EKF estimate (deg).  Bottom left: the
+    errors of the accelerometer angle and of the EKF (deg), with dashed lines at
+    ``±claim_deg`` if given.  Right: both over ``zoom_s`` seconds around the largest true
+    angle (shaded on the left), where the three curves can be told apart.
 
     Parameters
     ----------
@@ -386,16 +389,36 @@ def angle_estimate_figure(sim, est, acc, axis: int, acc_label: str = "accelerome
         A claimed error bound to draw in the error panel (deg).
     claim_label : str, optional
         Its legend text.
+    zoom_s : float
+        Length of the zoomed window (s), > 0.
     """
     name = ("roll", "pitch")[axis]
     sym = (r"$\phi$", r"$\theta$")[axis]
-    fig, (ax1, ax2) = _subplots(2, 1, height=5.4, sharex=True, gridspec_kw={"height_ratios": [1.3, 1]})
+    fig = plt.figure(figsize=(WIDTH, 5.6), dpi=DPI)
+    grid = fig.add_gridspec(2, 2, height_ratios=[1.3, 1], width_ratios=[3, 1])
+    ax1 = fig.add_subplot(grid[0, 0])
+    axz = fig.add_subplot(grid[0, 1])
+    ax2 = fig.add_subplot(grid[1, 0], sharex=ax1)
+    axz2 = fig.add_subplot(grid[1, 1], sharex=axz)
     true = np.degrees(sim.euler[:, axis])
     a = np.degrees(np.asarray(acc)[:, axis])
     e = np.degrees(est.euler[:, axis])
-    ax1.plot(sim.t, true, color=COLORS["truth"], lw=2.0, label="true")
-    ax1.plot(sim.t, a, color=estimator_color("accelerometer"), lw=1.0, ls="--", label=acc_label)
-    ax1.plot(est.t, e, color=EKF_COLOR, lw=1.0, label="EKF")
+    k = int(np.argmax(np.abs(true)))
+    win = np.abs(sim.t - sim.t[k]) <= zoom_s / 2
+    for ax, sel in ((ax1, slice(None)), (axz, win)):
+        ax.plot(sim.t[sel], true[sel], color=COLORS["truth"], lw=2.0, label="true")
+        ax.plot(sim.t[sel], a[sel], color=estimator_color("accelerometer"), lw=1.0, ls="--", label=acc_label)
+        ax.plot(est.t[sel], e[sel], color=EKF_COLOR, lw=1.0, label="EKF")
+    for ax in (ax1, ax2):
+        ax.axvspan(sim.t[win][0], sim.t[win][-1], color="0.88", lw=0, zorder=0)
+    axz.set_title(f"zoom, {zoom_s:g} s (shaded)", fontsize=8)
+    axz2.plot(sim.t[win], (a - true)[win], color=estimator_color("accelerometer"), lw=0.8)
+    axz2.plot(est.t[win], (e - true)[win], color=EKF_COLOR, lw=1.0)
+    axz2.axhline(0.0, color="0.5", lw=0.6)
+    axz2.set_xlabel("time (s)")
+    for ax in (axz, axz2):
+        ax.tick_params(labelsize=7)
+    plt.setp(axz.get_xticklabels(), visible=False)
     ax1.set_ylabel(f"{name} {sym} (deg)")
     ax1.legend(loc="lower left", bbox_to_anchor=(0.0, 1.0), ncol=3, borderaxespad=0.2)
     ax2.plot(sim.t, a - true, color=estimator_color("accelerometer"), lw=0.8, label=f"{acc_label} − true")
@@ -409,6 +432,7 @@ def angle_estimate_figure(sim, est, acc, axis: int, acc_label: str = "accelerome
     ax2.legend(loc="upper right", ncol=3, fontsize=7.5)
     lim = max(np.abs(a - true).max(), np.abs(e - true).max(), claim_deg or 0.0)
     ax2.set_ylim(-1.35 * lim, 1.35 * lim)
+    plt.setp(ax1.get_xticklabels(), visible=False)
     _time_axis((ax1, ax2), sim.t)
     fig.tight_layout()
     return fig
