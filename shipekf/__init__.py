@@ -12,8 +12,8 @@ import-linter in ``make test``):
                        the complementary filter, peer filters, kinematics, measurement
                        functions, configurations (beside ``shipekf.logs``)
 ``shipekf.logs``       readers of recorded logs: BROAD, Xsens (beside ``shipekf.filters``)
-``shipekf.sea``        the Beaufort scale, wave spectra and synthesis, the ship's response
-                       (beside ``shipekf.sensors``)
+``shipekf.sea``        the Beaufort scale, wave spectra and synthesis, the ship's response,
+                       RAO tables of seakeeping codes (beside ``shipekf.sensors``)
 ``shipekf.sensors``    the IMU and magnetometer models, the datasheet, ``ImuData``
 ``shipekf.core``       frames and rotations, validation, atomic file output
 =====================  ===============================================================
@@ -32,6 +32,7 @@ from shipekf.filters.mekf import MekfConfig, MekfEstimate, run_mekf
 from shipekf.logs.broad import Recording, read_broad
 from shipekf.logs.read import read_log
 from shipekf.logs.xsens import read_xsens
+from shipekf.sea.rao_table import RaoTable, read_rao_csv, read_wamit_rao
 from shipekf.sea.ship import ShipResponse
 from shipekf.sea.waves import SeaState
 from shipekf.sensors.imu import SensorSpec
@@ -46,4 +47,4 @@ __all__ = ["Scenario", "SeaState", "ShipResponse", "SensorSpec", "EkfConfig", "C
            "ImuData", "Simulation", "simulate", "Estimate", "AttitudeEKF", "run_ekf", "run_ekf_batch",
            "run_mekf", "MekfConfig", "MekfEstimate",
            "run_complementary", "accel_angles", "read_broad", "read_xsens", "read_log", "Recording",
-           "__version__"]
+           "RaoTable", "read_wamit_rao", "read_rao_csv", "__version__"]

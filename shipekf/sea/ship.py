@@ -57,7 +57,7 @@ from shipekf.core.conventions import G
 from shipekf.core.validate import check_choice, check_range, check_vector
 from shipekf.sea.waves import SeaState, spectrum
 
-SHIP_MODELS = ("eq38", "rao")
+SHIP_MODELS = ("eq38", "rao", "table")
 PAPER_AMPLITUDES_DEG = (8.0, 5.0, 2.0)
 """Roll, pitch, yaw amplitudes stated in the paper's text (deg)."""
 FIGURE3_AMPLITUDES_DEG = (5.0, 2.0, 1.0)
@@ -73,8 +73,10 @@ class ShipResponse:
 
     Parameters
     ----------
-    model : {"eq38", "rao"}
-        See the module docstring.
+    model : {"eq38", "rao", "table"}
+        See the module docstring; ``"table"`` takes the transfer functions from the RAO table
+        in ``rao_file`` (:func:`shipekf.sea.rao_table.table_transfer`), dimensional, with no
+        calibration of gains.
     amplitudes_deg : (float, float, float)
         Significant amplitudes (2 sigma) of roll, pitch, yaw on the *paper's* sea (deg), used to
         calibrate the gains; each in [0, 45].
@@ -90,6 +92,13 @@ class ShipResponse:
         Damping ratios, each in (0, 2] (``rao`` only).
     draught : float
         Draught d of the Smith factor exp(-k d) (m), in [0, 30] (``rao`` only).
+    rao_file : str, optional
+        The RAO table of ``model="table"``: a WAMIT ``.4`` file or the CSV form
+        (:mod:`shipekf.sea.rao_table`), by file name; a scenario file's relative path is taken
+        relative to that file.  Required with ``"table"``; the other models ignore it, so a
+        scenario can switch models with :meth:`replace`.
+    rao_ulen : float
+        WAMIT's length scale ``ULEN`` of that file (m), > 0 (``.4`` files only).
     """
 
     model: str = "eq38"
@@ -106,6 +115,8 @@ class ShipResponse:
     heave_period: float = 7.0
     heave_damping: float = 0.35
     draught: float = 6.0
+    rao_file: str | None = None
+    rao_ulen: float = 1.0
 
     def __post_init__(self):
         check_choice("ship.model", self.model, SHIP_MODELS)
@@ -123,9 +134,38 @@ class ShipResponse:
             object.__setattr__(self, f"{axis}_damping",
                                check_range(f"ship.{axis}_damping", getattr(self, f"{axis}_damping"),
                                            0.0, 2.0, lo_open=True))
+        object.__setattr__(self, "rao_ulen", check_range("ship.rao_ulen", self.rao_ulen, 0.0, None, lo_open=True))
+        if self.model == "table":
+            if not isinstance(self.rao_file, str) or not self.rao_file.strip():
+                raise ValueError("ship.model = 'table' needs ship.rao_file, the RAO table (a WAMIT .4 or a CSV file)")
+            load_rao_table(self.rao_file, self.rao_ulen)          # fail now, with the file's own message
 
     def replace(self, **changes) -> "ShipResponse":
         return replace(self, **changes)
+
+
+def load_rao_table(path: str, ulen: float = 1.0):
+    """The :class:`~shipekf.sea.rao_table.RaoTable` in ``path``, read once per file version.
+
+    A ``.csv`` file is read by :func:`~shipekf.sea.rao_table.read_rao_csv`, any other by
+    :func:`~shipekf.sea.rao_table.read_wamit_rao` (with ``ulen``).  The cache is keyed by the
+    resolved path, the file's size and modification time, so an edited file is read again.
+    """
+    import os
+
+    p = os.path.realpath(os.fspath(path))
+    try:
+        st = os.stat(p)
+    except OSError:
+        raise ValueError(f"ship.rao_file = {path!r} does not exist") from None
+    return _read_table(p, st.st_size, st.st_mtime_ns, float(ulen))
+
+
+@functools.lru_cache(maxsize=8)
+def _read_table(path: str, size: int, mtime_ns: int, ulen: float):
+    from shipekf.sea.rao_table import read_rao_csv, read_wamit_rao
+
+    return read_rao_csv(path) if path.lower().endswith(".csv") else read_wamit_rao(path, ulen=ulen)
 
 
 def encounter_frequency(f, speed: float, heading_deg: float) -> np.ndarray:
@@ -150,6 +190,9 @@ def unit_transfer(ship: ShipResponse, f) -> np.ndarray:
     if ship.model == "eq38":
         H[:3] = 1.0
         return H
+    if ship.model == "table":
+        from shipekf.sea.rao_table import table_transfer
+        return table_transfer(load_rao_table(ship.rao_file, ship.rao_ulen), f, ship.heading_deg, ship.speed)
     w = 2.0 * np.pi * f
     we = 2.0 * np.pi * encounter_frequency(f, ship.speed, ship.heading_deg)
     k = w**2 / G
@@ -167,6 +210,8 @@ def unit_transfer(ship: ShipResponse, f) -> np.ndarray:
 
 @functools.lru_cache(maxsize=64)
 def _calibration(ship: ShipResponse) -> tuple[float, float, float]:
+    if ship.model == "table":
+        return (1.0, 1.0, 1.0)            # a table is dimensional: nothing to calibrate
     from shipekf.sea.beaufort import BEAUFORT_U10
     paper_sea = SeaState(u10=BEAUFORT_U10[6])
     fp = paper_sea.fp
@@ -183,7 +228,7 @@ def _calibration(ship: ShipResponse) -> tuple[float, float, float]:
 
 
 def angle_gains(ship: ShipResponse) -> np.ndarray:
-    """Calibrated angle gains (k_phi, k_theta, k_psi) for eq. (38) in rad/m, or G for ``rao``.
+    """Calibrated angle gains (k_phi, k_theta, k_psi) for eq. (38) in rad/m, G for ``rao``, 1 for ``table``.
 
     Fixed once from the paper's sea: the significant amplitude 2 sigma of each angle on that
     sea equals ``ship.amplitudes_deg``.

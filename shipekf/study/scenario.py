@@ -204,6 +204,12 @@ class Scenario:
         if not data:
             raise ValueError(f"scenario file {str(path)!r} is empty; give at least one field "
                              f"(Scenario.paper().save(path) writes a complete one)")
+        ship = data.get("ship")
+        if isinstance(ship, dict) and isinstance(ship.get("rao_file"), str) and ship["rao_file"].strip():
+            rao = Path(ship["rao_file"]).expanduser()
+            if not rao.is_absolute():              # relative to the scenario file, not the working folder
+                ship = dict(ship, rao_file=str((path.parent / rao).resolve()))
+                data = dict(data, ship=ship)
         return cls.from_dict(data)
 
 

@@ -110,7 +110,7 @@ def simulate(scenario: Scenario, seed: int = 0) -> Simulation:
     comp = waves.wave_components(scenario.sea, n, fs, rng["waves"])
     H = np.vstack([np.ones((1, comp.f.size)), shipmod.transfer(ship, comp.f)])  # eta + 6 channels
     fe = None
-    if ship.model == "rao" and ship.speed > 0.0:
+    if ship.model in ("rao", "table") and ship.speed > 0.0:
         fe = shipmod.encounter_frequency(comp.f, ship.speed, ship.heading_deg)
     y = waves.synthesize(comp, H if fe is None else H[1:], n, fs, freq_e=fe, derivatives=2)
     if fe is not None:
