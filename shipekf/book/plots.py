@@ -57,7 +57,7 @@ ESTIMATOR_ALIASES = {"ekf": "EKF", "ekf estimate": "EKF", "cf": "CF", "complemen
 _EXTRA_COLORS = ("#8a8a8a", "#b15928", "#6a3d9a", "#1b9e77")
 
 
-__all__ = ["DPI", "WIDTH", "COLORS", "ESTIMATOR_COLORS", "ESTIMATOR_ALIASES", "EKF_COLOR", "SEA_ESTIMATORS", "estimator_color", "set_style", "wave_figure", "motion_figure", "rao_figure", "rates_figure", "tilt_figure", "bias_figure", "angle_estimate_figure", "yaw_figure", "cf_tuning_figure", "error_psd_figure", "close_all", "sea_state_rmse_figure", "consistency_figure", "tuning_sea_figure", "recorded_estimate_figure", "peer_error_figure", "grouped_bar_figure", "inclination_figure", "tilt_nees_figure"]
+__all__ = ["DPI", "WIDTH", "COLORS", "ESTIMATOR_COLORS", "ESTIMATOR_ALIASES", "EKF_COLOR", "SEA_ESTIMATORS", "estimator_color", "set_style", "wave_figure", "motion_figure", "rao_figure", "rao_table_figure", "rates_figure", "tilt_figure", "bias_figure", "angle_estimate_figure", "yaw_figure", "cf_tuning_figure", "error_psd_figure", "close_all", "sea_state_rmse_figure", "consistency_figure", "tuning_sea_figure", "recorded_estimate_figure", "peer_error_figure", "grouped_bar_figure", "inclination_figure", "tilt_nees_figure"]
 
 
 def estimator_color(label: str, k: int = 0) -> str:
@@ -266,6 +266,74 @@ def rao_figure(ship, sea, speed: float = 5.0, headings_deg=(0.0, 45.0, 90.0, 135
     ax2.set_title(f"encounter frequency, U = {speed:g} m/s")
     ax2.legend(title="heading", loc="upper left", fontsize=7.5, title_fontsize=7.5)
     fig.tight_layout()
+    return fig
+
+
+def rao_table_figure(table, headings_deg=(90.0, 135.0, 180.0), parametric=None, eq38_gains=None,
+                     period_max: float = 30.0):
+    """A seakeeping code's RAOs against the wave period: amplitude (top) and phase (bottom) of
+    heave, roll and pitch, one curve per heading.
+
+    Parameters
+    ----------
+    table : shipekf.RaoTable
+        At zero speed.
+    headings_deg : sequence of float
+        Wave headings drawn (deg; the book's beta, 180 = head seas).
+    parametric : shipekf.ShipResponse, optional
+        A ``model="rao"`` ship drawn dashed at its own heading for comparison (zero speed).
+    eq38_gains : (float, float, float), optional
+        The paper's eq. (38) gains (roll, pitch, yaw; rad/m), drawn as dotted horizontal
+        lines on the roll and pitch amplitudes (eq. (38) has no heave and no phase).
+    period_max : float
+        Longest period drawn (s).
+
+    Notes
+    -----
+    Roll and pitch in deg per metre of wave amplitude, heave in m/m; phases in deg, relative
+    to the incident wave at the origin, from the table as
+    :func:`shipekf.sea.rao_table.table_transfer` gives it.
+    """
+    from shipekf.sea.rao_table import table_transfer
+
+    fig, axes = _subplots(2, 3, height=5.2, sharex=True)
+    T = np.linspace(max(2.0, float(table.period[0])), period_max, 600)
+    f = 1.0 / T
+    rows = ((5, "heave", "m/m", 1.0), (0, "roll", "deg/m", np.degrees(1.0)), (1, "pitch", "deg/m", np.degrees(1.0)))
+    colors = [plt.cm.viridis(i / max(1, len(headings_deg) - 1) * 0.85) for i in range(len(headings_deg))]
+    for b, c in zip(headings_deg, colors):
+        H = table_transfer(table, f, b)
+        for col, (r, name, unit, scale) in enumerate(rows):
+            axes[0, col].plot(T, scale * np.abs(H[r]), color=c, lw=1.2, label=f"table, {b:g} deg")
+            ph = np.degrees(np.angle(H[r]))
+            ph[np.abs(H[r]) < 1e-9] = np.nan
+            axes[1, col].plot(T, ph, color=c, lw=1.0)
+    if parametric is not None:
+        Hp = shipmod.transfer(parametric.replace(speed=0.0), f)
+        for col, (r, name, unit, scale) in enumerate(rows):
+            axes[0, col].plot(T, scale * np.abs(Hp[r]), color="0.3", lw=1.0, ls="--",
+                              label=f"parametric model, {parametric.heading_deg:g} deg")
+            axes[1, col].plot(T, np.degrees(np.angle(Hp[r])), color="0.3", lw=0.9, ls="--")
+    if eq38_gains is not None:
+        for col, gi in ((1, 0), (2, 1)):
+            axes[0, col].axhline(np.degrees(eq38_gains[gi]), color=COLORS["measured"], ls=":", lw=1.1,
+                                 label="eq. (38) gain")
+    for col, (r, name, unit, scale) in enumerate(rows):
+        axes[0, col].set_title(name)
+        axes[0, col].set_ylabel(f"|RAO| ({unit})")
+        axes[0, col].set_ylim(bottom=0.0)
+        axes[1, col].set_ylabel("phase (deg)")
+        axes[1, col].set_ylim(-180.0, 180.0)
+        axes[1, col].set_yticks([-180, -90, 0, 90, 180])
+        axes[1, col].set_xlabel("wave period (s)")
+    handles, labels = [], []
+    for ax in axes[0]:
+        for h, lab in zip(*ax.get_legend_handles_labels()):
+            if lab not in labels:
+                handles.append(h)
+                labels.append(lab)
+    fig.legend(handles, labels, loc="lower center", ncol=3, fontsize=7.5, frameon=False)
+    fig.tight_layout(rect=(0, 0.08, 1, 1))
     return fig
 
 

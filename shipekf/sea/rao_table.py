@@ -4,7 +4,7 @@ A response amplitude operator (RAO) table gives, per wave period :math:`T`, wave
 :math:`\beta` and mode :math:`i` (1-6: surge, sway, heave, roll, pitch, yaw), the complex
 response :math:`\Xi_i` to a regular wave of unit amplitude :math:`A`; the motion is
 :math:`\operatorname{Re}\{A\,\Xi_i\,e^{i\omega t}\}`, phase relative to the incident wave at the
-origin of the body axes.  :class:`RaoTable` holds it in SI: translations in m/m, rotations in
+origin of the body axes.  :class:`shipekf.RaoTable` holds it in SI: translations in m/m, rotations in
 rad/m.
 
 *WAMIT's* ``.4`` file (WAMIT user manual, chapter 4, "motions of the body") has one line per
@@ -13,11 +13,11 @@ the values non-dimensional: :math:`\bar\Xi_i = \Xi_i/A` for the translations (i 
 :math:`\bar\Xi_i = \Xi_i/(A/L)` for the rotations (i = 4-6), :math:`L` being the length scale
 ``ULEN`` of the run.  So the rotations in rad/m are :math:`\bar\Xi_i / L`.  Two periods are
 special: ``PER = 0`` is the infinite period (zero frequency) and a negative ``PER`` the zero
-period (infinite frequency); :attr:`RaoTable.period` holds them as ``inf`` and ``0``.
-:func:`read_wamit_rao` keeps the file's real and imaginary parts exactly (the ``|Xi|`` and
+period (infinite frequency); :attr:`shipekf.RaoTable.period` holds them as ``inf`` and ``0``.
+:func:`shipekf.read_wamit_rao` keeps the file's real and imaginary parts exactly (the ``|Xi|`` and
 phase columns only check them).
 
-The *CSV form* (:func:`read_rao_csv`, :meth:`RaoTable.to_csv`) has the columns
+The *CSV form* (:func:`shipekf.read_rao_csv`, :meth:`shipekf.RaoTable.to_csv`) has the columns
 ``period_s, heading_deg, mode, amplitude, phase_deg``, one row per (period, heading, mode),
 ``mode`` 1-6 or its name, ``amplitude`` in m/m or rad/m: a table any other code (Nemoh,
 Capytaine, OrcaWave, ...) can be exported to.  The conventions (axes, heading, phase sign) are
@@ -35,7 +35,10 @@ import numpy as np
 from shipekf.core.files import atomic_path
 from shipekf.core.validate import check_range
 
-__all__ = ["MODES", "PHASE_CHECK_MIN", "RaoTable", "read_wamit_rao", "read_rao_csv", "table_transfer"]
+__all__ = ["TANKER_RAO", "MODES", "PHASE_CHECK_MIN", "RaoTable", "read_wamit_rao", "read_rao_csv", "table_transfer"]
+
+TANKER_RAO = Path(__file__).resolve().parents[2] / "data" / "rao" / "mss-tanker" / "tanker.4"
+"""The shipped WAMIT RAO file of a 246 m tanker (Fossen's MSS, MIT licence; its README is beside it)."""
 
 MODES = ("surge", "sway", "heave", "roll", "pitch", "yaw")
 """The six modes, in WAMIT's order (index + 1 is its mode number)."""
@@ -152,7 +155,7 @@ def read_wamit_rao(path, ulen: float = 1.0) -> RaoTable:
 
     Parameters
     ----------
-    path : str or path-like
+    path : str or Path
         The ``.4`` file.
     ulen : float
         WAMIT's length scale ``ULEN`` of the run (m), > 0: the rotations are divided by it.
@@ -231,7 +234,7 @@ def read_rao_csv(path) -> RaoTable:
 
     Parameters
     ----------
-    path : str or path-like
+    path : str or Path
         A CSV file with the header ``period_s, heading_deg, mode, amplitude, phase_deg``
         (any column order, extra columns ignored); ``period_s`` ``inf`` for the infinite
         period, 0 for the zero period.

@@ -96,7 +96,7 @@ class ShipResponse:
         The RAO table of ``model="table"``: a WAMIT ``.4`` file or the CSV form
         (:mod:`shipekf.sea.rao_table`), by file name; a scenario file's relative path is taken
         relative to that file.  Required with ``"table"``; the other models ignore it, so a
-        scenario can switch models with :meth:`replace`.
+        scenario can switch models with ``replace``.
     rao_ulen : float
         WAMIT's length scale ``ULEN`` of that file (m), > 0 (``.4`` files only).
     """
@@ -147,8 +147,8 @@ class ShipResponse:
 def load_rao_table(path: str, ulen: float = 1.0):
     """The :class:`~shipekf.sea.rao_table.RaoTable` in ``path``, read once per file version.
 
-    A ``.csv`` file is read by :func:`~shipekf.sea.rao_table.read_rao_csv`, any other by
-    :func:`~shipekf.sea.rao_table.read_wamit_rao` (with ``ulen``).  The cache is keyed by the
+    A ``.csv`` file is read by :func:`shipekf.read_rao_csv`, any other by
+    :func:`shipekf.read_wamit_rao` (with ``ulen``).  The cache is keyed by the
     resolved path, the file's size and modification time, so an edited file is read again.
     """
     import os
