@@ -93,3 +93,14 @@ def test_imu_data_validation():
         shipekf.ImuData(t, z, bad)
     imu = shipekf.ImuData(t, z, z)
     assert imu.fs == 1.0 and imu.is_uniform and len(imu.slice(1, 3)) == 2
+
+
+def test_representative_seed_has_the_most_median_turn_on_bias():
+    from shipekf.study.simulation import representative_seed
+    sc = Scenario.paper()
+    seed = representative_seed(sc)
+    b0 = np.abs([simulate(sc.replace(duration=1.0), k).gyro_bias[0] for k in range(20)])   # the runs' own draws
+    spread = np.abs(b0.argsort(axis=0).argsort(axis=0) - 9.5).max(axis=1)
+    assert spread[seed] == spread.min() and seed == int(np.flatnonzero(spread == spread.min())[0])
+    with pytest.raises(ValueError, match="seeds is empty"):
+        representative_seed(sc, [])

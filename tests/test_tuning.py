@@ -11,14 +11,8 @@ SC = Scenario.paper().replace(duration=12.0)
 
 
 def _grid_filter(values):
-    """A fake filter whose error is |value - 0.3| rad of roll, so the rule must pick 0.3."""
-    def estimate(imu, value):
-        raise AssertionError("not used")
-
-    def batch(imus, value):
-        return None
-
-    return tuning.Tunable("fake", estimate, tuple(values), lambda v: f"v = {v:g}", batch)
+    """A filter of which at_edge reads only the grid."""
+    return tuning.Tunable("fake", None, tuple(values), str)
 
 
 def test_tune_and_compare_picks_the_lowest_mean_training_score_and_scores_on_test_seeds():

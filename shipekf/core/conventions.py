@@ -88,7 +88,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from shipekf.core.validate import real_array
+from shipekf.core.validate import finite_array
 
 G = 9.80665
 """Standard gravity (m/s^2), the paper's value."""
@@ -267,20 +267,6 @@ _TWO_PI = 2.0 * np.pi
 _HALF_SQRT2 = np.sqrt(0.5)
 
 
-def _finite_array(name: str, value, width: int | None = None, what: str = "") -> np.ndarray:
-    """``value`` as a float array of finite numbers (last axis ``width`` when given), or a one-line
-    ``ValueError`` naming ``name`` and the first bad element."""
-    a = real_array(name, value)
-    if width is not None and (a.ndim == 0 or a.shape[-1] != width):
-        raise ValueError(f"{name} must have shape (..., {width}){what}, got shape {a.shape}")
-    bad = np.flatnonzero(~np.isfinite(a))
-    if bad.size:
-        idx = np.unravel_index(int(bad[0]), a.shape)
-        at = f"[{', '.join(map(str, idx))}]" if idx else ""
-        raise ValueError(f"{name}{at} = {float(a[idx])!r} is not finite")
-    return a
-
-
 def _heading(yaw: np.ndarray) -> np.ndarray:
     h = np.mod(np.pi / 2 - yaw, _TWO_PI)
     return np.where(h >= _TWO_PI, h - _TWO_PI, h)   # a tiny negative angle rounds up to 2 pi
@@ -308,7 +294,7 @@ def compass_heading(yaw):
     ValueError
         If ``yaw`` is not real or holds a non-finite value.
     """
-    h = _heading(_finite_array("yaw", yaw))
+    h = _heading(finite_array("yaw", yaw))
     return h[()] if h.ndim == 0 else h
 
 
@@ -332,7 +318,7 @@ def yaw_from_compass_heading(heading):
     ValueError
         If ``heading`` is not real or holds a non-finite value.
     """
-    y = wrap_angle(np.pi / 2 - _finite_array("heading", heading))
+    y = wrap_angle(np.pi / 2 - finite_array("heading", heading))
     return y[()] if y.ndim == 0 else y
 
 
@@ -359,7 +345,7 @@ def euler_ned_from_enu(euler) -> np.ndarray:
     ValueError
         If ``euler`` does not have 3 elements on its last axis or holds a non-finite value.
     """
-    e = _finite_array("euler", euler, 3, " ([roll, pitch, yaw] in rad)")
+    e = finite_array("euler", euler, 3, " ([roll, pitch, yaw] in rad)")
     return np.stack([e[..., 0], -e[..., 1], _heading(e[..., 2])], axis=-1)
 
 
@@ -382,12 +368,12 @@ def euler_enu_from_ned(euler_ned) -> np.ndarray:
     ValueError
         If ``euler_ned`` does not have 3 elements on its last axis or holds a non-finite value.
     """
-    e = _finite_array("euler_ned", euler_ned, 3, " ([roll, pitch, yaw] in rad)")
+    e = finite_array("euler_ned", euler_ned, 3, " ([roll, pitch, yaw] in rad)")
     return np.stack([e[..., 0], -e[..., 1], wrap_angle(np.pi / 2 - e[..., 2])], axis=-1)
 
 
 def _swap_quat(name: str, q) -> np.ndarray:
-    q = _finite_array(name, q, 4, " ([w, x, y, z])")
+    q = finite_array(name, q, 4, " ([w, x, y, z])")
     norm = np.linalg.norm(q, axis=-1, keepdims=True)
     zero = np.flatnonzero(norm.reshape(-1) == 0.0)
     if zero.size:

@@ -62,6 +62,36 @@ def real_array(name: str, value: Any) -> np.ndarray:
                          f"{str(exc).splitlines()[0] if str(exc) else type(exc).__name__}") from None
 
 
+def finite_array(name: str, value: Any, width: int | None = None, what: str = "") -> np.ndarray:
+    """``value`` as a float array of finite numbers, or a one-line ``ValueError``.
+
+    Parameters
+    ----------
+    name : str
+        The name the messages use.
+    value : array_like
+        Real numbers (:func:`real_array`).
+    width : int, optional
+        The length the last axis must have.
+    what : str
+        Appended to the shape message (what the last axis holds).
+
+    Returns
+    -------
+    ndarray
+        ``value`` as floats.  The first non-finite element is named with its index.
+    """
+    a = real_array(name, value)
+    if width is not None and (a.ndim == 0 or a.shape[-1] != width):
+        raise ValueError(f"{name} must have shape (..., {width}){what}, got shape {a.shape}")
+    bad = np.flatnonzero(~np.isfinite(a))
+    if bad.size:
+        idx = np.unravel_index(int(bad[0]), a.shape)
+        at = f"[{', '.join(map(str, idx))}]" if idx else ""
+        raise ValueError(f"{name}{at} = {float(a[idx])!r} is not finite")
+    return a
+
+
 def _describe(lo, hi, lo_open, hi_open) -> str:
     if lo is None and hi is None:
         return "any finite number"

@@ -49,6 +49,7 @@ from __future__ import annotations
 
 import functools
 import math
+import os
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -151,8 +152,6 @@ def load_rao_table(path: str, ulen: float = 1.0):
     :func:`shipekf.read_wamit_rao` (with ``ulen``).  The cache is keyed by the
     resolved path, the file's size and modification time, so an edited file is read again.
     """
-    import os
-
     p = os.path.realpath(os.fspath(path))
     try:
         st = os.stat(p)

@@ -11,7 +11,7 @@ import pandas as pd
 from shipekf.core import conventions as cv
 from shipekf.sea import ship as shipmod
 from shipekf.sea import waves
-from shipekf.sensors.imu import measure
+from shipekf.sensors.imu import draw_gyro_bias, measure
 from shipekf.sensors.imu_data import ImuData
 from shipekf.sensors.magnetometer import measure_mag
 from shipekf.study.scenario import Scenario
@@ -183,8 +183,9 @@ def representative_seed(scenario, seeds: Iterable[int] = REPRESENTATIVE_SEEDS) -
     seeds = [int(s) for s in seeds]
     if not seeds:
         raise ValueError("seeds is empty; give at least one seed")
-    short = scenario.replace(duration=min(scenario.duration, 1.0))
-    b0 = np.abs(np.array([simulate(short, s).gyro_bias[0] for s in seeds]))      # (S, 3)
+    # the turn-on bias is the first draw of each run's gyro stream (sensors.imu.measure)
+    b0 = np.abs(np.array([draw_gyro_bias(scenario.sensor, 1, scenario.fs, _seed_streams(s)["gyro"])[0]
+                          for s in seeds]))                                       # (S, 3)
     ranks = b0.argsort(axis=0, kind="stable").argsort(axis=0, kind="stable")
     spread = np.abs(ranks - (len(seeds) - 1) / 2.0).max(axis=1)
     order = sorted(range(len(seeds)), key=lambda i: (spread[i], seeds[i]))
