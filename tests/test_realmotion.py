@@ -79,3 +79,18 @@ def test_every_case_and_seed_draws_its_own_simulation_seed():
     # same study seed, different cases: independent sensor noise (not the same draw rescaled)
     na, nb = np.diff(a.imu.gyro[:, 2], 2), np.diff(b.imu.gyro[:, 2], 2)
     assert abs(np.corrcoef(na, nb)[0, 1]) < 0.1
+
+
+def test_the_tanker_cases_run_on_the_table_hull_with_their_own_seeds():
+    from shipekf.study.scenario import TANKER_SCENARIO, Scenario
+
+    assert not set(rm.TANKER_SEEDS) & (set(rm.TRAIN_SEEDS) | set(rm.TEST_SEEDS))
+    tanker = Scenario.load(TANKER_SCENARIO).ship
+    case = rm.TANKER_CASES[0]
+    sc = rm.hull_scenario(case, duration=30.0, ship=tanker)
+    assert sc.ship.model == "table" and sc.ship.rao_file == tanker.rao_file
+    assert (sc.ship.heading_deg, sc.ship.speed, sc.sensor.lever_arm) == (case.heading_deg, case.speed, case.lever_arm)
+    assert sc.sensor.accel_model == "rigid-body" and rm.hull_scenario(case).ship.model == "rao"
+    (run,) = rm.hull_runs([case], (701,), duration=30.0, after=5.0, ship=tanker)
+    rao_run = rm.hull_runs([case], (701,), duration=30.0, after=5.0)[0]
+    assert run.euler.shape == rao_run.euler.shape and not np.allclose(run.euler, rao_run.euler)

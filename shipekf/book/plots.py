@@ -57,7 +57,7 @@ ESTIMATOR_ALIASES = {"ekf": "EKF", "ekf estimate": "EKF", "cf": "CF", "complemen
 _EXTRA_COLORS = ("#8a8a8a", "#b15928", "#6a3d9a", "#1b9e77")
 
 
-__all__ = ["DPI", "WIDTH", "COLORS", "ESTIMATOR_COLORS", "ESTIMATOR_ALIASES", "EKF_COLOR", "SEA_ESTIMATORS", "estimator_color", "set_style", "wave_figure", "motion_figure", "rao_figure", "rao_table_figure", "rates_figure", "tilt_figure", "bias_figure", "angle_estimate_figure", "yaw_figure", "cf_tuning_figure", "error_psd_figure", "close_all", "sea_state_rmse_figure", "consistency_figure", "tuning_sea_figure", "recorded_estimate_figure", "peer_error_figure", "grouped_bar_figure", "inclination_figure", "tilt_nees_figure"]
+__all__ = ["DPI", "WIDTH", "COLORS", "ESTIMATOR_COLORS", "ESTIMATOR_ALIASES", "EKF_COLOR", "SEA_ESTIMATORS", "estimator_color", "set_style", "wave_figure", "motion_figure", "rao_figure", "rao_table_figure", "roll_damping_figure", "rates_figure", "tilt_figure", "bias_figure", "angle_estimate_figure", "yaw_figure", "cf_tuning_figure", "error_psd_figure", "close_all", "sea_state_rmse_figure", "consistency_figure", "tuning_sea_figure", "recorded_estimate_figure", "peer_error_figure", "grouped_bar_figure", "inclination_figure", "tilt_nees_figure"]
 
 
 def estimator_color(label: str, k: int = 0) -> str:
@@ -334,6 +334,48 @@ def rao_table_figure(table, headings_deg=(90.0, 135.0, 180.0), parametric=None, 
                 labels.append(lab)
     fig.legend(handles, labels, loc="lower center", ncol=3, fontsize=7.5, frameon=False)
     fig.tight_layout(rect=(0, 0.08, 1, 1))
+    return fig
+
+
+def roll_damping_figure(ships: dict, period_max: float = 25.0, resonance_period: float | None = None):
+    """A table hull's roll RAO at several roll dampings: amplitude (left) and phase (right).
+
+    Parameters
+    ----------
+    ships : dict
+        Label (str) to a ``model="table"`` :class:`shipekf.ShipResponse` (its own heading,
+        drawn at zero speed), one curve each.
+    period_max : float
+        Longest period drawn (s).
+    resonance_period : float, optional
+        The uncoupled roll resonance (s), drawn as a thin vertical line.
+
+    Notes
+    -----
+    Roll in deg per metre of wave amplitude against the wave period, from
+    :func:`shipekf.sea.ship.transfer` (which applies ``rao_roll_zeta``).
+    """
+    fig, axes = _subplots(1, 2, height=3.4)
+    first = next(iter(ships.values()))
+    table = shipmod.load_rao_table(first.rao_file, first.rao_ulen)
+    T = np.linspace(max(2.0, float(table.period[0])), period_max, 1500)
+    styles = ["-", "--", ":", "-."]
+    for n, (label, ship) in enumerate(ships.items()):
+        H = shipmod.transfer(ship.replace(speed=0.0), 1.0 / T)[0]
+        c = plt.cm.viridis(n / max(1, len(ships) - 1) * 0.85)
+        axes[0].plot(T, np.degrees(np.abs(H)), color=c, ls=styles[n % 4], lw=1.3, label=label)
+        axes[1].plot(T, np.degrees(np.angle(H)), color=c, ls=styles[n % 4], lw=1.1)
+    for ax in axes:
+        if resonance_period is not None:
+            ax.axvline(resonance_period, color="0.6", lw=0.8)
+        ax.set_xlabel("wave period (s)")
+    axes[0].set_ylabel("|roll RAO| (deg/m)")
+    axes[0].set_ylim(bottom=0.0)
+    axes[1].set_ylabel("phase (deg)")
+    axes[1].set_ylim(-180.0, 180.0)
+    axes[1].set_yticks([-180, -90, 0, 90, 180])
+    axes[0].legend(fontsize=7.5, frameon=False)
+    fig.tight_layout()
     return fig
 
 

@@ -180,35 +180,50 @@ def read_wamit_rao(path, ulen: float = 1.0) -> RaoTable:
         raise ValueError(f"WAMIT file {str(path)!r} does not exist")
     names = ("PER", "BETA", "I", "|Xi|", "phase", "Re(Xi)", "Im(Xi)")
     entries: dict = {}
+    for where, fields in wamit_rows(path, (7,), " ".join(names)):
+        per, beta, mode, amp, phase, re, im = (wamit_number(text, where, col, name) for col, (text, name)
+                                                in enumerate(zip(fields, names), start=1))
+        if not (mode.is_integer() and 1 <= mode <= 6):
+            raise ValueError(f"{where}: column 3 (I) = {fields[2]!r} is not a mode; allowed: 1-6")
+        _check_polar(where, amp, phase, re, im)
+        period = math.inf if per == 0.0 else (0.0 if per < 0.0 else per)
+        k = int(mode) - 1
+        key = (period, beta, k)
+        if key in entries:
+            raise ValueError(f"{where}: period {per:g} s, heading {beta:g} deg, mode {k + 1} given twice")
+        scale = 1.0 if k < 3 else 1.0 / ulen
+        entries[key] = complex(re, im) * scale
+    return _assemble(entries, str(path), "RAO")
+
+
+def wamit_rows(path: Path, columns: tuple, header: str):
+    """Yield ``(where, fields)`` for each non-blank line of a WAMIT numeric file.
+
+    ``where`` is ``"name:line"``; a line whose number of fields is not in ``columns`` raises
+    ``ValueError`` naming it and the expected ``header``.
+    """
     with open(path, encoding="utf-8", errors="replace") as f:
         for lineno, line in enumerate(f, start=1):
             fields = line.split()
             if not fields:
                 continue
             where = f"{path.name}:{lineno}"
-            if len(fields) != 7:
-                raise ValueError(f"{where}: {len(fields)} columns, expected 7 ({' '.join(names)})")
-            values = []
-            for col, (text, name) in enumerate(zip(fields, names), start=1):
-                try:
-                    v = float(text.replace("D", "E").replace("d", "e"))
-                except ValueError:
-                    raise ValueError(f"{where}: column {col} ({name}) = {text!r} is not a number") from None
-                if not math.isfinite(v):
-                    raise ValueError(f"{where}: column {col} ({name}) = {text!r} is not finite")
-                values.append(v)
-            per, beta, mode, amp, phase, re, im = values
-            if not (mode.is_integer() and 1 <= mode <= 6):
-                raise ValueError(f"{where}: column 3 (I) = {fields[2]!r} is not a mode; allowed: 1-6")
-            _check_polar(where, amp, phase, re, im)
-            period = math.inf if per == 0.0 else (0.0 if per < 0.0 else per)
-            k = int(mode) - 1
-            key = (period, beta, k)
-            if key in entries:
-                raise ValueError(f"{where}: period {per:g} s, heading {beta:g} deg, mode {k + 1} given twice")
-            scale = 1.0 if k < 3 else 1.0 / ulen
-            entries[key] = complex(re, im) * scale
-    return _assemble(entries, str(path), "RAO")
+            if len(fields) not in columns:
+                expected = " or ".join(str(c) for c in columns)
+                raise ValueError(f"{where}: {len(fields)} columns, expected {expected} ({header})")
+            yield where, fields
+
+
+def wamit_number(text: str, where: str, col: int, name: str) -> float:
+    """One field of a WAMIT file as a finite float (Fortran ``D`` exponents too), or a
+    ``ValueError`` naming the line, the column and its name."""
+    try:
+        v = float(text.replace("D", "E").replace("d", "e"))
+    except ValueError:
+        raise ValueError(f"{where}: column {col} ({name}) = {text!r} is not a number") from None
+    if not math.isfinite(v):
+        raise ValueError(f"{where}: column {col} ({name}) = {text!r} is not finite")
+    return v
 
 
 PHASE_CHECK_MIN = 1e-9

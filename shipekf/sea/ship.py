@@ -100,6 +100,23 @@ class ShipResponse:
         scenario can switch models with ``replace``.
     rao_ulen : float
         WAMIT's length scale ``ULEN`` of that file (m), > 0 (``.4`` files only).
+    rao_roll_zeta : float, optional
+        ``model="table"`` only: the total roll damping ratio at the uncoupled roll resonance
+        (radiation + external, a fraction of critical, in (0, 1]) to give the table's hull
+        (:mod:`shipekf.sea.roll_damping`).  ``None`` (the default) keeps the table as its code
+        solved it.  Needs ``rao_hydro_file``, ``rao_mass`` and ``rao_gyradius``.
+    rao_hydro_file : str, optional
+        The same run's WAMIT added mass and damping (``.1``), with its restoring (``.hst``, same
+        name) beside it; a scenario file's relative path is taken relative to that file.
+    rao_mass : float, optional
+        The hull's mass (kg), > 0.
+    rao_cog : (float, float, float)
+        Its centre of gravity in the table's body axes (m).
+    rao_gyradius : (float, float, float), optional
+        Its radii of gyration about the body axes (m), each in [0, 1000].
+    rao_external_damping : 6 floats
+        The diagonal external (viscous) damping the table was solved with, surge to yaw
+        (N s/m, N m s/rad), each >= 0; default none.
     """
 
     model: str = "eq38"
@@ -118,6 +135,12 @@ class ShipResponse:
     draught: float = 6.0
     rao_file: str | None = None
     rao_ulen: float = 1.0
+    rao_roll_zeta: float | None = None
+    rao_hydro_file: str | None = None
+    rao_mass: float | None = None
+    rao_cog: tuple = (0.0, 0.0, 0.0)
+    rao_gyradius: tuple | None = None
+    rao_external_damping: tuple = (0.0,) * 6
 
     def __post_init__(self):
         check_choice("ship.model", self.model, SHIP_MODELS)
@@ -140,6 +163,23 @@ class ShipResponse:
             if not isinstance(self.rao_file, str) or not self.rao_file.strip():
                 raise ValueError("ship.model = 'table' needs ship.rao_file, the RAO table (a WAMIT .4 or a CSV file)")
             load_rao_table(self.rao_file, self.rao_ulen)          # fail now, with the file's own message
+        object.__setattr__(self, "rao_cog", check_vector("ship.rao_cog", self.rao_cog, 3, -1000.0, 1000.0))
+        object.__setattr__(self, "rao_external_damping",
+                           check_vector("ship.rao_external_damping", self.rao_external_damping, 6, 0.0, None))
+        if self.rao_gyradius is not None:
+            object.__setattr__(self, "rao_gyradius",
+                               check_vector("ship.rao_gyradius", self.rao_gyradius, 3, 0.0, 1000.0))
+        if self.rao_mass is not None:
+            object.__setattr__(self, "rao_mass", check_range("ship.rao_mass", self.rao_mass, 0.0, None, lo_open=True))
+        if self.rao_roll_zeta is not None:
+            object.__setattr__(self, "rao_roll_zeta",
+                               check_range("ship.rao_roll_zeta", self.rao_roll_zeta, 0.0, 1.0, lo_open=True))
+            if self.model == "table":
+                missing = [n for n in ("rao_hydro_file", "rao_mass", "rao_gyradius") if getattr(self, n) is None]
+                if missing:
+                    raise ValueError(f"ship.rao_roll_zeta = {self.rao_roll_zeta!r} needs ship.{', ship.'.join(missing)}: "
+                                     f"the run's coefficients and the hull's mass")
+                roll_damped_table(self)                            # fail now: files, resonance, zeta range
 
     def replace(self, **changes) -> "ShipResponse":
         return replace(self, **changes)
@@ -167,6 +207,34 @@ def _read_table(path: str, size: int, mtime_ns: int, ulen: float):
     return read_rao_csv(path) if path.lower().endswith(".csv") else read_wamit_rao(path, ulen=ulen)
 
 
+def roll_damped_table(ship: ShipResponse):
+    """The ship's RAO table with its total roll damping ratio set to ``ship.rao_roll_zeta``.
+
+    :func:`shipekf.sea.roll_damping.with_roll_damping` with the external roll damping that
+    :meth:`shipekf.sea.roll_damping.RollResonance.external_for` gives; read once per setting.
+    """
+    hydro = os.path.realpath(os.fspath(ship.rao_hydro_file))
+    try:
+        st = os.stat(hydro)
+    except OSError:
+        raise ValueError(f"ship.rao_hydro_file = {ship.rao_hydro_file!r} does not exist") from None
+    return _damped_table(os.path.realpath(os.fspath(ship.rao_file)), float(ship.rao_ulen), hydro,
+                         st.st_size, st.st_mtime_ns, float(ship.rao_mass), tuple(ship.rao_cog),
+                         tuple(ship.rao_gyradius), tuple(ship.rao_external_damping), float(ship.rao_roll_zeta))
+
+
+@functools.lru_cache(maxsize=8)
+def _damped_table(rao_file, ulen, hydro_file, size, mtime_ns, mass, cog, gyradius, external, zeta):
+    from shipekf.sea import roll_damping as rd
+
+    hydro = rd.read_wamit_hydro(hydro_file, ulen=ulen)
+    M = rd.rigid_body_mass(mass, cog, gyradius)
+    resonance = rd.roll_resonance(hydro, M, external[3])
+    target = resonance.external_for(zeta, "ship.rao_roll_zeta")
+    return rd.with_roll_damping(load_rao_table(rao_file, ulen), hydro, M, target - external[3],
+                                external=np.diag(external))
+
+
 def encounter_frequency(f, speed: float, heading_deg: float) -> np.ndarray:
     """Encounter frequency (Hz) of deep-water waves of frequency ``f`` (Hz)."""
     w = 2.0 * np.pi * np.asarray(f, dtype=float)
@@ -191,7 +259,9 @@ def unit_transfer(ship: ShipResponse, f) -> np.ndarray:
         return H
     if ship.model == "table":
         from shipekf.sea.rao_table import table_transfer
-        return table_transfer(load_rao_table(ship.rao_file, ship.rao_ulen), f, ship.heading_deg, ship.speed)
+        table = (load_rao_table(ship.rao_file, ship.rao_ulen) if ship.rao_roll_zeta is None
+                 else roll_damped_table(ship))
+        return table_transfer(table, f, ship.heading_deg, ship.speed)
     w = 2.0 * np.pi * f
     we = 2.0 * np.pi * encounter_frequency(f, ship.speed, ship.heading_deg)
     k = w**2 / G

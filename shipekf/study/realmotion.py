@@ -86,11 +86,17 @@ HULL_CASES = (
 """The six hull cases (Beaufort number, wave heading, ship speed, lever arm) of the study."""
 
 
-def hull_scenario(case: HullCase, duration: float = 600.0, fs: float = 100.0) -> Scenario:
-    """The paper's scenario at ``case``'s Beaufort number, with the RAO hull, its heading and
-    speed, and the rigid-body specific force at the lever arm."""
-    return Scenario.paper().at_beaufort(case.beaufort).replace(
-        fs=fs, duration=duration, **{"ship.model": "rao", "ship.heading_deg": case.heading_deg,
+def hull_scenario(case: HullCase, duration: float = 600.0, fs: float = 100.0, ship=None) -> Scenario:
+    """The paper's scenario at ``case``'s Beaufort number, with the RAO hull (or ``ship``, a
+    :class:`shipekf.ShipResponse` such as the tanker's table hull), the case's heading and speed,
+    and the rigid-body specific force at the lever arm."""
+    base = Scenario.paper().at_beaufort(case.beaufort)
+    if ship is not None:
+        base = base.replace(ship=ship)
+    else:
+        base = base.replace(**{"ship.model": "rao"})
+    return base.replace(
+        fs=fs, duration=duration, **{"ship.heading_deg": case.heading_deg,
                                      "ship.speed": case.speed, "sensor.accel_model": "rigid-body",
                                      "sensor.lever_arm": case.lever_arm})
 
@@ -118,11 +124,12 @@ class HullRun:
 
 
 def hull_runs(cases: Sequence[HullCase], seeds: Sequence[int], duration: float = 600.0,
-              fs: float = 100.0, after: float = SCORE_AFTER) -> list:
-    """One :class:`HullRun` per case and seed (case-major), scored after ``after`` s."""
+              fs: float = 100.0, after: float = SCORE_AFTER, ship=None) -> list:
+    """One :class:`HullRun` per case and seed (case-major), scored after ``after`` s; ``ship``
+    as in :func:`hull_scenario`."""
     out = []
     for case in cases:
-        sc = hull_scenario(case, duration, fs)
+        sc = hull_scenario(case, duration, fs, ship=ship)
         for seed in seeds:
             sim = simulate(sc, case_seed(case, seed))
             out.append(HullRun(case=case, seed=int(seed), imu=sim.imu, euler=sim.euler, after=after))
@@ -137,6 +144,25 @@ def training_runs(cases: Sequence[HullCase] = HULL_CASES) -> list:
 def test_runs(cases: Sequence[HullCase] = HULL_CASES) -> list:
     """The test runs: :data:`TEST_SEEDS`, 600 s each, scored after :data:`SCORE_AFTER` s."""
     return hull_runs(cases, TEST_SEEDS, 600.0, after=SCORE_AFTER)
+
+
+TANKER_CASES = (
+    HullCase(5, 120.0, 3.0, (50.0, -5.0, -10.0)),
+    HullCase(6, 135.0, 5.0, (20.0, 0.0, -15.0)),
+    HullCase(7, 165.0, 6.0, (100.0, 0.0, -20.0)),
+    HullCase(8, 90.0, 0.0, (5.0, 10.0, -12.0)),
+)
+"""The tanker's cases: bow-quartering, head and beam seas, sensors amidships to near the bow."""
+
+TANKER_SEEDS = (701, 702, 703)
+"""The tanker's test seeds (drawn through :func:`case_seed`); no tuning has seen them."""
+
+
+def tanker_runs(cases: Sequence[HullCase] = TANKER_CASES, seeds: Sequence[int] = TANKER_SEEDS) -> list:
+    """Test runs on the tanker of ``scenarios/tanker.toml`` (its WAMIT table hull), 600 s each."""
+    from shipekf.study.scenario import TANKER_SCENARIO
+
+    return hull_runs(cases, seeds, 600.0, after=SCORE_AFTER, ship=Scenario.load(TANKER_SCENARIO).ship)
 
 
 def worst_axis_rmse(euler, truth, t, after: float = SCORE_AFTER) -> float:

@@ -19,6 +19,9 @@ from shipekf.sea.waves import SeaState
 from shipekf.sensors.imu import SensorSpec
 from shipekf.study.noise_model import ekf_config_for
 
+TANKER_SCENARIO = Path(__file__).resolve().parents[2] / "scenarios" / "tanker.toml"
+"""The shipped scenario of a 246 m tanker from its WAMIT tables (``Scenario.load(TANKER_SCENARIO)``)."""
+
 PAPER_FS = 50.0
 PAPER_DURATION = 90.0
 _SECTIONS = {"sea": SeaState, "ship": ShipResponse, "sensor": SensorSpec, "ekf": EkfConfig, "cf": CfConfig}
@@ -205,11 +208,12 @@ class Scenario:
             raise ValueError(f"scenario file {str(path)!r} is empty; give at least one field "
                              f"(Scenario.paper().save(path) writes a complete one)")
         ship = data.get("ship")
-        if isinstance(ship, dict) and isinstance(ship.get("rao_file"), str) and ship["rao_file"].strip():
-            rao = Path(ship["rao_file"]).expanduser()
-            if not rao.is_absolute():              # relative to the scenario file, not the working folder
-                ship = dict(ship, rao_file=str((path.parent / rao).resolve()))
-                data = dict(data, ship=ship)
+        for key in ("rao_file", "rao_hydro_file"):
+            if isinstance(ship, dict) and isinstance(ship.get(key), str) and ship[key].strip():
+                given = Path(ship[key]).expanduser()
+                if not given.is_absolute():        # relative to the scenario file, not the working folder
+                    ship = dict(ship, **{key: str((path.parent / given).resolve())})
+                    data = dict(data, ship=ship)
         return cls.from_dict(data)
 
 
