@@ -17,6 +17,7 @@ parts:
       - file: notebooks/07-sea-states
       - file: notebooks/08-real-data
       - file: notebooks/09-real-motion
+      - file: notebooks/10-heave
   - caption: Results
     chapters:
       - file: book/claims

@@ -9,8 +9,9 @@ import-linter in ``make test``):
 ``shipekf.study``      scenarios, simulation runs, metrics, consistency tests, tuning on
                        training seeds, sweeps, scores against recorded references, verdicts
 ``shipekf.filters``    the paper's EKF (filterpy), the batched EKF, the recommended MEKF,
-                       the complementary filter, peer filters, kinematics, measurement
-                       functions, configurations (beside ``shipekf.logs``)
+                       the motion reference unit (heave, delayed outputs), the complementary
+                       filter, peer filters, kinematics, measurement functions,
+                       configurations (beside ``shipekf.logs``)
 ``shipekf.logs``       readers of recorded logs: BROAD, Xsens (beside ``shipekf.filters``)
 ``shipekf.sea``        the Beaufort scale, wave spectra and synthesis, the ship's response,
                        RAO tables of seakeeping codes (beside ``shipekf.sensors``)
@@ -29,6 +30,7 @@ from shipekf.filters.ekf import AttitudeEKF, run_ekf
 from shipekf.filters.estimate import Estimate
 from shipekf.filters.measurements import accel_angles
 from shipekf.filters.mekf import MekfConfig, MekfEstimate, run_mekf
+from shipekf.filters.mru import MruConfig, MruEstimate, run_mru
 from shipekf.logs.broad import Recording, read_broad
 from shipekf.logs.read import read_log
 from shipekf.logs.xsens import read_xsens
@@ -45,6 +47,6 @@ __version__ = "0.1.0"
 
 __all__ = ["Scenario", "SeaState", "ShipResponse", "SensorSpec", "EkfConfig", "CfConfig",
            "ImuData", "Simulation", "simulate", "Estimate", "AttitudeEKF", "run_ekf", "run_ekf_batch",
-           "run_mekf", "MekfConfig", "MekfEstimate",
+           "run_mekf", "MekfConfig", "MekfEstimate", "run_mru", "MruConfig", "MruEstimate",
            "run_complementary", "accel_angles", "read_broad", "read_xsens", "read_log", "Recording",
            "RaoTable", "read_wamit_rao", "read_rao_csv", "__version__"]

@@ -8,10 +8,15 @@ from __future__ import annotations
 
 import argparse
 import sys
+import warnings
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from shipekf.filters.estimate import Estimate
 from shipekf.study.scenario import Scenario
+
+if TYPE_CHECKING:
+    from shipekf.filters.mru import MruEstimate
 
 EXIT_USAGE = 2
 
@@ -131,7 +136,15 @@ def _cmd_sweep(args) -> int:
 
 
 def _cmd_filter(args) -> int:
-    filter_log(args.log, args.output, plot=args.plot, kind=args.filter, lever_arm=args.lever_arm)
+    # warnings (e.g. run_mru's "shorter than the settling time") become one line each on
+    # stderr, printed only when the command succeeds (an error stays a single line)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("default", UserWarning)
+        filter_log(args.log, args.output, plot=args.plot, kind=args.filter, lever_arm=args.lever_arm,
+                   heave=args.heave, point=args.point)
+    for w in caught:
+        text = str(w.message).strip()
+        print(f"shipekf: warning: {text.splitlines()[0] if text else w.category.__name__}", file=sys.stderr)
     print(f"wrote estimates to {args.output}")
     return 0
 
@@ -174,11 +187,19 @@ def run_filter(imu, kind: str = "mekf", lever_arm=None):
     return peers.run_vqf(six) if kind == "vqf" else peers.run_madgwick(six, engine="numba")
 
 
-def filter_log(log, output, plot=None, kind: str = "mekf", lever_arm=None) -> Estimate:
-    """``shipekf filter LOG -o OUT.csv [--plot OUT.png] [--filter F] [--lever-arm X Y Z]``.
+HEAVE_COLUMNS = ("heave_m", "heave_delayed_m", "roll_delayed_rad", "pitch_delayed_rad", "yaw_delayed_rad",
+                 "heave_settled")
+"""The columns ``shipekf filter --heave`` adds after the attitude filter's."""
+
+
+def filter_log(log, output, plot=None, kind: str = "mekf", lever_arm=None, heave: bool = False,
+               point=None) -> Estimate | MruEstimate:
+    """``shipekf filter LOG -o OUT.csv [--plot OUT.png] [--filter F] [--lever-arm X Y Z]
+    [--heave [--point X Y Z]]``.
 
     The log is read by :func:`shipekf.read_log` and filtered by
-    :func:`run_filter` (default: the recommended filter, :func:`shipekf.run_mekf`).
+    :func:`run_filter` (default: the recommended filter, :func:`shipekf.run_mekf`), or, with
+    ``heave``, by :func:`shipekf.run_mru` (which runs the same filter).
 
     Parameters
     ----------
@@ -189,23 +210,46 @@ def filter_log(log, output, plot=None, kind: str = "mekf", lever_arm=None) -> Es
         ``bias_p_rad_s``.., the standard deviations ``roll_std_rad``.. ``bias_r_std_rad_s``
         when the filter has a covariance, ``q_w``..``q_z`` when it has a quaternion, and
         ``singular`` (1 where pitch was near +-90 deg) for the paper's Euler-angle EKF.
+        With ``heave`` the mekf's columns (the attitude filter of ``run_mru``, so the same
+        values as without ``heave`` for the same lever arm) and then :data:`HEAVE_COLUMNS`:
+        ``heave_m`` (real-time heave at ``point``, m, positive up), ``heave_delayed_m`` (m),
+        ``roll_delayed_rad``, ``pitch_delayed_rad``, ``yaw_delayed_rad`` (the delayed
+        attitude, rad) and ``heave_settled`` (1 after the heave filter's settling time, else
+        0).  The delayed columns are empty (pandas writes NaN as an empty field with
+        ``float_format="%.10g"``; ``pandas.read_csv`` reads it back as NaN) in the last
+        ``delay_s`` seconds (150 s), where they do not exist.  Floats are written with
+        ``%.10g``.
     plot : path, optional
         Also save :func:`shipekf.book.plots.recorded_estimate_figure` (``.png``, ``.pdf`` or
-        ``.svg``), atomically.
+        ``.svg``), atomically; with ``heave``, of the attitude.
     kind : str
-        One of :data:`FILTERS`.
+        One of :data:`FILTERS`; ``"mekf"`` when ``heave`` is on.
     lever_arm : 3 floats, optional
-        Sensor position relative to the centre of rotation (m, body frame), for ``"mekf"``.
+        Sensor position relative to the centre of rotation (m, body frame), each in
+        [-200, 200], for ``"mekf"``; ``None`` = (0, 0, 0).
+    heave : bool
+        Also output real-time and delayed heave and the delayed attitude
+        (:func:`shipekf.run_mru` with ``MruConfig(lever_arm=lever_arm or (0, 0, 0),
+        point=point)``, its defaults otherwise: a delay of 150 s).  The record must be longer
+        than the delay; one shorter than the heave filter's settling time gives a
+        ``UserWarning`` from ``run_mru`` (and ``heave_settled`` is 0 throughout).
+    point : 3 floats, optional
+        The point whose heave is output (m, body frame, relative to the centre of rotation,
+        each in [-200, 200]); ``None`` = the sensor.  Only with ``heave``.
 
     Returns
     -------
-    Estimate
+    Estimate or MruEstimate
+        The filter's estimate; with ``heave`` the :class:`shipekf.MruEstimate`
+        (its ``attitude`` is the mekf's estimate).
 
     Raises
     ------
     ValueError
-        For a missing or malformed log, a bad filter name or lever arm, or a bad output path
-        (before any work is done).
+        For a missing or malformed log, a bad filter name, lever arm or point, ``point``
+        without ``heave``, ``heave`` with a filter other than ``"mekf"``, or a bad output
+        path (before any work is done); with ``heave``, for a record no longer than the
+        delay (from ``run_mru``, after reading the log; nothing is written).
     """
     from shipekf.core.files import atomic_path, check_output
     from shipekf.core.validate import check_choice, check_vector
@@ -215,6 +259,13 @@ def filter_log(log, output, plot=None, kind: str = "mekf", lever_arm=None) -> Es
     check_choice("--filter", kind, FILTERS)
     if lever_arm is not None:
         lever_arm = check_vector("--lever-arm", lever_arm, 3, -200.0, 200.0)
+    if point is not None:
+        if not heave:
+            raise ValueError("--point is the point whose heave is output; it needs --heave")
+        point = check_vector("--point", point, 3, -200.0, 200.0)
+    if heave and kind != "mekf":
+        raise ValueError(f"--heave uses the attitude of --filter mekf only, not of {kind!r}; "
+                         "drop --filter or give --filter mekf")
     if plot is not None:
         plot = Path(plot)
         if plot.suffix.lower() not in PLOT_FORMATS:
@@ -222,7 +273,17 @@ def filter_log(log, output, plot=None, kind: str = "mekf", lever_arm=None) -> Es
         if not plot.parent.is_dir():
             raise ValueError(f"plot folder {str(plot.parent)!r} does not exist")
     imu, _ = read_log(log)
-    est = run_filter(imu, kind, lever_arm)
+    if heave:
+        from shipekf.filters.mru import MruConfig, run_mru
+
+        try:
+            mru = run_mru(imu, MruConfig(lever_arm=lever_arm or (0.0, 0.0, 0.0), point=point))
+        except ValueError as exc:              # a record no longer than the delay
+            raise ValueError(f"--heave: {exc}") from None
+        est = mru.attitude
+    else:
+        mru = None
+        est = run_filter(imu, kind, lever_arm)
     df = est.to_frame()
     quat = getattr(est, "quat", None)
     if quat is not None:
@@ -230,6 +291,12 @@ def filter_log(log, output, plot=None, kind: str = "mekf", lever_arm=None) -> Es
             df[f"q_{a}"] = quat[:, i]
     if est.singular is not None:
         df["singular"] = est.singular.astype(int)
+    if mru is not None:
+        df["heave_m"] = mru.heave
+        df["heave_delayed_m"] = mru.heave_delayed
+        for i, a in enumerate(("roll", "pitch", "yaw")):
+            df[f"{a}_delayed_rad"] = mru.euler_delayed[:, i]
+        df["heave_settled"] = mru.settled.astype(int)
     with atomic_path(output) as tmp:
         df.to_csv(tmp, index=False, float_format="%.10g")
     if plot is not None:
@@ -239,7 +306,7 @@ def filter_log(log, output, plot=None, kind: str = "mekf", lever_arm=None) -> Es
         with atomic_path(plot) as tmp:
             fig.savefig(tmp, format=plot.suffix.lower().lstrip("."))
         plots.close_all()
-    return est
+    return est if mru is None else mru
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -287,7 +354,8 @@ def build_parser() -> argparse.ArgumentParser:
     f = sub.add_parser("filter", help="run an attitude filter on a recorded IMU log (BROAD .mat or Xsens .txt)",
                        description="Run an attitude filter on a recorded log (default: the recommended "
                                    "quaternion MEKF) and write roll/pitch/yaw and the gyro biases, with "
-                                   "their standard deviations when the filter has them, as CSV.")
+                                   "their standard deviations when the filter has them, as CSV; with "
+                                   "--heave, also real-time and delayed heave and the delayed attitude.")
     f.add_argument("log", metavar="LOG", help="a BROAD trial (.mat or .npz) or an Xsens MT Manager export (.txt)")
     f.add_argument("-o", "--output", default="estimates.csv", metavar="OUT.csv")
     f.add_argument("--plot", metavar="OUT.png", help="also save a plot of the estimates")
@@ -296,6 +364,13 @@ def build_parser() -> argparse.ArgumentParser:
                         "paper's Euler-angle EKF; vqf, madgwick: peer filters; cf: complementary filter")
     f.add_argument("--lever-arm", nargs=3, type=float, metavar=("X", "Y", "Z"),
                    help="sensor position relative to the centre of rotation, body frame, m (mekf only)")
+    f.add_argument("--heave", action="store_true",
+                   help="also write real-time heave (m, positive up), heave and attitude delayed by 150 s, "
+                        "and a settled flag (shipekf.filters.mru.run_mru; mekf only; the record must be "
+                        "longer than 150 s)")
+    f.add_argument("--point", nargs=3, type=float, metavar=("X", "Y", "Z"),
+                   help="the point whose heave is output, body frame relative to the centre of rotation, "
+                        "m, each in [-200, 200] (default: the sensor; needs --heave)")
     f.set_defaults(func=_cmd_filter)
     return p
 

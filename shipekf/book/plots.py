@@ -57,7 +57,7 @@ ESTIMATOR_ALIASES = {"ekf": "EKF", "ekf estimate": "EKF", "cf": "CF", "complemen
 _EXTRA_COLORS = ("#8a8a8a", "#b15928", "#6a3d9a", "#1b9e77")
 
 
-__all__ = ["DPI", "WIDTH", "COLORS", "ESTIMATOR_COLORS", "ESTIMATOR_ALIASES", "EKF_COLOR", "SEA_ESTIMATORS", "estimator_color", "set_style", "wave_figure", "motion_figure", "rao_figure", "rao_table_figure", "roll_damping_figure", "rates_figure", "tilt_figure", "bias_figure", "angle_estimate_figure", "yaw_figure", "cf_tuning_figure", "error_psd_figure", "close_all", "sea_state_rmse_figure", "consistency_figure", "tuning_sea_figure", "recorded_estimate_figure", "peer_error_figure", "grouped_bar_figure", "inclination_figure", "tilt_nees_figure"]
+__all__ = ["DPI", "WIDTH", "COLORS", "ESTIMATOR_COLORS", "ESTIMATOR_ALIASES", "EKF_COLOR", "SEA_ESTIMATORS", "estimator_color", "set_style", "wave_figure", "motion_figure", "rao_figure", "rao_table_figure", "roll_damping_figure", "rates_figure", "tilt_figure", "bias_figure", "angle_estimate_figure", "yaw_figure", "cf_tuning_figure", "error_psd_figure", "close_all", "sea_state_rmse_figure", "consistency_figure", "tuning_sea_figure", "recorded_estimate_figure", "peer_error_figure", "grouped_bar_figure", "inclination_figure", "tilt_nees_figure", "heave_filter_figure", "heave_series_figure", "heave_error_psd_figure"]
 
 
 def estimator_color(label: str, k: int = 0) -> str:
@@ -1021,5 +1021,110 @@ def tilt_nees_figure(t, nees_avg, lo: float, hi: float, dof: int, n_runs: int, l
     ax.set_ylabel("average NEES / dof")
     ax.set_xlim(t[0], t[-1])
     ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.2), ncol=1, fontsize=7.5, frameon=False)
+    fig.tight_layout()
+    return fig
+
+
+def heave_filter_figure(corner_periods=(40.0, 80.0, 160.0), delayed_cutoff_hz: float = 1.0 / 30.0,
+                        period_range=(3.0, 40.0)):
+    """The heave filters' responses from true to estimated heave against the wave period:
+    amplitude (left) and phase (right; negative: the estimate lags).
+
+    Parameters
+    ----------
+    corner_periods : sequence of float
+        Corner periods (s) of the real-time filter drawn
+        (:func:`shipekf.filters.mru.heave_filter_response`).
+    delayed_cutoff_hz : float
+        The delayed heave's high-pass (:func:`shipekf.filters.mru.delayed_heave_response`).
+    period_range : (float, float)
+        Wave periods drawn (s).
+    """
+    from shipekf.filters.mru import delayed_heave_response, heave_filter_response
+
+    T = np.geomspace(period_range[0], period_range[1], 500)
+    f = 1.0 / T
+    fig, axes = _subplots(1, 2, height=3.4)
+    for k, Tc in enumerate(corner_periods):
+        H = heave_filter_response(f, Tc)
+        c = plt.cm.viridis(k / max(1, len(corner_periods) - 1) * 0.8)
+        axes[0].plot(T, np.abs(H), color=c, lw=1.2, label=f"real time, corner {Tc:g} s")
+        axes[1].plot(T, np.degrees(np.angle(H)), color=c, lw=1.2)
+    W = delayed_heave_response(f, delayed_cutoff_hz)
+    axes[0].plot(T, W, color=COLORS["measured"], ls="--", lw=1.3,
+                 label=f"delayed, $f_h$ = 1/{1 / delayed_cutoff_hz:.0f} Hz")
+    axes[1].plot(T, np.zeros_like(T), color=COLORS["measured"], ls="--", lw=1.3)
+    for ax in axes:
+        ax.set_xscale("log")
+        ax.set_xlabel("wave period (s)")
+        ax.set_xticks([3, 5, 10, 20, 40])
+        ax.xaxis.set_major_formatter(mpl.ticker.ScalarFormatter())
+        ax.xaxis.set_minor_formatter(mpl.ticker.NullFormatter())
+    axes[0].axhline(1.0, color="0.6", lw=0.7)
+    axes[0].set_ylabel("|estimated / true heave|")
+    axes[1].set_ylabel("phase (deg; < 0: the estimate lags)")
+    axes[0].legend(fontsize=7.5, frameon=False)
+    fig.tight_layout()
+    return fig
+
+
+def heave_series_figure(t, truth, realtime, delayed, window=(600.0, 800.0)):
+    """True, real-time and delayed heave (top) and the two errors (bottom) over a window.
+
+    Parameters
+    ----------
+    t : array_like, shape (N,)
+        Time (s).
+    truth, realtime, delayed : array_like, shape (N,)
+        Heave (m); ``delayed`` NaN where it does not exist.
+    window : (float, float)
+        Time span drawn (s).
+    """
+    t = np.asarray(t, dtype=float)
+    m = (t >= window[0]) & (t <= window[1])
+    fig, axes = _subplots(2, 1, height=4.6, sharex=True, gridspec_kw={"height_ratios": [1.6, 1]})
+    axes[0].plot(t[m], np.asarray(truth)[m], color=COLORS["truth"], lw=1.4, label="true")
+    axes[0].plot(t[m], np.asarray(realtime)[m], color=COLORS["alt"], lw=1.0, label="real time")
+    axes[0].plot(t[m], np.asarray(delayed)[m], color=COLORS["measured"], lw=0.9, ls="--", label="delayed")
+    axes[1].plot(t[m], (np.asarray(realtime) - truth)[m], color=COLORS["alt"], lw=0.9)
+    axes[1].plot(t[m], (np.asarray(delayed) - truth)[m], color=COLORS["measured"], lw=0.9, ls="--")
+    axes[0].set_ylabel("heave (m)")
+    axes[1].set_ylabel("error (m)")
+    axes[1].set_xlabel("time (s)")
+    axes[1].axhline(0.0, color="0.6", lw=0.7)
+    axes[0].legend(ncol=3, fontsize=8, frameon=False, loc="upper right")
+    fig.tight_layout()
+    return fig
+
+
+def heave_error_psd_figure(fs: float, truth, errors: dict, fmax: float = 0.5):
+    """Welch spectra of the true heave and of each estimate's error (m^2/Hz) against frequency.
+
+    Parameters
+    ----------
+    fs : float
+        Sampling rate (Hz).
+    truth : array_like, shape (N,)
+        True heave (m), finite.
+    errors : dict
+        Label (str) to an error series (m), shape (N,), finite.
+    fmax : float
+        Highest frequency drawn (Hz).
+    """
+    from scipy import signal
+
+    fig, ax = _subplots(1, 1, height=3.4)
+    n = min(len(truth), int(round(200.0 * fs)) * 2)
+    f, P = signal.welch(np.asarray(truth, dtype=float), fs=fs, nperseg=n // 2)
+    keep = (f > 0) & (f <= fmax)
+    ax.loglog(f[keep], P[keep], color=COLORS["truth"], lw=1.3, label="true heave")
+    styles = [(COLORS["alt"], "-"), (COLORS["measured"], "--"), (COLORS["data"], ":")]
+    for k, (label, e) in enumerate(errors.items()):
+        f, P = signal.welch(np.asarray(e, dtype=float), fs=fs, nperseg=n // 2)
+        c, ls = styles[k % len(styles)]
+        ax.loglog(f[keep], P[keep], color=c, ls=ls, lw=1.1, label=f"error, {label}")
+    ax.set_xlabel("frequency (Hz)")
+    ax.set_ylabel("PSD (m$^2$/Hz)")
+    ax.legend(fontsize=8, frameon=False)
     fig.tight_layout()
     return fig

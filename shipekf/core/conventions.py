@@ -252,6 +252,27 @@ def quat_conj(q) -> np.ndarray:
     return q
 
 
+def quat_from_rotation_vector(phi) -> np.ndarray:
+    r"""Unit quaternions ``[w, x, y, z]`` of rotation vectors ``phi`` (rad), shape (..., 3) to (..., 4):
+    :math:`\operatorname{Exp}(\boldsymbol\phi) = [\cos(|\phi|/2),\ \sin(|\phi|/2)\,\phi/|\phi|]`."""
+    r = np.asarray(phi, dtype=float)
+    a = np.linalg.norm(r, axis=-1)
+    small = a < 1e-12
+    s = np.where(small, 0.5, np.sin(0.5 * a) / np.where(small, 1.0, a))
+    return np.concatenate([np.cos(0.5 * a)[..., None], r * s[..., None]], axis=-1)
+
+
+def rotation_vector_from_quat(q) -> np.ndarray:
+    r"""Rotation vectors (rad), shape (..., 3), of unit quaternions ``[w, x, y, z]`` (..., 4):
+    :math:`\operatorname{Log}`, the inverse of :func:`quat_from_rotation_vector`, angle in [0, pi]."""
+    q = np.asarray(q, dtype=float)
+    q = q * np.where(q[..., :1] < 0.0, -1.0, 1.0)
+    v = q[..., 1:]
+    n = np.linalg.norm(v, axis=-1)
+    angle = 2.0 * np.arctan2(n, q[..., 0])
+    return v * (angle / np.where(n > 0.0, n, 1.0))[..., None]
+
+
 # ------------------------------------------------------------ compass heading, NED / SNAME
 NED_FROM_ENU = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
 """:math:`T_e`: earth coordinates East-North-Up to North-East-Down, :math:`v^{NED} = T_e v^n`

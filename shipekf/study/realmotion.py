@@ -42,6 +42,7 @@ from shipekf.study.scores import broad_scores
 from shipekf.study.simulation import simulate
 
 __all__ = ["HullCase", "HullRun", "FilterSpec", "HULL_CASES", "TRAIN_SEEDS", "TEST_SEEDS", "PAPER_SEEDS", "SCORE_AFTER", "FILTERS",
+           "TANKER_CASES", "TANKER_SEEDS", "tanker_runs",
            "hull_scenario", "case_seed", "hull_runs", "training_runs", "test_runs", "evaluate", "pick", "worst_axis_rmse",
            "run_filter", "tune", "score", "summary", "broad_loo", "tilt_nees", "tilt_nees_runs", "ablation",
            "ABLATION", "deg"]
@@ -152,7 +153,7 @@ TANKER_CASES = (
     HullCase(7, 165.0, 6.0, (100.0, 0.0, -20.0)),
     HullCase(8, 90.0, 0.0, (5.0, 10.0, -12.0)),
 )
-"""The tanker's cases: bow-quartering, head and beam seas, sensors amidships to near the bow."""
+"""The tanker's cases, in bow-quartering, head and beam seas, with sensors from amidships to near the bow."""
 
 TANKER_SEEDS = (701, 702, 703)
 """The tanker's test seeds (drawn through :func:`case_seed`); no tuning has seen them."""

@@ -9,6 +9,7 @@ import numpy as np
 import pandas as pd
 
 from shipekf.core import conventions as cv
+from shipekf.core.validate import check_vector
 from shipekf.sea import ship as shipmod
 from shipekf.sea import waves
 from shipekf.sensors.imu import draw_gyro_bias, measure
@@ -67,6 +68,20 @@ class Simulation:
     imu: ImuData
     scenario: Scenario
     seed: int
+
+    def heave_at(self, point=(0.0, 0.0, 0.0)) -> np.ndarray:
+        """Heave of a body-frame point, shape (N,) m, positive up.
+
+        The vertical displacement of the point from where it is in calm water:
+        ``position[:, 2] + (R point)_z - point_z``, with ``R`` the true attitude and ``point``
+        (m) relative to the centre of rotation, each coordinate in [-200, 200].  A point off
+        the centre sinks or rises on average as the hull rolls and pitches
+        (:math:`(R\\mathbf p)_z - p_z` is second order in the angles, with a non-zero mean):
+        that mean is invisible to an accelerometer, so a heave estimate is compared with this
+        truth less its mean.
+        """
+        p = np.asarray(check_vector("point", point, 3, -200.0, 200.0))
+        return self.position[:, 2] + (cv.rotation_matrix(self.euler) @ p)[:, 2] - p[2]
 
     def to_frame(self) -> pd.DataFrame:
         """Truth and readings as a DataFrame with unit-suffixed columns, indexed by row."""

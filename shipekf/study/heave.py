@@ -1,0 +1,182 @@
+r"""The study of the chapter *Heave and delayed outputs*: :func:`shipekf.run_mru` on realistic hulls.
+
+Cases and seeds
+---------------
+The hull cases are those of the real-motion study (:data:`shipekf.study.realmotion.HULL_CASES`:
+Beaufort 4-9, headings 90-180 deg, speeds 0-8 m/s, lever arms up to 40 m, the RAO hull with the
+rigid-body specific force), here as 20-minute records at 50 Hz.  The heave filter's one free
+parameter, ``heave_corner_ratio``, is chosen by the book's tuning rule on the *training* seeds
+(:data:`TRAIN_SEEDS`): the grid value with the lowest mean score.  Every number of the chapter
+is then from the *test* seeds (:data:`TEST_SEEDS`), which nothing has seen.  Each run draws its
+own simulation seed (:func:`shipekf.study.realmotion.case_seed`).
+
+Scores
+------
+Heave at the sensor and at :data:`FAR_POINT` (a point 60 m forward and 10 m up of the centre
+of rotation, beyond the sensor of every case), scored after the filter's settling time
+(:attr:`shipekf.MruEstimate.settle_s`) against :meth:`shipekf.Simulation.heave_at`
+less its mean over the scored samples.  The targets are the datasheet forms: real-time RMSE at
+most :math:`\max(5\,\mathrm{cm}, 5\,\% \cdot 2\sigma)`, delayed at most
+:math:`\max(2\,\mathrm{cm}, 2\,\% \cdot 2\sigma)`, :math:`2\sigma` the significant heave
+amplitude; the delayed attitude's worst-axis roll/pitch RMSE at least 30 % below the real-time
+one's.  A score is the RMSE over its target, so 1 is the target and below 1 meets it.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+import pandas as pd
+
+from shipekf.core.conventions import (euler_from_quat, quat_conj, quat_from_rotation_vector, quat_mult,
+                                       rotation_vector_from_quat)
+from shipekf.filters.mekf import MekfConfig
+from shipekf.filters.mru import MruConfig, heave_at_point, run_mru
+from shipekf.sensors.imu_data import ImuData
+from shipekf.sea.waves import SeaState
+from shipekf.study.realmotion import HULL_CASES, HullCase, case_seed, hull_scenario, worst_axis_rmse
+from shipekf.study.simulation import Simulation, simulate
+
+__all__ = ["FAR_POINT", "TRAIN_SEEDS", "TEST_SEEDS", "DURATION", "FS", "CORNER_GRID", "HeaveRun", "heave_runs",
+           "score_run", "scores", "tune_corner_ratio", "swell_runs", "SWELL_PERIODS", "two_filter_attitude"]
+
+FAR_POINT = (60.0, 0.0, 10.0)
+"""The second output point (m, body frame, relative to the centre of rotation)."""
+TRAIN_SEEDS = (21, 22)
+"""Seeds the heave filter's corner ratio is chosen on."""
+TEST_SEEDS = (811, 812, 813)
+"""Seeds every reported number comes from; no choice has seen them."""
+DURATION = 1200.0
+FS = 50.0
+CORNER_GRID = (5.0, 6.0, 7.0, 8.0, 9.0, 10.0, 12.0)
+"""Grid of ``heave_corner_ratio`` for the tuning rule."""
+SWELL_PERIODS = (10.0, 15.0, 20.0, 25.0, 30.0)
+"""Peak periods (s) of the swell study, a long-period sea of significant height 2 m."""
+
+
+@dataclass(frozen=True, eq=False)
+class HeaveRun:
+    """One simulated record of the heave study: its case, study seed and simulation."""
+
+    case: HullCase
+    seed: int
+    sim: Simulation
+
+
+def heave_runs(cases: Sequence[HullCase] = HULL_CASES, seeds: Sequence[int] = TEST_SEEDS,
+               duration: float = DURATION, fs: float = FS) -> list:
+    """One :class:`HeaveRun` per case and seed (case-major)."""
+    out = []
+    for case in cases:
+        sc = hull_scenario(case, duration, fs)
+        for seed in seeds:
+            out.append(HeaveRun(case, int(seed), simulate(sc, case_seed(case, seed))))
+    return out
+
+
+def swell_runs(periods: Sequence[float] = SWELL_PERIODS, seeds: Sequence[int] = TEST_SEEDS,
+               hs: float = 2.0, heading_deg: float = 135.0, lever_arm=(5.0, 2.0, -10.0)) -> list:
+    """Runs in a long-period swell (``SeaState(form="dnv", hs=hs, tp=period)``), zero speed, one case per period."""
+    out = []
+    for tp in periods:
+        case = HullCase(6, heading_deg, 0.0, tuple(lever_arm))
+        sc = hull_scenario(case, DURATION, FS).replace(sea=SeaState(form="dnv", hs=hs, tp=float(tp)))
+        for seed in seeds:
+            out.append(HeaveRun(case, int(seed), simulate(sc, case_seed(case, 1000 * int(tp) + seed))))
+    return out
+
+
+def _point_scores(est, run: HeaveRun, point) -> dict:
+    p = run.case.lever_arm if point is None else point
+    truth = run.sim.heave_at(p)
+    m = est.settled & est.delayed_valid
+    if not m.any():
+        raise ValueError(f"run {run.case.label}, seed {run.seed}: no sample is both settled and delayed")
+    rt = heave_at_point(est.heave_sensor, est.quat_heave, run.case.lever_arm, p)
+    dl = heave_at_point(est.heave_delayed_sensor, np.where(m[:, None], est.quat_delayed, est.quat),
+                        run.case.lever_arm, p)
+    z = truth - truth[m].mean()
+    two_sigma = 2.0 * float(np.std(z[m]))
+    t = run.sim.t
+    return {
+        "heave_2sigma_m": two_sigma,
+        "rt_rmse_m": float(np.sqrt(np.mean((rt - z)[m] ** 2))),
+        "rt_target_m": max(0.05, 0.05 * two_sigma),
+        "delayed_rmse_m": float(np.sqrt(np.mean((dl - z)[m] ** 2))),
+        "delayed_target_m": max(0.02, 0.02 * two_sigma),
+        "att_rt_deg": math.degrees(worst_axis_rmse(est.euler[m], run.sim.euler[m], t[m], 0.0)),
+        "att_delayed_deg": math.degrees(worst_axis_rmse(est.euler_delayed[m], run.sim.euler[m], t[m], 0.0)),
+        "settle_s": float(est.settle_s),
+        "corner_s": float(np.mean(est.corner_period[m])),
+    }
+
+
+def score_run(run: HeaveRun, config: MruConfig | None = None, points=(None, FAR_POINT)) -> list:
+    """Scores of :func:`shipekf.run_mru` on one run at each of ``points`` (None = the sensor),
+    one dict per point.
+
+    Keys: ``heave_2sigma_m`` (significant heave amplitude), ``rt_rmse_m``, ``rt_target_m``,
+    ``delayed_rmse_m``, ``delayed_target_m``, ``att_rt_deg`` and ``att_delayed_deg`` (worst-axis
+    roll/pitch RMSE), ``settle_s`` and ``corner_s`` (the mean corner period).  Scored over the samples that are settled and have a delayed
+    output, against :meth:`shipekf.Simulation.heave_at` less its mean there.
+    """
+    base = MruConfig() if config is None else config
+    est = run_mru(run.sim.imu, base.replace(lever_arm=run.case.lever_arm, point=None))
+    return [_point_scores(est, run, point) for point in points]
+
+
+def scores(runs: Sequence[HeaveRun], config: MruConfig | None = None, points=(None, FAR_POINT)) -> pd.DataFrame:
+    """:func:`score_run` for every run and point: one row each, with ``case``, ``beaufort``,
+    ``seed`` and ``point`` ("sensor" or the point) columns."""
+    rows = []
+    for run in runs:
+        for point, sc in zip(points, score_run(run, config, points)):
+            row = {"case": run.case.label, "beaufort": run.case.beaufort, "seed": run.seed,
+                   "point": "sensor" if point is None else f"({point[0]:g}, {point[1]:g}, {point[2]:g}) m"}
+            row.update(sc)
+            rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def tune_corner_ratio(runs: Sequence[HeaveRun], grid: Sequence[float] = CORNER_GRID) -> tuple[float, pd.Series]:
+    """The grid value of ``heave_corner_ratio`` with the lowest mean real-time score
+    (RMSE over target, at the sensor and at :data:`FAR_POINT`) on ``runs``; and the mean score
+    of every grid value."""
+    means = {}
+    for k in grid:
+        s = scores(runs, MruConfig(heave_corner_ratio=float(k)))
+        means[float(k)] = float((s["rt_rmse_m"] / s["rt_target_m"]).mean())
+    table = pd.Series(means, name="mean real-time score")
+    return float(table.idxmin()), table
+
+
+def _reversed(imu: ImuData) -> ImuData:
+    """The record played backwards: times mirrored, rates negated.  Sample k of the forward
+    record is the mean rate over (t[k-1], t[k]], which backwards is the interval ending at the
+    next reversed stamp, so the rates move one sample."""
+    g = -imu.gyro[::-1]
+    g = np.vstack([g[:1], g[:-1]])
+    return ImuData(imu.t[-1] - imu.t[::-1], g, imu.accel[::-1].copy(),
+                   None if imu.mag is None else imu.mag[::-1].copy())
+
+
+def two_filter_attitude(imu: ImuData, config: MekfConfig | None = None) -> np.ndarray:
+    """Attitude of the two-filter (Fraser-Potter) smoother over the whole record, as Euler
+    angles (N, 3) rad: the MEKF run forwards and backwards, their attitudes fused with their
+    covariances, :math:`\\hat q = \\operatorname{Exp}(P_f (P_f + P_b)^{-1}\\delta)\\,\\hat q_f`,
+    :math:`\\delta = \\operatorname{Log}(\\hat q_b \\hat q_f^{-1})` (earth-frame errors).  For
+    a linear model this equals the RTS smoother; it is the book's measure of what smoothing the
+    MEKF's own estimates can give, and is not causal with any delay (the backward run starts at
+    the record's end)."""
+    from shipekf.filters.mekf import run_mekf
+
+    cfg = MekfConfig() if config is None else config
+    f = run_mekf(imu, cfg)
+    b = run_mekf(_reversed(imu), cfg)
+    qb, Pb, Pf = b.quat[::-1], b.P[::-1, :3, :3], f.P[:, :3, :3]
+    d = rotation_vector_from_quat(quat_mult(qb, quat_conj(f.quat)))
+    K = np.einsum("nij,njk->nik", Pf, np.linalg.inv(Pf + Pb))
+    q = quat_mult(quat_from_rotation_vector(np.einsum("nij,nj->ni", K, d)), f.quat)
+    return euler_from_quat(q / np.linalg.norm(q, axis=1)[:, None])
