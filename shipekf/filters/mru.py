@@ -62,7 +62,11 @@ use the samples up to :math:`t + D`, so it can be zero-phase.
   filter of half-length :math:`D` whose response is :math:`-W(f)/(2\pi f)^2`, a double
   integrator with the zero-phase high-pass :math:`W(f) = 1 - e^{-(f/f_h)^4}`
   (``delayed_heave_cutoff_hz``): no phase error at any wave period, and an amplitude error
-  only near :math:`f_h`.
+  only near :math:`f_h`.  A sensor off the centre of rotation also rises and falls by
+  :math:`g_r = [\hat R\mathbf r]_z - r_z`, which is second order in the angles and has a
+  low-frequency part (the slow modulation of roll and pitch) that the high-pass removes; the
+  delayed heave adds it back from the delayed attitude, :math:`(1 - W) * g_r`.  The real-time
+  heave does not (its filter would need the same correction through the adaptive observer).
 * *Delayed attitude*: the real-time filter's corrections put some of the wave-band error of
   the horizontal specific force into its attitude; the gyro alone does not.  The delayed
   attitude is therefore the gyro's (bias from the real-time filter), held to the real-time
@@ -385,6 +389,14 @@ def heave_filter_response(f, corner_period: float) -> np.ndarray:
 
 
 # ------------------------------------------------------------------------------ delayed outputs
+def _highpass_kernel(fs: float, half: int, cutoff_hz: float) -> np.ndarray:
+    """Symmetric FIR (2 half + 1 taps) of the zero-phase high-pass W(f) = 1 - exp(-(f/f_h)^4)."""
+    m = 1 << int(math.ceil(math.log2(8 * (2 * half + 1))))
+    f = np.fft.rfftfreq(m, 1.0 / fs)
+    h = np.roll(np.fft.irfft(1.0 - np.exp(-(f / cutoff_hz) ** 4), m), half)[: 2 * half + 1]
+    return h * signal.windows.tukey(2 * half + 1, 0.2)
+
+
 def _delayed_heave_kernel(fs: float, half: int, cutoff_hz: float) -> np.ndarray:
     """Symmetric FIR (2 half + 1 taps) from acceleration to heave: -W(f)/(2 pi f)^2."""
     m = 1 << int(math.ceil(math.log2(8 * (2 * half + 1))))
@@ -501,9 +513,14 @@ def run_mru(imu: ImuData, config: MruConfig | None = None) -> MruEstimate:
     q_d = quat_mult(quat_from_rotation_vector(-tilt), q1)
     q_d /= np.linalg.norm(q_d, axis=1)[:, None]
 
-    # delayed heave: zero-phase double integration of the de-biased vertical acceleration
+    # delayed heave: zero-phase double integration of the de-biased vertical acceleration, plus
+    # the low-frequency part of the sensor's rise and fall about the centre of rotation, which
+    # the high-pass takes out and the attitude gives
     az_d = _rotate(q_d, imu.accel)[:, 2] - G - bias
     z_d_s = _zero_phase(az_d, _delayed_heave_kernel(fs, half, cfg.delayed_heave_cutoff_hz), half)
+    if np.any(r != 0.0):
+        geo = _rotate(q_d, np.broadcast_to(r, (t.size, 3)))[:, 2] - r[2]
+        z_d_s = z_d_s + geo - _zero_phase(geo, _highpass_kernel(fs, half, cfg.delayed_heave_cutoff_hz), half)
 
     late = t > t[-1] - cfg.delay_s
     q_d[late] = np.nan
