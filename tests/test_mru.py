@@ -157,8 +157,8 @@ def test_on_a_hull_the_delayed_outputs_beat_the_real_time_ones():
     far = s[s["point"] != "sensor"].iloc[0]
     truth = run.sim.heave_at(hs.FAR_POINT)
     m = est.settled & est.delayed_valid
-    assert math.isclose(np.sqrt(np.mean((est.heave - (truth - truth[m].mean()))[m] ** 2)), far["rt_rmse_m"],
-                        rel_tol=1e-9)
+    e = (est.heave - truth)[m]
+    assert math.isclose(np.sqrt(np.mean((e - e.mean()) ** 2)), far["rt_rmse_m"], rel_tol=1e-9)
 
 
 def test_the_two_filter_smoother_runs_backwards_consistently():
@@ -170,3 +170,30 @@ def test_the_two_filter_smoother_runs_backwards_consistently():
     e = hs.two_filter_attitude(imu)
     assert e.shape == (imu.t.size, 3) and np.isfinite(e).all()
     assert worst_axis_rmse(e, shipekf.run_mekf(imu).euler, imu.t, 30.0) < math.radians(1.0)
+
+
+def test_delayed_outputs_on_a_hull_look_ahead_no_further_than_the_delay():
+    """The delayed filters are chained; their look-ahead adds up, and must stay within delay_s."""
+    sim = shipekf.simulate(hull_scenario(HULL_CASES[2], duration=420.0, fs=FS), 4)
+    imu = sim.imu
+    cfg = MruConfig(lever_arm=HULL_CASES[2].lever_arm, delay_s=100.0)
+    k = int(300.0 * FS)
+    rng = np.random.default_rng(0)
+    gyro, accel = imu.gyro.copy(), imu.accel.copy()
+    gyro[k + 1:] += rng.normal(0.0, 0.05, gyro[k + 1:].shape)
+    accel[k + 1:] += rng.normal(0.0, 0.5, accel[k + 1:].shape)
+    a = run_mru(imu, cfg)
+    b = run_mru(ImuData(imu.t, gyro, accel), cfg)
+    d = int(round(cfg.delay_s * FS))
+    keep = slice(0, k + 1 - d)
+    np.testing.assert_allclose(b.heave_delayed[keep], a.heave_delayed[keep], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(b.euler_delayed[keep], a.euler_delayed[keep], rtol=0, atol=1e-12)
+    assert not np.allclose(b.euler_delayed[k + 1 - d: k + 1], a.euler_delayed[k + 1 - d: k + 1], atol=1e-9)
+
+
+def test_non_uniform_samples_are_refused():
+    imu = _vertical_imu(np.zeros(int(200 * FS)))
+    t = imu.t.copy()
+    t[5000:] += 0.5
+    with pytest.raises(ValueError, match=r"run_mru needs uniformly sampled data.*t = 99\.98 s"):
+        run_mru(ImuData(t, imu.gyro, imu.accel))

@@ -7,7 +7,7 @@ the mounting.
 **Real-time heave.**  The earth-frame vertical acceleration of the sensor is
 :math:`a_z = (\hat R\,\mathbf f)_z - g`, the vertical component of the specific force rotated
 by an attitude :math:`\hat R`.  A tilt error :math:`\delta\boldsymbol\theta` changes it by
-:math:`\delta\theta_x f_y - \delta\theta_y f_x` (and :math:`g\,\delta\theta^2/2`): small, but
+:math:`\delta\theta_y f_x - \delta\theta_x f_y` (and :math:`-g\,|\delta\boldsymbol\theta|^2/2`; the error as in :mod:`shipekf.filters.mekf`, :math:`R = \operatorname{Exp}(\delta\boldsymbol\theta)\hat R`): small, but
 the attitude filter's wave-band tilt error is correlated with the horizontal acceleration it
 misreads, so their product has a low-frequency part, which a double integral amplifies.  The
 heave therefore takes its attitude from a causal complementary filter: the gyro's attitude,
@@ -74,7 +74,7 @@ use the samples up to :math:`t + D`, so it can be zero-phase.
   by the zero-phase low-pass of the horizontal specific force: a hull's horizontal
   acceleration averages to zero, and what is left in :math:`\hat R\mathbf f` below
   ``delayed_tilt_cutoff_hz`` is :math:`g` times the tilt error, :math:`(f_x, f_y) \approx
-  g\,(\delta\theta_y, -\delta\theta_x)`.  The lever-arm terms are taken out first, from the
+  g\,(-\delta\theta_y, \delta\theta_x)`, and the corrected attitude is :math:`\operatorname{Exp}(\delta\hat{\boldsymbol\theta})\hat R`.  The lever-arm terms are taken out first, from the
   gyro and its central difference.  Both low-passes are symmetric FIR filters of half-length
   :math:`D`.
 
@@ -97,7 +97,11 @@ from shipekf.filters.mekf import MekfConfig, MekfEstimate, run_mekf
 from shipekf.sensors.imu_data import ImuData
 
 __all__ = ["MruConfig", "MruEstimate", "run_mru", "heave_filter_response", "delayed_heave_response",
-           "heave_at_point", "SETTLE_CORNERS"]
+           "heave_at_point", "SETTLE_CORNERS", "HOLD_SHARE"]
+
+HOLD_SHARE = 0.2
+"""Share of the delay the delayed attitude's first stage (holding the gyro attitude to the
+real-time one) looks ahead; the tilt correction and the heave use the rest."""
 
 SETTLE_CORNERS = 2.5
 """The default settling time in corner periods.  The slowest term a start error leaves in the
@@ -121,12 +125,13 @@ class MruConfig:
         The attitude filter's settings; ``None`` = ``MekfConfig(lever_arm=lever_arm)``.
         Its lever arm is replaced by ``lever_arm``.
     heave_corner_ratio : float
-        The heave filter's corner period over the heave's zero-crossing period, in [2, 50].
-        7 puts the error term :math:`10(\\omega_c/\\omega)^3` below 3 % at the mean period.
+        The heave filter's corner period over the period :math:`2\\pi\\sqrt{m_2/m_4}` of the
+        heave (the mean period of its acceleration, shorter than the zero-crossing period), in
+        [2, 50]; tuned in the book's heave chapter.
     heave_corner_range : (float, float)
         Shortest and longest corner period (s), 5 <= min < max <= 1000.
     heave_initial_period : float
-        The zero-crossing period assumed until the data speak (s), in [1, 60].
+        The period :math:`2\\pi\\sqrt{m_2/m_4}` assumed until the data speak (s), in [1, 60].
     heave_adapt_time : float
         Time constant of the running averages that estimate the period (s), in [10, 3600].
     heave_attitude_cutoff_hz : float
@@ -209,7 +214,7 @@ class MruEstimate:
         Real-time and delayed heave at the sensor (m); :func:`shipekf.filters.mru.heave_at_point` moves them to
         any other point.
     heave_period : ndarray, shape (N,)
-        The zero-crossing period the heave filter used at each sample (s).
+        The period :math:`2\\pi\\sqrt{m_2/m_4}` the heave filter estimated at each sample (s).
     corner_period : ndarray, shape (N,)
         Its corner period (s).
     delay_s : float
@@ -476,6 +481,12 @@ def run_mru(imu: ImuData, config: MruConfig | None = None) -> MruEstimate:
     if not isinstance(cfg, MruConfig):
         raise ValueError(f"config must be an MruConfig, got {type(cfg).__name__}")
     span = float(imu.t[-1] - imu.t[0])
+    gaps = np.abs(imu.dt / np.median(imu.dt) - 1.0)
+    if np.any(gaps > 0.01):
+        k = int(np.argmax(gaps))
+        raise ValueError(f"run_mru needs uniformly sampled data (its delayed filters count samples): the "
+                         f"interval after t = {imu.t[k]:g} s is {imu.dt[k]:g} s against a median of "
+                         f"{np.median(imu.dt):g} s; allowed: within 1 %")
     if span <= cfg.delay_s:
         raise ValueError(f"the record spans {span:g} s, no longer than mru.delay_s = {cfg.delay_s:g} s: "
                          f"it would have no delayed output; give a longer record or a shorter delay")
@@ -497,30 +508,40 @@ def run_mru(imu: ImuData, config: MruConfig | None = None) -> MruEstimate:
                       f"time {settle:g} s; no sample of its real-time heave is settled", stacklevel=2)
     point = np.asarray(cfg.lever_arm if cfg.point is None else cfg.point, dtype=float)
 
+    # The delayed filters are chained, and the look-ahead of a chain is the sum of its stages'
+    # half-lengths: the hold (D1) feeds the tilt correction (D2, plus one sample for the
+    # central difference of the gyro) and the heave (D3), with D1 + D2 + 1 and D1 + D3 samples
+    # at most the delay, so that sample k uses the samples up to t_k + delay_s and no later.
+    fs = (t.size - 1) / span
+    half = int(math.floor(cfg.delay_s * fs + 1e-9))
+    half1 = max(1, int(round(HOLD_SHARE * half)))
+    half2, half3 = half - half1 - 1, half - half1
+
     # delayed attitude: gyro attitude held to the real-time one at low frequency, then the
     # tilt the horizontal specific force shows at low frequency removed
-    fs = (t.size - 1) / span
-    half = int(round(cfg.delay_s * fs))
     q_g = _propagate(att.quat[0].copy(), w, dt)
-    lp = signal.firwin(2 * half + 1, cfg.delayed_tilt_cutoff_hz, fs=fs)
-    hold = _zero_phase(rotation_vector_from_quat(quat_mult(att.quat, quat_conj(q_g))), lp, half)
+    hold = _zero_phase(rotation_vector_from_quat(quat_mult(att.quat, quat_conj(q_g))),
+                       signal.firwin(2 * half1 + 1, cfg.delayed_tilt_cutoff_hz, fs=fs), half1)
     q1 = quat_mult(quat_from_rotation_vector(hold), q_g)
+    q1 /= np.linalg.norm(q1, axis=1)[:, None]
     r = np.asarray(cfg.lever_arm, dtype=float)
     w_dot = np.gradient(w, t, axis=0)
     lever = np.cross(w_dot, r) + np.cross(w, np.cross(w, r))
-    f_h = _zero_phase(_rotate(q1, imu.accel - lever)[:, :2], lp, half)
+    f_h = _zero_phase(_rotate(q1, imu.accel - lever)[:, :2],
+                      signal.firwin(2 * half2 + 1, cfg.delayed_tilt_cutoff_hz, fs=fs), half2)
     tilt = np.column_stack([-f_h[:, 1] / G, f_h[:, 0] / G, np.zeros(t.size)])
     q_d = quat_mult(quat_from_rotation_vector(-tilt), q1)
     q_d /= np.linalg.norm(q_d, axis=1)[:, None]
 
     # delayed heave: zero-phase double integration of the de-biased vertical acceleration, plus
     # the low-frequency part of the sensor's rise and fall about the centre of rotation, which
-    # the high-pass takes out and the attitude gives
-    az_d = _rotate(q_d, imu.accel)[:, 2] - G - bias
-    z_d_s = _zero_phase(az_d, _delayed_heave_kernel(fs, half, cfg.delayed_heave_cutoff_hz), half)
+    # the high-pass takes out and the attitude gives (the vertical channel hardly feels a tilt
+    # error, so the held attitude q1 serves and the chain stays within the delay)
+    az_d = _rotate(q1, imu.accel)[:, 2] - G - bias
+    z_d_s = _zero_phase(az_d, _delayed_heave_kernel(fs, half3, cfg.delayed_heave_cutoff_hz), half3)
     if np.any(r != 0.0):
-        geo = _rotate(q_d, np.broadcast_to(r, (t.size, 3)))[:, 2] - r[2]
-        z_d_s = z_d_s + geo - _zero_phase(geo, _highpass_kernel(fs, half, cfg.delayed_heave_cutoff_hz), half)
+        geo = _rotate(q1, np.broadcast_to(r, (t.size, 3)))[:, 2] - r[2]
+        z_d_s = z_d_s + geo - _zero_phase(geo, _highpass_kernel(fs, half3, cfg.delayed_heave_cutoff_hz), half3)
 
     late = t > t[-1] - cfg.delay_s
     q_d[late] = np.nan

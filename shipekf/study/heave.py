@@ -14,8 +14,9 @@ Scores
 ------
 Heave at the sensor and at :data:`FAR_POINT` (a point 60 m forward and 10 m up of the centre
 of rotation, beyond the sensor of every case), scored after the filter's settling time
-(:attr:`shipekf.MruEstimate.settle_s`) against :meth:`shipekf.Simulation.heave_at`
-less its mean over the scored samples.  The targets are the datasheet forms: real-time RMSE at
+(:attr:`shipekf.MruEstimate.settle_s`) against :meth:`shipekf.Simulation.heave_at`, the
+error's mean over the scored samples not counted (a constant offset of heave is invisible to
+an accelerometer).  The targets are the datasheet forms: real-time RMSE at
 most :math:`\max(5\,\mathrm{cm}, 5\,\% \cdot 2\sigma)`, delayed at most
 :math:`\max(2\,\mathrm{cm}, 2\,\% \cdot 2\sigma)`, :math:`2\sigma` the significant heave
 amplitude; the delayed attitude's worst-axis roll/pitch RMSE at least 30 % below the real-time
@@ -88,6 +89,13 @@ def swell_runs(periods: Sequence[float] = SWELL_PERIODS, seeds: Sequence[int] = 
     return out
 
 
+def _offset_free_rms(error: np.ndarray, m: np.ndarray) -> float:
+    """RMS of ``error`` over ``m`` less its mean there: heave is measured from the mean level,
+    and a constant offset of it is invisible to an accelerometer."""
+    e = error[m]
+    return float(np.sqrt(np.mean((e - e.mean()) ** 2)))
+
+
 def _point_scores(est, run: HeaveRun, point) -> dict:
     p = run.case.lever_arm if point is None else point
     truth = run.sim.heave_at(p)
@@ -97,14 +105,13 @@ def _point_scores(est, run: HeaveRun, point) -> dict:
     rt = heave_at_point(est.heave_sensor, est.quat_heave, run.case.lever_arm, p)
     dl = heave_at_point(est.heave_delayed_sensor, np.where(m[:, None], est.quat_delayed, est.quat),
                         run.case.lever_arm, p)
-    z = truth - truth[m].mean()
-    two_sigma = 2.0 * float(np.std(z[m]))
+    two_sigma = 2.0 * float(np.std(truth[m]))
     t = run.sim.t
     return {
         "heave_2sigma_m": two_sigma,
-        "rt_rmse_m": float(np.sqrt(np.mean((rt - z)[m] ** 2))),
+        "rt_rmse_m": _offset_free_rms(rt - truth, m),
         "rt_target_m": max(0.05, 0.05 * two_sigma),
-        "delayed_rmse_m": float(np.sqrt(np.mean((dl - z)[m] ** 2))),
+        "delayed_rmse_m": _offset_free_rms(dl - truth, m),
         "delayed_target_m": max(0.02, 0.02 * two_sigma),
         "att_rt_deg": math.degrees(worst_axis_rmse(est.euler[m], run.sim.euler[m], t[m], 0.0)),
         "att_delayed_deg": math.degrees(worst_axis_rmse(est.euler_delayed[m], run.sim.euler[m], t[m], 0.0)),
@@ -120,7 +127,7 @@ def score_run(run: HeaveRun, config: MruConfig | None = None, points=(None, FAR_
     Keys: ``heave_2sigma_m`` (significant heave amplitude), ``rt_rmse_m``, ``rt_target_m``,
     ``delayed_rmse_m``, ``delayed_target_m``, ``att_rt_deg`` and ``att_delayed_deg`` (worst-axis
     roll/pitch RMSE), ``settle_s`` and ``corner_s`` (the mean corner period).  Scored over the samples that are settled and have a delayed
-    output, against :meth:`shipekf.Simulation.heave_at` less its mean there.
+    output, against :meth:`shipekf.Simulation.heave_at`, the error's mean there not counted.
     """
     base = MruConfig() if config is None else config
     est = run_mru(run.sim.imu, base.replace(lever_arm=run.case.lever_arm, point=None))
@@ -167,9 +174,11 @@ def two_filter_attitude(imu: ImuData, config: MekfConfig | None = None) -> np.nd
     angles (N, 3) rad: the MEKF run forwards and backwards, their attitudes fused with their
     covariances, :math:`\\hat q = \\operatorname{Exp}(P_f (P_f + P_b)^{-1}\\delta)\\,\\hat q_f`,
     :math:`\\delta = \\operatorname{Log}(\\hat q_b \\hat q_f^{-1})` (earth-frame errors).  For
-    a linear model this equals the RTS smoother; it is the book's measure of what smoothing the
-    MEKF's own estimates can give, and is not causal with any delay (the backward run starts at
-    the record's end)."""
+    a linear model a two-filter smoother that counts each measurement once (fusing one filter's
+    posterior with the other's prior) equals the RTS smoother; this one fuses both posteriors,
+    so it counts the sample's own measurement twice.  It is the book's measure of what
+    smoothing the MEKF's own estimates can give, and is not causal with any delay (the backward
+    run starts at the record's end)."""
     from shipekf.filters.mekf import run_mekf
 
     cfg = MekfConfig() if config is None else config
