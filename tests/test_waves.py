@@ -103,3 +103,12 @@ def test_bad_sea_values(kw, field):
 def test_bad_beaufort(n):
     with pytest.raises(ValueError, match="beaufort"):
         SeaState().at_beaufort(n)
+
+
+def test_hs_and_tp_need_the_dnv_form():
+    with pytest.raises(ValueError, match=r"sea\.hs = 2\.0 is used by sea\.form = 'dnv' only"):
+        SeaState(hs=2.0, tp=15.0)
+    with pytest.raises(ValueError, match=r"sea\.tp = 15\.0 is used by sea\.form = 'dnv' only"):
+        SeaState(tp=15.0)
+    sea = SeaState(form="dnv", hs=2.0, tp=15.0)
+    assert sea.fp == pytest.approx(1 / 15.0) and sea.Hs == pytest.approx(2.0, rel=0.02)

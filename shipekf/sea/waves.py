@@ -63,8 +63,9 @@ class SeaState:
     alpha : float
         Phillips' constant of eq. (37), in (0, 0.1].
     hs, tp : float or None
-        For ``form="dnv"``: significant height (m) and peak period (s).  ``None`` takes
-        them from the eq. (37) spectrum at the same ``u10``.
+        For ``form="dnv"`` only (another form with either is a ``ValueError``): significant
+        height (m), in (0, 30], and peak period (s), in [0.5, 30].  ``None`` takes them from the
+        eq. (37) spectrum at the same ``u10``.
     """
 
     u10: float = BEAUFORT_U10[6]
@@ -83,6 +84,11 @@ class SeaState:
             object.__setattr__(self, "hs", check_range("sea.hs", self.hs, 0.0, 30.0, lo_open=True))
         if self.tp is not None:
             object.__setattr__(self, "tp", check_range("sea.tp", self.tp, 0.5, 30.0))
+        if self.form != "dnv" and (self.hs is not None or self.tp is not None):
+            given = "sea.hs" if self.hs is not None else "sea.tp"
+            raise ValueError(f"{given} = {self.hs if self.hs is not None else self.tp!r} is used by "
+                             f"sea.form = 'dnv' only; with sea.form = {self.form!r} the wind u10 sets the "
+                             f"sea: give form = 'dnv' as well, or leave hs and tp out")
 
     def at_beaufort(self, n) -> "SeaState":
         """This sea at Beaufort ``n`` (0-12, :func:`shipekf.sea.beaufort.check_beaufort`).
