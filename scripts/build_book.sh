@@ -9,8 +9,10 @@
 #              so BUILD_DIR must be named `_build`; its parent is passed as --path-output.
 #   BOOK_ROOT  folder holding _config.yml and _toc.yml (default: the repository root);
 #              BUILD_DIR is then relative to it (used by tests/test_book_failure.py)
-# Every notebook is executed from scratch; any cell error or Sphinx warning
-# (-W, with -n nitpicky references) makes the build, and this script, fail.
+#   SHIPEKF_BOOK_JOBS  notebooks executed at once (default: the number of cores)
+# Every notebook is executed from scratch (shipekf.book.execute, in parallel, into the
+# build's emptied jupyter-cache, which the build then reads); any cell error or Sphinx
+# warning (-W, with -n nitpicky references) makes the build, and this script, fail.
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 
@@ -18,6 +20,7 @@ VENV="${VENV:-.venv}"
 BUILD_DIR="${BUILD_DIR:-_build}"
 JB="$VENV/bin/jupyter-book"
 case "$JB" in /*) ;; *) JB="$PWD/$JB" ;; esac
+PY="$(dirname "$JB")/python"
 
 if [[ ! -x "$JB" ]]; then
     echo "error: $JB not found; run 'make venv' first (or set VENV)" >&2
@@ -47,11 +50,16 @@ if [[ -n "${BOOK_ROOT:-}" ]]; then
     cd "$BOOK_ROOT"
 fi
 
-rm -rf "$BUILD_DIR/html" "$BUILD_DIR/.doctrees" "$BUILD_DIR/jupyter_execute"
+rm -rf "$BUILD_DIR/html" "$BUILD_DIR/.doctrees" "$BUILD_DIR/jupyter_execute" "$BUILD_DIR/.jupyter_cache"
 
 start=$(date +%s)
 status=0
-"$JB" build . --path-output "$PATH_OUTPUT" --all -W -n --keep-going || status=$?
+# Every notebook is executed from scratch, several at once, into this build's own (emptied)
+# jupyter-cache; the build then takes the outputs from there (execute_notebooks: cache)
+"$PY" -m shipekf.book.execute "$BUILD_DIR/.jupyter_cache" || status=$?
+if [[ $status -eq 0 ]]; then
+    "$JB" build . --path-output "$PATH_OUTPUT" --all -W -n --keep-going || status=$?
+fi
 elapsed=$(( $(date +%s) - start ))
 
 if [[ $status -ne 0 ]]; then

@@ -1,23 +1,30 @@
 """``python -m shipekf.bench`` (``make bench``): how fast the estimators are, measured side by side.
 
 Everything printed comes from this one run on this machine; ratios are between numbers measured
-here, one after the other, so they say more than the absolute figures.  Nothing is asserted.
+here, one after the other, so they say more than the absolute figures (these machines are
+shared).  Nothing is asserted.
 
-* Throughput of the EKF in filter-steps per second (one step = one predict + update of one run):
-  the filterpy loop (:func:`shipekf.run_ekf`, a few runs one after the other) against the
-  batched filter (:func:`shipekf.filters.batch.ekf_batch_metrics` and
-  :func:`shipekf.filters.batch.run_ekf_batch` on B runs at once), their ratio and the cost per
-  filter-step in microseconds.
-* The same two throughputs for the whole machine: two processes at once, each with its own
-  runs, as ``shipekf sweep`` uses the cores.
-* The cost of one run of each estimator relative to simulating that run.
-* The default book's build time (``scripts/build_book.sh`` into a temporary ``BUILD_DIR``),
-  unless ``--no-book``.
+* One run of each engine on the same samples (the paper's scenario, 600 s at 100 Hz unless
+  ``--quick``), in microseconds per sample and as a ratio to VQF's C++ on those samples: the
+  filterpy loop (:func:`shipekf.run_ekf`, on the first tenth of them), its compiled twin
+  (``engine="compiled"``), the batched engine with B = 1, the complementary filter, the
+  MEKF, Madgwick (compiled) and VQF.
+* Batched throughput: :func:`shipekf.filters.batch.ekf_batch_metrics` and
+  :func:`shipekf.run_ekf_batch` on B runs at once, in microseconds per filter-step (one
+  predict + update of one run), against VQF per sample; and the whole machine, two
+  processes at once each with its own runs, as ``shipekf sweep`` uses the cores.
+* Cold commands, each in a fresh process: ``shipekf filter`` on a one-hour 100 Hz log (with
+  the compiled kernels loaded from numba's cache, and compiled from nothing), and
+  ``shipekf sweep --beaufort 2-9 --seeds 40``.
+* The default book's build (``scripts/build_book.sh`` into a temporary ``BUILD_DIR``) with the
+  time of each notebook, unless ``--no-book``; the fresh set-up (a new venv, ``pip install -r
+  environment.txt`` and the package), with ``--setup`` (it needs the network or pip's cache).
 """
 from __future__ import annotations
 
 import argparse
 import os
+import re
 import subprocess
 import sys
 import tempfile
@@ -41,150 +48,196 @@ def _best(fn, repeat: int) -> float:
     return min(out)
 
 
-def throughput(n_loop: int, batch: int, duration: float, repeat: int = 1) -> dict:
-    """Filter-steps per second of the filterpy loop and of the batched EKF.
-
-    ``n_loop`` runs through :func:`run_ekf`, ``batch`` runs through the batched functions,
-    every run ``duration`` s of the paper scenario; each timed ``repeat`` times, interleaved,
-    keeping the fastest.  The batched times include stacking the inputs and the
-    measurements, as the loop's include its own.
-    """
-    from shipekf.filters.batch import ekf_batch_metrics, run_ekf_batch
+def per_sample(duration: float, repeat: int = 3) -> tuple[dict, int]:
+    """Seconds per sample of one run of each engine on the same record (the paper's
+    scenario, ``duration`` s), VQF's C++ included; the filterpy loop runs on the first tenth
+    of the samples.  Returns ``({engine: s per sample}, samples)``."""
+    from shipekf.filters.batch import run_ekf_batch
+    from shipekf.filters.complementary import run_complementary
     from shipekf.filters.ekf import run_ekf
+    from shipekf.filters.mekf import run_mekf
+    from shipekf.filters.peers import run_madgwick, run_vqf
+    from shipekf.study.scenario import Scenario
+    from shipekf.study.simulation import simulate
+
+    sc = Scenario.paper().replace(duration=duration)
+    imu = simulate(sc, 0).imu
+    n = len(imu)
+    short = imu.slice(0, max(10, n // 10))
+    warm = imu.slice(0, 50)
+    for fn in (lambda i: run_ekf(i, sc.ekf, engine="compiled"), lambda i: run_complementary(i, sc.cf),
+               run_mekf, lambda i: run_madgwick(i, engine="numba")):
+        fn(warm)     # load the compiled kernels (or compile them) outside the timing
+    engines = {
+        "EKF, filterpy loop (run_ekf)": (lambda: run_ekf(short, sc.ekf), len(short)),
+        "EKF, compiled (run_ekf engine='compiled')": (lambda: run_ekf(imu, sc.ekf, engine="compiled"), n),
+        "EKF, batched engine, B = 1": (lambda: run_ekf_batch([imu], sc.ekf, store="full"), n),
+        "complementary filter (compiled)": (lambda: run_complementary(imu, sc.cf), n),
+        "MEKF (compiled)": (lambda: run_mekf(imu), n),
+        "Madgwick (compiled)": (lambda: run_madgwick(imu, engine="numba"), n),
+        "VQF (C++)": (lambda: run_vqf(imu), n),
+    }
+    out = {}
+    for _ in range(repeat):      # interleaved, so a slow spell of the machine hits all alike
+        for key, (fn, samples) in engines.items():
+            out[key] = min(out.get(key, np.inf), _best(fn, 1) / samples)
+    return out, n
+
+
+def throughput(batch: int, duration: float, repeat: int = 1) -> dict:
+    """Filter-steps per second of the batched EKF on ``batch`` runs of ``duration`` s, with
+    VQF per sample on the first of them measured alongside.  The batched times include
+    stacking the inputs and making the measurements."""
+    from shipekf.filters.batch import ekf_batch_metrics, run_ekf_batch
+    from shipekf.filters.peers import run_vqf
     from shipekf.study.scenario import Scenario
 
     sc = Scenario.paper().replace(duration=duration)
     steps = sc.n_samples - 1
-    loop_imus, _, _ = simulate_batch(sc, range(n_loop))
     imus, te, tb = simulate_batch(sc, range(10_000, 10_000 + batch))
-    # interleaved, so that a slow spell of this shared machine hits all three alike
-    best = {"loop": np.inf, "metrics": np.inf, "batch": np.inf}
+    run_ekf_batch(imus[:2], sc.ekf, store="none")
+    best = {"metrics": np.inf, "batch": np.inf, "vqf": np.inf}
     for _ in range(repeat):
-        for key, fn in (("loop", lambda: [run_ekf(i, sc.ekf) for i in loop_imus]),
-                        ("metrics", lambda: ekf_batch_metrics(imus, te, tb, sc.ekf)),
-                        ("batch", lambda: run_ekf_batch(imus, sc.ekf, store="none"))):
+        for key, fn in (("metrics", lambda: ekf_batch_metrics(imus, te, tb, sc.ekf)),
+                        ("batch", lambda: run_ekf_batch(imus, sc.ekf, store="none")),
+                        ("vqf", lambda: [run_vqf(i) for i in imus[:20]])):
             best[key] = min(best[key], _best(fn, 1))
-    t_loop, t_metrics, t_batch = best["loop"], best["metrics"], best["batch"]
-    return {"steps": steps, "n_loop": n_loop, "batch": batch, "duration": duration,
-            "loop": n_loop * steps / t_loop, "metrics": batch * steps / t_metrics,
-            "batch_none": batch * steps / t_batch}
+    return {"steps": steps, "batch": batch, "duration": duration, "metrics": batch * steps / best["metrics"],
+            "batch_none": batch * steps / best["batch"], "vqf": min(20, batch) * sc.n_samples / best["vqf"]}
 
 
-def _timed_worker(kind: str, seeds, duration: float, repeat: int, barrier, results) -> None:
-    """Simulate ``seeds``, warm up on two of them, then ``repeat`` times: wait for the other
-    workers and time one pass of ``kind`` over all the runs."""
+def _timed_worker(seeds, duration: float, repeat: int, barrier, results) -> None:
+    """Simulate ``seeds``, warm up, then ``repeat`` times: wait for the other workers and time
+    one pass of the batched EKF over all the runs."""
     try:
-        _time_passes(kind, seeds, duration, repeat, barrier, results)
+        from shipekf.filters.batch import run_ekf_batch
+        from shipekf.study.scenario import Scenario
+
+        sc = Scenario.paper().replace(duration=duration)
+        imus, _, _ = simulate_batch(sc, seeds)
+        run_ekf_batch(imus[:2], sc.ekf, store="none")
+        times = []
+        for _ in range(repeat):
+            barrier.wait()
+            t = time.perf_counter()
+            run_ekf_batch(imus, sc.ekf, store="none")
+            times.append(time.perf_counter() - t)
+        results.put(times)
     except BaseException as exc:   # tell the parent, and free the other workers
         barrier.abort()
         results.put(f"{type(exc).__name__}: {exc}")
 
 
-def _time_passes(kind, seeds, duration, repeat, barrier, results) -> None:
-    from shipekf.filters.batch import run_ekf_batch
-    from shipekf.filters.ekf import run_ekf
-    from shipekf.study.scenario import Scenario
-
-    sc = Scenario.paper().replace(duration=duration)
-    imus, _, _ = simulate_batch(sc, seeds)
-    if kind == "batch":
-        fn = lambda runs: run_ekf_batch(runs, sc.ekf, store="none")  # noqa: E731
-    else:
-        fn = lambda runs: [run_ekf(i, sc.ekf) for i in runs]  # noqa: E731
-    fn(imus[:2])
-    times = []
-    for _ in range(repeat):
-        barrier.wait()
-        t = time.perf_counter()
-        fn(imus)
-        times.append(time.perf_counter() - t)
-    results.put(times)
-
-
-def two_processes(n_loop: int, batch: int, duration: float, workers: int = 2, repeat: int = 1) -> dict:
-    """Filter-steps per second of the whole machine with ``workers`` processes at once.
-
-    Each process runs its own ``n_loop`` filterpy runs, or its own ``batch`` runs through
-    :func:`run_ekf_batch`, started together (a barrier); the rate is all their steps over
-    the slowest one's time, best of ``repeat`` passes.  This is how
-    :func:`shipekf.study.sweep.run_sweep` uses the cores.
-    """
+def two_processes(batch: int, duration: float, workers: int = 2, repeat: int = 1) -> float:
+    """Filter-steps per second of the whole machine: ``workers`` processes at once, each with
+    its own ``batch`` runs through :func:`run_ekf_batch`, started together (a barrier); all
+    their steps over the slowest one's time, best of ``repeat`` passes.  This is how
+    :func:`shipekf.study.sweep.run_sweep` uses the cores."""
     import multiprocessing
 
     from shipekf.study.scenario import Scenario
 
     steps = Scenario.paper().replace(duration=duration).n_samples - 1
     ctx = multiprocessing.get_context("spawn")
-    out = {}
-    for kind, per in (("loop", n_loop), ("batch", batch)):
-        barrier, results = ctx.Barrier(workers), ctx.Queue()
-        procs = [ctx.Process(target=_timed_worker, args=(kind, range(20_000 + w * per, 20_000 + (w + 1) * per),
-                                                          duration, repeat, barrier, results))
-                 for w in range(workers)]
-        for pr in procs:
-            pr.start()
-        got = [results.get(timeout=1800) for _ in procs]
-        for pr in procs:
-            pr.join()
-        failed = [g for g in got if isinstance(g, str)]
-        if failed:
-            raise RuntimeError(f"bench worker failed: {failed[0]}")
-        times = np.array(got)   # (workers, repeat)
-        out[kind] = workers * per * steps / times.max(axis=0).min()
-    return out
+    barrier, results = ctx.Barrier(workers), ctx.Queue()
+    procs = [ctx.Process(target=_timed_worker, args=(range(20_000 + w * batch, 20_000 + (w + 1) * batch),
+                                                      duration, repeat, barrier, results))
+             for w in range(workers)]
+    for pr in procs:
+        pr.start()
+    got = [results.get(timeout=1800) for _ in procs]
+    for pr in procs:
+        pr.join()
+    failed = [g for g in got if isinstance(g, str)]
+    if failed:
+        raise RuntimeError(f"bench worker failed: {failed[0]}")
+    return workers * batch * steps / np.array(got).max(axis=0).min()
 
 
-def single_run(duration: float, repeat: int = 3) -> dict:
-    """Wall time (s) of one run of each estimator and of the simulation, paper scenario."""
-    from shipekf.filters.batch import run_ekf_batch
-    from shipekf.filters.complementary import run_complementary
-    from shipekf.filters.ekf import run_ekf
-    from shipekf.filters.measurements import angle_measurements
-    from shipekf.filters.mekf import run_mekf
-    from shipekf.filters.peers import run_vqf
+def _shipekf(*args, env=None, cwd=None) -> tuple[float, int, str]:
+    """Wall time, exit status and stderr tail of the ``shipekf`` command in a fresh process."""
+    exe = Path(sys.executable).with_name("shipekf")
+    cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "shipekf.cli"]
+    t = time.perf_counter()
+    proc = subprocess.run(cmd + list(args), env=env, cwd=cwd, capture_output=True, text=True)
+    tail = [ln for ln in proc.stderr.splitlines() if ln.strip()][-1:] or [""]
+    return time.perf_counter() - t, proc.returncode, tail[0][:200]
+
+
+def cold_commands(log_seconds: float, sweep_seeds: int) -> dict:
+    """Wall times (s) of cold ``shipekf`` commands, each a fresh process: ``filter`` on a
+    simulated log of ``log_seconds`` at 100 Hz (numba's cache as installed, then an empty
+    one, so everything is compiled), ``filter --filter paper-ekf``, and ``sweep
+    --beaufort 2-9 --seeds sweep_seeds``."""
+    from shipekf.logs.broad import Recording, save_broad
     from shipekf.study.scenario import Scenario
     from shipekf.study.simulation import simulate
 
-    sc = Scenario.paper().replace(duration=duration)
-    imu = simulate(sc, 0).imu
-    lp = sc.ekf
-    run_mekf(imu.slice(0, 10))   # compile (or load the cache) outside the timing
+    out = {}
+    with tempfile.TemporaryDirectory(prefix="shipekf-bench-") as tmp:
+        sim = simulate(Scenario.paper().replace(duration=log_seconds, fs=100.0), 0)
+        n = len(sim.t)
+        log = save_broad(Recording(imu=sim.imu, quat_ref=np.full((n, 4), np.nan), movement=np.ones(n, bool),
+                                   fs=100.0, name="bench"), Path(tmp) / "log.npz")
+        out_csv = str(Path(tmp) / "e.csv")
+        env = dict(os.environ)
+        for label, extra, run_env in (
+                ("filter (MEKF), compiled kernels from the cache", (), env),
+                ("filter (MEKF), compiled from nothing", (), dict(env, NUMBA_CACHE_DIR=str(Path(tmp) / "numba"))),
+                ("filter --filter paper-ekf (compiled engine)", ("--filter", "paper-ekf"), env)):
+            out[label] = _shipekf("filter", str(log), "-o", out_csv, *extra, env=run_env)
+        out[f"sweep --beaufort 2-9 --seeds {sweep_seeds}"] = _shipekf(
+            "sweep", "--beaufort", "2-9", "--seeds", str(sweep_seeds), "-o", str(Path(tmp) / "s.csv"), env=env)
+    return out
 
-    return {"simulate": _best(lambda: simulate(sc, 1), repeat),
-            "EKF (filterpy loop)": _best(lambda: run_ekf(imu, sc.ekf), repeat),
-            "complementary filter": _best(lambda: run_complementary(imu, sc.cf), repeat),
-            "accelerometer angles": _best(lambda: angle_measurements(imu, lp.lowpass_hz, lp.lowpass_order), repeat),
-            "batched EKF, B = 1": _best(lambda: run_ekf_batch([imu], sc.ekf, store="full"), repeat),
-            "MEKF (numba, compiled)": _best(lambda: run_mekf(imu), repeat),
-            "VQF (C++)": _best(lambda: run_vqf(imu), repeat)}
 
-
-def book_build_time(venv: str | None = None) -> tuple[float, int]:
-    """Seconds and exit status of ``scripts/build_book.sh`` into a temporary BUILD_DIR."""
+def book_build_time(venv: str | None = None) -> tuple[float, int, dict]:
+    """Seconds, exit status and ``{notebook: seconds}`` of ``scripts/build_book.sh`` into a
+    temporary BUILD_DIR (the notebook times from :mod:`shipekf.book.execute`'s log)."""
     venv = venv or os.environ.get("VENV") or str(Path(sys.prefix))
     with tempfile.TemporaryDirectory(prefix="shipekf-bench-") as tmp:
         env = dict(os.environ, VENV=venv, BUILD_DIR=str(Path(tmp) / "_build"), SCENARIO="", BEAUFORT="")
         env.setdefault("MPLBACKEND", "Agg")
         t = time.perf_counter()
         proc = subprocess.run(["bash", str(REPO / "scripts" / "build_book.sh")], cwd=REPO, env=env,
-                              stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+                              stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         elapsed = time.perf_counter() - t
+    notebooks = {m.group(1): float(m.group(2))
+                 for m in re.finditer(r"^executed (\S+) in ([0-9.]+) s$", proc.stdout, re.M)}
     if proc.returncode != 0:
-        tail = [ln for ln in proc.stderr.splitlines() if ln.strip()][-1:] or [""]
+        tail = [ln for ln in proc.stdout.splitlines() if ln.strip()][-1:] or [""]
         print(f"  (book build failed, exit {proc.returncode}: {tail[0][:200]})")
-    return elapsed, proc.returncode
+    return elapsed, proc.returncode, notebooks
+
+
+def setup_time() -> tuple[float, int]:
+    """Seconds and exit status of a fresh set-up as the Makefile does it: a new venv,
+    ``pip install -r environment.txt`` and the package (``--no-deps -e``)."""
+    with tempfile.TemporaryDirectory(prefix="shipekf-bench-venv-") as tmp:
+        py = Path(tmp) / "bin" / "python"
+        t = time.perf_counter()
+        status = 0
+        for cmd in ([sys.executable, "-m", "venv", tmp],
+                    [str(py), "-m", "pip", "install", "--quiet", "-r", str(REPO / "environment.txt")],
+                    [str(py), "-m", "pip", "install", "--quiet", "--no-deps", "-e", str(REPO)]):
+            status = subprocess.run(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL).returncode
+            if status:
+                break
+        return time.perf_counter() - t, status
 
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m shipekf.bench", description=__doc__.split("\n\n")[0])
     p.add_argument("--quick", action="store_true", help="small sizes (for tests): B = 64 runs of 10 s")
     p.add_argument("--no-book", action="store_true", help="skip the book build")
+    p.add_argument("--no-cold", action="store_true", help="skip the cold shipekf commands")
+    p.add_argument("--setup", action="store_true", help="also time a fresh venv + install (network or pip cache)")
     p.add_argument("--batch", type=int, default=None, metavar="B", help="runs in the batched EKF (default 2000)")
     args = p.parse_args(argv)
     if args.quick:
-        n_loop, batch, duration, single_dur, repeat = 2, 64, 10.0, 30.0, 1
+        batch, duration, single_dur, repeat, log_s, seeds = 64, 10.0, 30.0, 1, 60.0, 2
     else:
-        n_loop, batch, duration, single_dur, repeat = 3, 2000, 30.0, 90.0, 3
+        batch, duration, single_dur, repeat, log_s, seeds = 2000, 30.0, 600.0, 3, 3600.0, 40
     if args.batch is not None:
         if args.batch < 1:
             p.error("--batch must be >= 1")
@@ -192,41 +245,51 @@ def main(argv=None) -> int:
 
     print("shipekf bench: all numbers from this run; ratios compare numbers measured side by side")
     print(f"machine: {os.cpu_count()} cores; numpy {np.__version__}; python {sys.version.split()[0]}")
-    tp = throughput(n_loop, batch, duration, repeat)
-    print(f"\nEKF throughput (paper scenario, {tp['duration']:g} s runs = {tp['steps']} filter-steps each)")
-    rows = [(f"filterpy loop, run_ekf, {tp['n_loop']} runs", tp["loop"]),
-            (f"batched, ekf_batch_metrics, B = {tp['batch']}", tp["metrics"]),
-            (f"batched, run_ekf_batch(store='none'), B = {tp['batch']}", tp["batch_none"])]
-    for label, rate in rows:
-        print(f"  {label:<52s} {rate:>12,.0f} filter-steps/s  {1e6 / rate:>9.2f} us/filter-step")
-    print(f"ratio batched / filterpy: {tp['metrics'] / tp['loop']:.1f}x (ekf_batch_metrics), "
-          f"{tp['batch_none'] / tp['loop']:.1f}x (run_ekf_batch)")
 
-    workers = 2
-    par = two_processes(n_loop, batch, duration, workers, repeat)
-    print(f"\nThe whole machine: {workers} processes at once (as shipekf sweep's local pool), each "
-          f"with its own runs")
-    for label, rate in ((f"filterpy loop, {n_loop} runs per process", par["loop"]),
-                        (f"batched run_ekf_batch, B = {batch} per process", par["batch"])):
-        print(f"  {label:<52s} {rate:>12,.0f} filter-steps/s  {1e6 / rate:>9.2f} us/filter-step")
-    print(f"ratio batched / filterpy, {workers} processes each: {par['batch'] / par['loop']:.1f}x; "
-          f"batched, {workers} processes / 1: {par['batch'] / tp['batch_none']:.2f}x")
+    sr, n = per_sample(single_dur, repeat)
+    vqf = sr["VQF (C++)"]
+    print(f"\nOne run of each engine on the same samples (paper scenario, {single_dur:g} s at 100 Hz, "
+          f"{n} samples; the filterpy loop on the first tenth)")
+    for label, s in sr.items():
+        print(f"  {label:<44s} {1e6 * s:>9.3f} us/sample  {s / vqf:>8.2f}x VQF")
+    loop, compiled = sr["EKF, filterpy loop (run_ekf)"], sr["EKF, compiled (run_ekf engine='compiled')"]
+    print(f"ratio compiled EKF / filterpy loop: {loop / compiled:.0f}x faster; "
+          f"MEKF / VQF's C++ per sample: {sr['MEKF (compiled)'] / vqf:.2f}x")
 
-    sr = single_run(single_dur, repeat=3)
-    base = sr["simulate"]
-    print(f"\nOne run ({single_dur:g} s at 50 Hz), wall time relative to simulating it")
-    for label, t in sr.items():
-        print(f"  {label:<28s} {1e3 * t:>9.2f} ms  {t / base:>7.2f}x simulate")
-    print(f"ratio MEKF / VQF's C++ per sample (same samples, same process): "
-          f"{sr['MEKF (numba, compiled)'] / sr['VQF (C++)']:.2f}x")
+    tp = throughput(batch, duration, repeat)
+    print(f"\nBatched EKF (paper scenario, B = {tp['batch']} runs of {tp['duration']:g} s = "
+          f"{tp['steps']} filter-steps each)")
+    for label, rate in ((f"ekf_batch_metrics, B = {tp['batch']}", tp["metrics"]),
+                        (f"run_ekf_batch(store='none'), B = {tp['batch']}", tp["batch_none"]),
+                        ("VQF (C++), per sample, same runs", tp["vqf"])):
+        print(f"  {label:<44s} {1e6 / rate:>9.3f} us/filter-step  {tp['vqf'] / rate:>6.2f}x VQF")
+    par = two_processes(batch, duration, 2, repeat)
+    print(f"  {'the whole machine: 2 processes, B each':<44s} {1e6 / par:>9.3f} us/filter-step  "
+          f"{tp['vqf'] / par:>6.2f}x VQF ({par / tp['batch_none']:.2f}x one process)")
+    print(f"ratio batched / filterpy loop per filter-step: "
+          f"{loop * tp['batch_none']:.0f}x (run_ekf_batch)")
+
+    if args.no_cold:
+        print("\ncold commands: skipped (--no-cold)")
+    else:
+        print(f"\nCold commands, each a fresh process (log: {log_s:g} s at 100 Hz)")
+        for label, (seconds, status, tail) in cold_commands(log_s, seeds).items():
+            print(f"  shipekf {label:<52s} {seconds:>7.1f} s" + ("" if status == 0 else f"  FAILED ({status}): {tail}"))
 
     if args.no_book:
         print("\nbook build: skipped (--no-book)")
     else:
-        print("\nbook build (scripts/build_book.sh, the default book, into a temporary BUILD_DIR) ...",
-              flush=True)
-        seconds, status = book_build_time()
-        print(f"book build: {seconds:.0f} s" + ("" if status == 0 else f" (FAILED, exit {status})"))
+        print("\nbook build (scripts/build_book.sh, the default book, into a temporary BUILD_DIR) ...", flush=True)
+        seconds, status, notebooks = book_build_time()
+        for name, s in sorted(notebooks.items()):
+            print(f"  {name:<44s} {s:>7.1f} s")
+        print(f"book build: {seconds:.0f} s" + ("" if status == 0 else f" (FAILED, exit {status})")
+              + (f"; notebooks executed {os.cpu_count()} at a time, {sum(notebooks.values()):.0f} s "
+                 f"of notebook time" if notebooks else ""))
+    if args.setup:
+        seconds, status = setup_time()
+        print(f"\nfresh set-up (venv + pip install -r environment.txt + the package): {seconds:.0f} s"
+              + ("" if status == 0 else f" (FAILED, exit {status})"))
     return 0
 
 

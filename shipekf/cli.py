@@ -160,7 +160,7 @@ def run_filter(imu, kind: str = "mekf", lever_arm=None):
     ``"mekf"``: :func:`shipekf.run_mekf` (with ``lever_arm``, m, body frame, when given);
     ``"paper-ekf"``: :func:`shipekf.run_ekf` with no configuration, so its defaults follow the
     data (:func:`shipekf.filters.ekf.default_config`: the accelerometer low-pass at
-    min(5 Hz, 0.4 fs)); ``"vqf"``, ``"madgwick"``: the peers of :mod:`shipekf.filters.peers`
+    min(5 Hz, 0.4 fs)), on the compiled engine (equal to filterpy's loop within 1e-9 rad); ``"vqf"``, ``"madgwick"``: the peers of :mod:`shipekf.filters.peers`
     (gyro and accelerometer only); ``"cf"``: :func:`shipekf.run_complementary`.  A lever arm
     is accepted by ``"mekf"`` only.
     """
@@ -176,7 +176,7 @@ def run_filter(imu, kind: str = "mekf", lever_arm=None):
     if kind == "paper-ekf":
         from shipekf.filters.ekf import run_ekf
 
-        return run_ekf(imu)
+        return run_ekf(imu, engine="compiled")
     if kind == "cf":
         from shipekf.filters.complementary import run_complementary
 

@@ -135,21 +135,16 @@ def _spd(rng, b, n=6):
     return a @ np.swapaxes(a, 1, 2) + 0.1 * np.eye(n)
 
 
-def test_kernel_packing_and_quadratic_forms():
+def test_kernel_quadratic_forms():
     from shipekf.filters import batch_kernel as k
 
     rng = np.random.default_rng(3)
-    P = _spd(rng, 5)
-    Pp = k.pack(P.transpose(1, 2, 0))
-    assert Pp.shape == (21, 5)
-    np.testing.assert_array_equal(k.unpack(Pp).transpose(2, 0, 1), P)
-    for a in range(6):
-        np.testing.assert_array_equal(Pp[k.ROWS[a]], P[:, a, a:].T)
-    e = rng.normal(size=(5, 6))
-    full, lead = k.Kernel(5, 3).quad_forms(Pp, e.T, lead=2)
-    np.testing.assert_allclose(full, [x @ np.linalg.solve(p, x) for x, p in zip(e, P)], rtol=1e-12)
-    np.testing.assert_allclose(lead, [x[:2] @ np.linalg.solve(p[:2, :2], x[:2]) for x, p in zip(e, P)],
-                               rtol=1e-12)
+    L, w = np.zeros((6, 6)), np.empty(6)
+    for p in _spd(rng, 5):
+        x = rng.normal(size=6)
+        full, lead = k.quad_forms(p, x, L, w, 2)
+        np.testing.assert_allclose(full, x @ np.linalg.solve(p, x), rtol=1e-12)
+        np.testing.assert_allclose(lead, x[:2] @ np.linalg.solve(p[:2, :2], x[:2]), rtol=1e-12)
 
 
 @pytest.mark.parametrize("m", [2, 3])
@@ -158,21 +153,21 @@ def test_kernel_update_is_the_kalman_update(m):
     from shipekf.filters import batch_kernel as k
 
     rng = np.random.default_rng(4)
-    b = 4
-    P, x = _spd(rng, b), rng.normal(size=(b, 6))
-    y, r2 = rng.normal(size=(b, m)), rng.uniform(0.1, 1.0, size=(b, m))
-    ker, X, Pp = k.Kernel(b, m), np.ascontiguousarray(x.T), k.pack(P.transpose(1, 2, 0))
-    ker.update(X, Pp, np.ascontiguousarray(y.T), np.ascontiguousarray(r2.T))
     H = np.eye(6)[:m]
-    for i in range(b):
-        S = H @ P[i] @ H.T + np.diag(r2[i])
-        K = P[i] @ H.T @ np.linalg.inv(S)
+    for P0 in _spd(rng, 4):
+        x0, y, r2 = rng.normal(size=6), rng.normal(size=m), rng.uniform(0.1, 1.0, size=m)
+        x, P = x0.copy(), P0.copy()
+        S, L, W, v = np.empty((m, m)), np.zeros((m, m)), np.empty((m, 6)), np.empty(m)
+        k.update(x, P, y, r2, m, S, L, W, v)
+        S_ref = H @ P0 @ H.T + np.diag(r2)
+        K = P0 @ H.T @ np.linalg.inv(S_ref)
         IKH = np.eye(6) - K @ H
-        joseph = IKH @ P[i] @ IKH.T + K @ np.diag(r2[i]) @ K.T
-        np.testing.assert_allclose(X[:, i], x[i] + K @ y[i], rtol=1e-12, atol=1e-12)
-        np.testing.assert_allclose(k.unpack(Pp)[..., i], joseph, rtol=1e-10, atol=1e-12)
-        np.testing.assert_allclose(ker.S[..., i], S, rtol=1e-15)
-        np.testing.assert_allclose(ker.v[:, i] @ ker.v[:, i], y[i] @ np.linalg.solve(S, y[i]), rtol=1e-12)
+        joseph = IKH @ P0 @ IKH.T + K @ np.diag(r2) @ K.T
+        np.testing.assert_allclose(x, x0 + K @ y, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(P, joseph, rtol=1e-10, atol=1e-12)
+        np.testing.assert_array_equal(P, P.T)
+        np.testing.assert_allclose(S, S_ref, rtol=1e-15)
+        np.testing.assert_allclose(v @ v, y @ np.linalg.solve(S_ref, y), rtol=1e-12)
 
 
 def test_streamed_lowpass_equals_one_call():
@@ -192,16 +187,6 @@ def test_imu_intervals_are_computed_once_and_read_only():
     assert imu.fs == 1.0 / np.median(np.diff(imu.t))
     with pytest.raises(ValueError, match="read-only"):
         imu.dt[0] = 1.0
-
-
-def test_half_angle_sincos_matches_numpy():
-    from shipekf.filters.batch_kernel import sincos
-
-    x = np.concatenate([np.random.default_rng(6).uniform(-np.pi, np.pi, 10**6),
-                        [np.pi, -np.pi, 0.0, np.pi / 2, -np.pi / 2, 1e-300, np.nextafter(np.pi, 0)]])
-    s, c = sincos(x)
-    assert np.abs(s - np.sin(x)).max() <= 2.3e-16
-    assert np.abs(c - np.cos(x)).max() <= 2.3e-16
 
 
 def test_readings_with_no_lateral_or_vertical_force_agree():
@@ -240,32 +225,53 @@ def test_shared_times_give_the_same_bits_as_per_run_intervals(monkeypatch):
         np.testing.assert_array_equal(getattr(apart, name), getattr(shared, name), err_msg=name)
 
 
-def test_batch_filter_object_steps_like_the_filterpy_object():
-    """BatchEKF's public predict/update (batch-first arrays) against AttitudeEKF, step by step,
-    with each run's own dt and an explicit R on some steps; x, P, y and S stay copies."""
+def test_kernel_steps_like_the_filterpy_object():
+    """The compiled predict and update (batch_kernel), one step at a time, against AttitudeEKF
+    with each step's own dt and an explicit R on some steps, from states in the singular band
+    too (prediction evaluated at the band's edge) and through the canonical-range flip."""
     from shipekf import EkfConfig
-    from shipekf.filters.batch import BatchEKF
+    from shipekf.filters import batch_kernel as k
     from shipekf.filters.ekf import AttitudeEKF
 
     rng = np.random.default_rng(7)
     cfg = EkfConfig()
-    x0 = np.zeros((3, 6))
-    x0[:, :3] = rng.normal(scale=0.2, size=(3, 3))
-    bf = BatchEKF(cfg, x0)
-    refs = [AttitudeEKF(cfg, x0=x) for x in x0]
-    for step in range(40):
-        u, dt = rng.normal(scale=0.1, size=(3, 3)), rng.uniform(0.01, 0.03, size=3)
-        z = rng.normal(scale=0.2, size=(3, 3))
-        R = np.stack([np.diag(rng.uniform(1e-3, 1e-2, size=3)) for _ in range(3)]) if step % 3 else None
-        bf.predict(u, dt)
-        bf.update(z, R)
-        for i, ref in enumerate(refs):
-            ref.predict(u[i], dt[i])
-            ref.update_angles(z[i], None if R is None else R[i])
-            np.testing.assert_allclose(bf.x[i], ref.x[:, 0], rtol=0, atol=1e-12)
-            np.testing.assert_allclose(bf.P[i], ref.P, rtol=0, atol=1e-12)
-            np.testing.assert_allclose(bf.y[i], ref.y[:, 0], rtol=0, atol=1e-12)
-            np.testing.assert_allclose(bf.S[i], ref.S, rtol=0, atol=1e-12)
-    x = bf.x
-    x[:] = 99.0
-    assert not np.any(bf.x == 99.0)
+    q, r2_cfg = np.asarray(cfg.q_psd), np.square(cfg.r_std)
+    D, DP = np.zeros((3, 6)), np.empty((3, 6))
+    S, L, W, v = np.empty((3, 3)), np.zeros((3, 3)), np.empty((3, 6)), np.empty(3)
+    for x_start in ([0.1, -0.2, 0.3, 0, 0, 0], [0.2, 1.53, -0.4, 0.01, 0, 0], [0.1, -1.56, 3.1, 0, 0.01, 0]):
+        ref = AttitudeEKF(cfg, x0=np.array(x_start, dtype=float))
+        x, P = np.array(x_start, dtype=float), ref.P.copy()
+        for step in range(40):
+            u, dt = rng.normal(scale=0.1, size=3), rng.uniform(0.01, 0.03)
+            z = rng.normal(scale=0.2, size=3) + np.asarray(x_start[:3])
+            r2 = rng.uniform(1e-3, 1e-2, size=3) if step % 3 else r2_cfg
+            sing = k.predict(x, P, u[0], u[1], u[2], dt, q, D, DP)
+            ref.predict(u, dt)
+            assert sing == ref.singular
+            np.testing.assert_allclose(x, ref.x[:, 0], rtol=0, atol=1e-12)
+            np.testing.assert_allclose(P, ref.P, rtol=0, atol=1e-12)
+            y = z - x[:3]
+            y[0], y[2] = k._wrap_large(y[0]), k._wrap_large(y[2])
+            k.update(x, P, y, r2, 3, S, L, W, v)
+            k.canonicalize(x, P)
+            ref.update_angles(z, np.diag(r2))
+            np.testing.assert_allclose(x, ref.x[:, 0], rtol=0, atol=1e-12)
+            np.testing.assert_allclose(P, ref.P, rtol=0, atol=1e-12)
+            np.testing.assert_allclose(y, ref.y[:, 0], rtol=0, atol=1e-12)
+            np.testing.assert_allclose(S, ref.S, rtol=0, atol=1e-12)
+
+
+def test_single_run_compiled_engine_equals_filterpy():
+    """run_ekf(engine="compiled") = run_ekf_batch with one run, against the filterpy loop."""
+    sc = Scenario.paper().at_beaufort(7).replace(duration=30.0)
+    imu = simulate(sc, 3).imu
+    ref, fast = run_ekf(imu, sc.ekf), run_ekf(imu, sc.ekf, engine="compiled")
+    for name in ("euler", "gyro_bias", "P", "innovation_cov", "singular"):
+        np.testing.assert_allclose(getattr(fast, name), getattr(ref, name), rtol=0, atol=1e-9, err_msg=name)
+    np.testing.assert_allclose(fast.innovation[1:], ref.innovation[1:], rtol=0, atol=1e-9)
+    assert np.isnan(fast.innovation[0]).all() and fast.euler.shape == ref.euler.shape
+    with pytest.raises(ValueError, match="engine = 'numpy' is not allowed"):
+        run_ekf(imu, sc.ekf, engine="numpy")
+    with pytest.raises(ValueError, match="custom Jacobian needs engine='filterpy'"):
+        from shipekf.filters.kinematics import paper_jacobian
+        run_ekf(imu, sc.ekf, jacobian=paper_jacobian, engine="compiled")

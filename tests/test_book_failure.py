@@ -61,8 +61,60 @@ def test_real_config_raises_on_cell_errors(repo_root):
                                         raise_on_invalid=True)
     assert sphinx_config["nb_execution_raise_on_error"] is True
     assert sphinx_config["nb_execution_allow_errors"] is False
-    assert sphinx_config["nb_execution_mode"] == "force"
+    # outputs come from the build's own cache, which shipekf.book.execute empties and fills
+    # first (the two tests below show that a stale output is never served)
+    assert sphinx_config["nb_execution_mode"] == "cache"
+    assert not sphinx_config.get("nb_execution_cache_path"), "the cache must be the build's own"
     config = yaml.safe_load((repo_root / "_config.yml").read_text(encoding="utf-8"))
     assert config["sphinx"]["config"]["nb_execution_raise_on_error"] is True
     script = (repo_root / "scripts" / "build_book.sh").read_text(encoding="utf-8")
+    assert '"$PY" -m shipekf.book.execute "$BUILD_DIR/.jupyter_cache" || status=$?' in script
     assert '"$JB" build . --path-output "$PATH_OUTPUT" --all -W -n --keep-going' in script
+    assert script.index("shipekf.book.execute") < script.index('"$JB" build')
+
+
+def _helper_book(root: Path, repo_root: Path, value: str) -> Path:
+    """A one-chapter book whose notebook prints VALUE from helper.py beside it (a stand-in
+    for the package: the notebook's own text, and so its cache key, never changes)."""
+    import nbformat
+
+    if not root.exists():
+        minimal_book(root, repo_root, "chapter", [
+            nbformat.v4.new_markdown_cell("# A chapter"),
+            nbformat.v4.new_code_cell("import importlib, helper\nprint('value=' + importlib.reload(helper).VALUE)")])
+    (root / "helper.py").write_text(f"VALUE = {value!r}\n", encoding="utf-8")
+    return root
+
+
+def test_an_edit_outside_the_notebook_is_never_served_stale(tmp_path, repo_root):
+    """The pitfall of jupyter-cache (its key ignores the package): build, edit helper.py,
+    build again into the same folder; the second book shows the new value."""
+    book = _helper_book(tmp_path / "helper", repo_root, "first")
+    for value in ("first", "second"):
+        _helper_book(book, repo_root, value)
+        proc = _build(book, repo_root)
+        assert proc.returncode == 0, proc.stdout[-3000:]
+        html = (book / "_build" / "html" / "chapter.html").read_text(encoding="utf-8")
+        assert f"value={value}" in html, f"the build after the edit to {value!r} did not show it"
+        assert "1 notebooks executed" in proc.stdout
+
+
+def test_the_executor_runs_every_toc_notebook_and_rejects_bad_jobs(tmp_path, repo_root):
+    import nbformat
+
+    from shipekf.book.execute import main, toc_notebooks
+
+    book = minimal_book(tmp_path / "jobs", repo_root, "a", [nbformat.v4.new_code_cell("print(1)")])
+    nbformat.write(nbformat.v4.new_notebook(cells=[nbformat.v4.new_code_cell("print(2)")]), book / "b.ipynb")
+    (book / "_toc.yml").write_text("format: jb-book\nroot: intro\nchapters:\n  - file: a\n  - file: b.ipynb\n",
+                                   encoding="utf-8")
+    assert toc_notebooks(book) == [book / "a.ipynb", book / "b.ipynb"]
+    cache = book / "_build" / ".jupyter_cache"
+    assert main([str(cache), "--root", str(book), "--jobs", "0"]) == 2
+    assert not cache.exists()
+    assert main([str(cache), "--root", str(book), "--jobs", "2"]) == 0
+    from jupyter_cache import get_cache
+
+    outputs = sorted(c["outputs"][0]["text"] for r in get_cache(str(cache)).list_cache_records()
+                     for c in get_cache(str(cache)).get_cache_bundle(r.pk).nb.cells)
+    assert outputs == ["1\n", "2\n"]

@@ -197,3 +197,24 @@ def test_non_uniform_samples_are_refused():
     t[5000:] += 0.5
     with pytest.raises(ValueError, match=r"run_mru needs uniformly sampled data.*t = 99\.98 s"):
         run_mru(ImuData(t, imu.gyro, imu.accel))
+
+
+def test_the_grid_equals_one_run_per_ratio_bit_for_bit():
+    """run_mru_grid shares the stages the corner ratio does not change; every output is that
+    of run_mru with the ratio, exactly."""
+    from shipekf.filters.mru import run_mru_grid
+
+    sim = shipekf.simulate(hull_scenario(HULL_CASES[2], duration=300.0, fs=FS), 5)
+    cfg = MruConfig(lever_arm=HULL_CASES[2].lever_arm, point=(20.0, 0.0, 5.0), delay_s=60.0)
+    ratios = (6.0, 10.0)
+    grid = run_mru_grid(sim.imu, cfg, ratios)
+    assert len(grid) == 2
+    for ratio, est in zip(ratios, grid):
+        one = run_mru(sim.imu, cfg.replace(heave_corner_ratio=ratio))
+        for name in ("heave", "heave_delayed", "euler", "euler_delayed", "quat_delayed", "heave_sensor",
+                     "heave_delayed_sensor", "corner_period"):
+            np.testing.assert_array_equal(getattr(est, name), getattr(one, name), err_msg=name)
+        assert est.settle_s == one.settle_s
+    assert not np.array_equal(grid[0].heave, grid[1].heave)
+    with pytest.raises(ValueError, match="heave_corner_ratio"):
+        run_mru_grid(sim.imu, cfg, (10.0, -1.0))

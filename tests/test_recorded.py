@@ -85,8 +85,9 @@ def test_filter_log_on_an_xsens_export_writes_the_ekf_estimate(tmp_path):
     assert df["pitch_rad"].iloc[-1] == pytest.approx(-5 * DEG, abs=0.2 * DEG)
     assert png.stat().st_size > 10_000 and png.read_bytes()[:4] == b"\x89PNG"
     from shipekf.logs.xsens import read_xsens
-    ref = run_ekf(read_xsens(log))                                   # no config: defaults from the data
-    np.testing.assert_array_equal(est.euler, ref.euler)
+    imu = read_xsens(log)
+    np.testing.assert_array_equal(est.euler, run_ekf(imu, engine="compiled").euler)  # no config: defaults from the data
+    np.testing.assert_allclose(est.euler, run_ekf(imu).euler, rtol=0, atol=1e-9)     # = the filterpy loop
     assert sorted(p.name for p in tmp_path.iterdir()) == ["est.csv", "est.png", "rest.txt"]
 
 

@@ -1,4 +1,6 @@
 """The Monte Carlo sweep: table shape, determinism across workers and Dask, CLI, bench."""
+import re
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -140,8 +142,10 @@ def test_cli_unreachable_dask_exits_2_with_one_line(tmp_path, capsys, monkeypatc
 
 def test_bench_quick_prints_a_ratio(capsys):
     from shipekf import bench
-    assert bench.main(["--quick", "--no-book", "--batch", "16"]) == 0
+    assert bench.main(["--quick", "--no-book", "--no-cold", "--batch", "16"]) == 0
     out = capsys.readouterr().out
-    ratio = [ln for ln in out.splitlines() if ln.startswith("ratio batched / filterpy:")]
-    assert len(ratio) == 1 and "x" in ratio[0]
-    assert "us/filter-step" in out and "x simulate" in out
+    ratio = [ln for ln in out.splitlines() if ln.startswith("ratio batched / filterpy loop per filter-step:")]
+    assert len(ratio) == 1 and re.search(r"\d+x", ratio[0])
+    assert "us/filter-step" in out and "us/sample" in out
+    vqf_rows = [ln for ln in out.splitlines() if ln.strip().startswith("VQF (C++)")]
+    assert vqf_rows and "1.00x VQF" in vqf_rows[0]

@@ -1,22 +1,25 @@
-r"""The paper's EKF vectorised over many runs at once (NumPy, no per-run Python loop).
+r"""The paper's EKF on many runs at once, compiled (numba): the batched engine.
 
-:class:`BatchEKF` is :class:`shipekf.filters.ekf.AttitudeEKF` with a leading batch axis: the same
-prediction (eqs. 7, 21, 25-28, each run with its own :math:`\Delta t`) and the same update
-with :math:`H = [I_m\ 0]` (eqs. 29-32, yaw innovation wrapped).  Because H only selects the
-first m states,
+:func:`~shipekf.run_ekf_batch` runs B records through the same filter as
+:class:`shipekf.filters.ekf.AttitudeEKF` (filterpy's ``ExtendedKalmanFilter``, the reference):
+the same prediction (eqs. 7, 21, 25-28, each run with its own :math:`\Delta t`) and the same
+update with :math:`H = [I_m\ 0]` (eqs. 29-32, yaw innovation wrapped).  Because H only
+selects the first m states,
 
 .. math:: S = P_{[:m,:m]} + R,\quad K = P_{[:,:m]} S^{-1},
 
 so no product with H is formed; the covariance update :math:`P - KSK^T` is computed through
 the Cholesky factor of S, symmetric by construction, and equals filterpy's Joseph form in
-exact arithmetic (:mod:`shipekf.filters.batch_kernel`, which also says where the two part in
-floating point).  The magnetometer yaw, the adaptive accelerometer noise and the handling of
-pitch near +-90 deg are those of :mod:`shipekf.filters.ekf` (its "Beyond the paper" section), step
-for step.  :func:`~shipekf.run_ekf_batch` stores what the caller asks for; :func:`ekf_batch_metrics`
-keeps nothing per step but running sums (squared errors, NEES, NIS), so a sweep's memory does
-not grow with the number of runs times their length.  Inputs are stacked, and outputs
-transposed, a block of samples at a time (:data:`BLOCK_ELEMENTS`); the results do not depend
-on the block size, bit for bit (``tests/test_batch.py``).
+exact arithmetic (:mod:`shipekf.filters.batch_kernel`, the compiled step, which also says
+where the two part in floating point).  The magnetometer yaw, the adaptive accelerometer
+noise and the handling of pitch near +-90 deg are those of :mod:`shipekf.filters.ekf` (its
+"Beyond the paper" section), run by run.  :func:`~shipekf.run_ekf_batch` stores what the
+caller asks for; :func:`ekf_batch_metrics` keeps nothing per step but running sums (squared
+errors, NEES, NIS), so a sweep's memory does not grow with the number of runs times their
+length.  The measurements (low-passed accelerometer angles, the gyro-integrated yaw) are
+made by NumPy a block of samples at a time (:data:`BLOCK_ELEMENTS`); the results do not
+depend on the block size, bit for bit (``tests/test_batch.py``).  One run
+(``run_ekf(imu, engine="compiled")``) is this engine with B = 1.
 """
 from __future__ import annotations
 
@@ -26,125 +29,16 @@ from typing import Sequence
 
 import numpy as np
 
-from shipekf.core.conventions import wrap_angle
 from shipekf.core.validate import check_choice
 from shipekf.filters import batch_kernel as kernel
 from shipekf.filters.config import EkfConfig
-from shipekf.filters.ekf import (
-    SINGULAR_COS,
-    SINGULAR_YAW_R_FACTOR,
-    _accel_scale,
-    _warn_singular,
-    _wrap_large,
-    canonicalize,
-    default_config,
-    desingularize,
-)
+from shipekf.filters.ekf import SINGULAR_COS, _accel_scale, _warn_singular, default_config
 from shipekf.filters.estimate import Estimate
 from shipekf.filters.measurements import LowpassStream
 from shipekf.sensors.imu_data import ImuData
 from shipekf.sensors.magnetometer import tilt_compensated_yaw
 
 STORE = ("full", "std", "none")
-
-
-class BatchEKF:
-    """B independent copies of the attitude EKF, advanced together.
-
-    Parameters
-    ----------
-    config : EkfConfig
-    x0 : ndarray, shape (B, 6)
-        Initial states (rad, rad/s); P starts at ``diag(p0_std**2)`` for every run.
-
-    Attributes
-    ----------
-    x : ndarray (B, 6)
-    P : ndarray (B, 6, 6)
-    y : ndarray (B, m)
-        Innovations of the last update (rad).
-    S : ndarray (B, m, m)
-        Their covariances (rad^2).
-
-    Notes
-    -----
-    These four are copies; the filter itself keeps its arrays run-last, ``_X`` (6, B) and
-    the packed covariance ``_P`` (21, B) (:mod:`shipekf.filters.batch_kernel`), and advances them in
-    place.
-    """
-
-    def __init__(self, config: EkfConfig, x0: np.ndarray):
-        self.config = config
-        self.m = 2 if config.yaw_source == "none" else 3
-        self.x = np.array(x0, dtype=float)
-        b = self._X.shape[1]
-        self.P = np.broadcast_to(np.diag(np.square(config.p0_std)), (b, 6, 6))
-        self.R = np.diag(np.square(config.r_std[:self.m]))
-        self._r2 = np.square(np.asarray(config.r_std[:self.m], dtype=float))[:, None]
-        self.q = np.asarray(config.q_psd, dtype=float)
-        self._kernel = kernel.Kernel(b, self.m)
-        self._kernel.S[:] = self.R[..., None]
-        self._y = np.full((self.m, b), np.nan)
-        self.singular = np.zeros(b, dtype=bool)
-        self.scale = None    # (B, N) adaptive-R factors when config.adaptive_r > 0
-        self.prev_singular = np.abs(self.trig()[1][1]) < SINGULAR_COS   # flags of the last sample
-        self.yaw_offset = np.zeros(b)   # re-anchoring of the gyro-integrated yaw (shipekf.filters.ekf)
-
-    def _set_x(self, v):
-        self._X = np.ascontiguousarray(np.asarray(v, dtype=float).T)
-        self._trig = None    # sin and cos of _X[:2], cached between an update and a predict
-
-    x = property(lambda self: self._X.T.copy(), _set_x)
-    P = property(lambda self: kernel.unpack(self._P).transpose(2, 0, 1),
-                 lambda self, v: setattr(self, "_P", kernel.pack(np.asarray(v, dtype=float).transpose(1, 2, 0))))
-    y = property(lambda self: self._y.T.copy())
-    S = property(lambda self: self._kernel.S.transpose(2, 0, 1).copy())
-    _S = property(lambda self: self._kernel.S)
-
-    def trig(self):
-        """``(sin, cos)`` of roll and pitch of the current state, each (2, B) (cached)."""
-        if self._trig is None:
-            self._trig = kernel.sincos(self._X[:2])
-        return self._trig
-
-    def predict(self, u: np.ndarray, dt: np.ndarray) -> None:
-        """Predict every run over its own ``dt`` (B,) s with gyro readings ``u`` (B, 3) rad/s."""
-        self.predict_t(np.asarray(u, dtype=float).T, np.asarray(dt, dtype=float))
-
-    def predict_t(self, uT: np.ndarray, dt: np.ndarray) -> None:
-        """:meth:`predict` with the gyro readings run-last, ``uT`` (3, B)."""
-        trig = self.trig()
-        self.singular = np.abs(trig[1][1]) < SINGULAR_COS
-        xe = self._X
-        if np.count_nonzero(self.singular):      # see shipekf.filters.ekf
-            xe = np.ascontiguousarray(desingularize(self.x)[0].T)
-            trig = kernel.sincos(xe[:2])
-        self._kernel.predict(self._X, self._P, trig, xe, uT, dt, self.q)
-        self._trig = None
-
-    def update(self, z: np.ndarray, R: np.ndarray | None = None) -> None:
-        r"""Update every run with its measurement ``z`` (B, m) rad (and a diagonal noise ``R``
-        (B, m, m), default the configuration's).
-
-        The covariance update :math:`P - KSK^T`, computed symmetric through the Cholesky
-        factor of S; equal to filterpy's Joseph form in exact arithmetic
-        (:mod:`shipekf.filters.batch_kernel`).
-        """
-        self.update_t(np.asarray(z, dtype=float).T,
-                      None if R is None else np.diagonal(R, axis1=1, axis2=2).T)
-
-    def update_t(self, zT: np.ndarray, r2: np.ndarray | None = None) -> None:
-        """:meth:`update` with ``zT`` (m, B) and the variances ``r2`` (m, B) run-last."""
-        m = self.m
-        y = zT - self._X[:m]
-        for i in (0, 2) if m == 3 else (0,):   # as shipekf.filters.ekf; wrapping only where needed
-            if np.count_nonzero(np.abs(y[i]) > np.pi):   # is cheaper, and equal elsewhere
-                y[i] = _wrap_large(y[i])
-        self._kernel.update(self._X, self._P, y, self._r2 if r2 is None else r2)
-        self._y = y
-        self._trig = None
-        if np.count_nonzero(np.abs(self._X[1]) > np.pi / 2) or np.count_nonzero(np.abs(self._X[0]) > np.pi):
-            self.x, self.P = canonicalize(self.x, self.P)  # |pitch| <= 90 deg, as shipekf.filters.ekf
 
 
 def _check_imus(imus: Sequence[ImuData]):
@@ -263,27 +157,6 @@ def _prepare(imus, config):
     return imus, n, cfg, inputs, None if scale is None else np.ascontiguousarray(scale.T)
 
 
-def _steps(cfg, inputs, scale):
-    """Run the filter; yields ``(k, f, singular)`` after sample k's update (k = 0: the
-    initial state), ``singular`` (B,) the flags of sample k (:func:`shipekf.run_ekf`)."""
-    f = None
-    for s0, g, d, z, mg in inputs:
-        for j in range(z.shape[0]):
-            k = s0 + j
-            if k == 0:
-                if mg is not None:
-                    z[0, 2] = tilt_compensated_yaw(mg[0].T, z[0, 0], z[0, 1], cfg.mag_declination)
-                x0 = np.zeros((inputs.b, 6))
-                x0[:, :inputs.m] = z[0].T
-                f = BatchEKF(cfg, x0)
-                f.scale = scale
-                yield 0, f, f.prev_singular
-            else:
-                f.predict_t(g_prev, d_prev)  # noqa: F821 (set at k - 1)
-                yield k, f, _update(f, z[j], None if mg is None else mg[j], k)
-            g_prev, d_prev = g[j], d[j]
-
-
 def _accel_scales(imus, cfg):
     """:func:`shipekf.filters.ekf.adaptive_r_scale` of every run, shape (B, N), or None when off."""
     if cfg.adaptive_r == 0.0:
@@ -294,34 +167,56 @@ def _accel_scales(imus, cfg):
     return np.stack([_accel_scale(i, cfg) for i in imus])
 
 
-def _update(f: BatchEKF, z: np.ndarray, mag: np.ndarray | None, k: int) -> np.ndarray:
-    """Sample k's update as in :func:`shipekf.run_ekf`: magnetometer yaw at the predicted
-    roll/pitch, or the re-anchored gyro-integrated yaw; adaptive R and the singular yaw
-    variance; then the update.  ``z`` (m, B) and ``mag`` (3, B) are run-last; ``z[2]`` is
-    filled in or re-anchored in place.  Returns the singular flags (B,) of sample k."""
-    if mag is not None:
-        z[2] = tilt_compensated_yaw(mag.T, f._X[0], f._X[1], f.config.mag_declination)
-    elif f.m == 3:
-        leave = f.prev_singular & ~f.singular
-        if np.count_nonzero(leave):
-            f.yaw_offset = np.where(leave, wrap_angle(f._X[2] - z[2]), f.yaw_offset)
-        if np.count_nonzero(f.yaw_offset):
-            z[2] += f.yaw_offset
-    r2 = None
-    sing_yaw = f.m == 3 and np.count_nonzero(f.singular) > 0
-    if f.scale is not None or sing_yaw:
-        r2 = np.repeat(f._r2, f._X.shape[1], axis=1)
-        if f.scale is not None:
-            r2[:2] *= f.scale[k]
-        if sing_yaw:
-            r2[2] *= np.where(f.singular, SINGULAR_YAW_R_FACTOR, 1.0)
-    f.update_t(z, r2)
-    f.prev_singular = _singular_now(f)
-    return f.prev_singular
+def _empty(*shape, dtype=float):
+    return np.empty(shape, dtype=dtype)
 
 
-def _singular_now(f: BatchEKF) -> np.ndarray:
-    return f.singular | (np.abs(f.trig()[1][1]) < SINGULAR_COS)
+def _drive(cfg, inputs, scale, outputs: dict, truth=None) -> dict:
+    """Run the compiled filter (:func:`shipekf.filters.batch_kernel.run_block`) over every
+    block of ``inputs``.
+
+    ``outputs`` names the per-sample arrays to fill (``x``, ``P``, ``std``, ``y``, ``S``,
+    ``sing``, each batch-first); ``truth`` = (truth_euler, truth_bias), each (B, N, 3), turns
+    on the running metrics.  Returns the final state and, with truth, the sums.
+    """
+    b, m, n = inputs.b, inputs.m, inputs.n
+    X = np.zeros((b, 6))
+    P = np.empty((b, 6, 6))
+    P[:] = np.diag(np.square(np.asarray(cfg.p0_std, dtype=float)))
+    prev_sing = np.zeros(b, dtype=bool)
+    yaw_off, dt_prev, g_prev = np.zeros(b), np.zeros(b), np.zeros((b, 3))
+    r2 = np.square(np.asarray(cfg.r_std[:m], dtype=float))
+    q = np.asarray(cfg.q_psd, dtype=float)
+    out = {"x": _empty(0, 0, 6), "P": _empty(0, 0, 6, 6), "std": _empty(0, 0, 6), "y": _empty(0, 0, m),
+           "S": _empty(0, 0, m, m), "sing": _empty(0, 0, dtype=np.bool_)}
+    out.update(outputs)
+    sums = {"sq": _empty(0, 6), "nees": _empty(0), "att": _empty(0), "nis": _empty(0), "nees_t": _empty(0),
+            "att_t": _empty(0), "nis_t": _empty(0), "n_sing": _empty(0, dtype=np.int64)}
+    if truth is not None:
+        sums = {"sq": np.zeros((b, 6)), "nees": np.zeros(b), "att": np.zeros(b), "nis": np.zeros(b),
+                "nees_t": np.zeros(n), "att_t": np.zeros(n), "nis_t": np.zeros(n),
+                "n_sing": np.zeros(b, dtype=np.int64)}
+        truth_buf = np.empty((inputs.block, 6, b))
+    no_truth, no_mag = _empty(0, 6, 1), _empty(0, 3, 1)
+    scale = _empty(0, 0) if scale is None else scale
+    for s0, g, d, z, mg in inputs:
+        k = z.shape[0]
+        if s0 == 0:                               # the initial state: the first measurement
+            if mg is not None:
+                z[0, 2] = tilt_compensated_yaw(mg[0].T, z[0, 0], z[0, 1], cfg.mag_declination)
+            X[:, :m] = z[0].T
+            prev_sing[:] = np.abs(np.cos(X[:, 1])) < SINGULAR_COS
+        tr = no_truth
+        if truth is not None:                     # the truth, run-last, a block at a time
+            tr = truth_buf[:k]
+            np.stack([x[s0:s0 + k] for x in truth[0]], axis=-1, out=tr[:, :3])
+            np.stack([x[s0:s0 + k] for x in truth[1]], axis=-1, out=tr[:, 3:])
+        kernel.run_block(s0, g, d.reshape(k, -1), z, no_mag if mg is None else mg, scale, tr, X, P, prev_sing,
+                         yaw_off, g_prev, dt_prev, r2, q, float(cfg.mag_declination),
+                         cfg.yaw_source == "gyro-integrated", out["x"], out["P"], out["std"], out["y"], out["S"],
+                         out["sing"], sums["sq"], sums["nees"], sums["att"], sums["nis"], sums["nees_t"],
+                         sums["att_t"], sums["nis_t"], sums["n_sing"])
+    return {"X": X, "P": P, **sums}
 
 
 def _warn_batch(sing: np.ndarray, t, what: str) -> None:
@@ -329,29 +224,6 @@ def _warn_batch(sing: np.ndarray, t, what: str) -> None:
     if runs.size:
         _warn_singular(sing[runs[0]], t, what=f"{what}: {runs.size} of {sing.shape[0]} runs, first run "
                        f"{int(runs[0])}", stacklevel=4)
-
-
-class _Blocked:
-    """A batch-first (B, N, ...) output written one sample at a time, run-last.
-
-    :meth:`row` is the (..., B) buffer row of sample k; :meth:`done` copies a finished block
-    of rows into :attr:`out` in one transposing copy (writing (B, ...) rows straight into
-    ``out`` would touch B cache lines per sample).
-    """
-
-    def __init__(self, n: int, b: int, tail: tuple, dtype=float):
-        self.n = n
-        self.out = np.empty((b, n) + tail, dtype=dtype)
-        self.kb = max(1, min(n, BLOCK_ELEMENTS // (b * int(np.prod(tail, dtype=int)))))
-        self.buf = np.empty((self.kb,) + tail + (b,), dtype=dtype)
-
-    def row(self, k: int) -> np.ndarray:
-        return self.buf[k % self.kb]
-
-    def done(self, k: int) -> None:
-        j = k % self.kb
-        if j == self.kb - 1 or k == self.n - 1:
-            self.out[:, k - j:k + 1] = np.moveaxis(self.buf[:j + 1], -1, 0)
 
 
 def run_ekf_batch(imus: Sequence[ImuData], config: EkfConfig | None = None, store: str = "full",
@@ -376,35 +248,43 @@ def run_ekf_batch(imus: Sequence[ImuData], config: EkfConfig | None = None, stor
         ``singular`` (B, N); agrees with :func:`shipekf.run_ekf` run by run to rounding error.
     """
     check_choice("store", store, STORE)
+    est, sing, t = _run(imus, config, store, name, "run_ekf_batch")
+    if sing.any():
+        _warn_batch(sing, t, "run_ekf_batch")
+    return est
+
+
+def run_one(imu: ImuData, config: EkfConfig | None = None, name: str = "ekf") -> Estimate:
+    """One record through the compiled engine (``run_ekf(imu, config, engine="compiled")``):
+    :func:`shipekf.run_ekf_batch` with B = 1, the batch axis dropped, P kept."""
+    est, sing, t = _run([imu], config, "full", name, "run_ekf")
+    if sing.any():
+        _warn_singular(sing[0], t, stacklevel=4)
+    return Estimate(t=est.t, euler=est.euler[0], gyro_bias=est.gyro_bias[0], P=est.P[0],
+                    innovation=est.innovation[0], innovation_cov=est.innovation_cov[0], name=name,
+                    singular=sing[0])
+
+
+def _run(imus, config, store, name, what):
     imus, n, cfg, inputs, scale = _prepare(imus, config)
     b, m = len(imus), inputs.m
-    xs = _Blocked(n, b, (6,))
-    P = _Blocked(n, b, (6, 6)) if store == "full" else None
-    sd = _Blocked(n, b, (6,)) if store == "std" else None
-    ys = _Blocked(n, b, (m,)) if store != "none" else None
-    Ss = _Blocked(n, b, (m, m)) if store != "none" else None
-    sing = _Blocked(n, b, (), dtype=bool)
-    for k, f, flags in _steps(cfg, inputs, scale):
-        xs.row(k)[:] = f._X
-        sing.row(k)[:] = flags
-        if P is not None:
-            kernel.unpack(f._P, out=P.row(k))
-        if sd is not None:
-            np.sqrt(np.clip(f._P[kernel.DIAG], 0.0, None), out=sd.row(k))
-        if Ss is not None:
-            Ss.row(k)[:] = f._S
-            ys.row(k)[:] = f._y if k > 0 else np.nan
-        for a in (xs, sing, P, sd, ys, Ss):
-            if a is not None:
-                a.done(k)
-    xs, P, sd, ys, Ss, sing = (None if a is None else a.out for a in (xs, P, sd, ys, Ss, sing))
+    outputs = {"x": np.empty((b, n, 6)), "sing": np.empty((b, n), dtype=bool)}
+    if store == "full":
+        outputs["P"] = np.empty((b, n, 6, 6))
+    if store == "std":
+        outputs["std"] = np.empty((b, n, 6))
+    if store != "none":
+        outputs["y"], outputs["S"] = np.empty((b, n, m)), np.empty((b, n, m, m))
+    _drive(cfg, inputs, scale, outputs)
+    xs, sing = outputs["x"], outputs["sing"]
+    P, sd, ys, Ss = (outputs.get(k) for k in ("P", "std", "y", "S"))
     bad = ~np.isfinite(xs).all(axis=(0, 2))
+    if P is not None:
+        bad |= ~np.isfinite(P).all(axis=(0, 2, 3))
     if bad.any():
-        raise ValueError(f"run_ekf_batch: the filter state became non-finite at sample {int(np.flatnonzero(bad)[0])}")
-    if sing.any():
-        _warn_batch(sing, imus[0].t, "run_ekf_batch")
-    return Estimate(t=imus[0].t, euler=xs[..., :3], gyro_bias=xs[..., 3:], P=P, std_=sd,
-                    innovation=ys, innovation_cov=Ss, name=name, singular=sing)
+        raise ValueError(f"{what}: the filter state became non-finite at sample {int(np.flatnonzero(bad)[0])}")
+    return (Estimate(t=imus[0].t, euler=xs[..., :3], gyro_bias=xs[..., 3:], P=P, std_=sd, innovation=ys,
+                     innovation_cov=Ss, name=name, singular=sing), sing, imus[0].t)
 
 
 @dataclass(frozen=True, eq=False)
@@ -464,42 +344,19 @@ def ekf_batch_metrics(imus: Sequence[ImuData], truth_euler: np.ndarray, truth_bi
     te, tb = np.asarray(truth_euler, dtype=float), np.asarray(truth_bias, dtype=float)
     if te.shape != (b, n, 3) or tb.shape != (b, n, 3):
         raise ValueError(f"truth arrays must have shape ({b}, {n}, 3), got {te.shape} and {tb.shape}")
-    sq = np.zeros((6, b))
-    nees_t, att_t, nis_t = np.zeros(n), np.zeros(n), np.zeros(n)
-    nees, att, nis = np.zeros(b), np.zeros(b), np.zeros(b)
-    n_sing = np.zeros(b, dtype=int)
-    e = np.empty((6, b))
-    kb = inputs.block
-    truth = np.empty((kb, 6, b))
-    for k, f, sing in _steps(cfg, inputs, scale):
-        if k % kb == 0:   # the truth, run-last, a block at a time (as the inputs)
-            k1 = min(k + kb, n)
-            np.stack([x[k:k1] for x in te], axis=-1, out=truth[:k1 - k, :3])
-            np.stack([x[k:k1] for x in tb], axis=-1, out=truth[:k1 - k, 3:])
-        np.subtract(f._X, truth[k % kb], out=e)
-        if np.count_nonzero(np.abs(e[2]) > np.pi):
-            e[2] = _wrap_large(e[2])
-        sq += e * e
-        v, va = f._kernel.quad_forms(f._P, e, lead=2)
-        nees += v
-        att += va
-        nees_t[k], att_t[k] = v.sum(), va.sum()
-        n_sing += sing
-        if k > 0:
-            s = np.einsum("ib,ib->b", f._kernel.v, f._kernel.v)   # y^T S^-1 y = |L^-1 y|^2
-            nis += s
-            nis_t[k] = s.sum()
-    sq = sq.T
-    rms = np.sqrt(sq / n)
-    if not (np.isfinite(rms).all() and np.isfinite(f.P).all()):
+    r = _drive(cfg, inputs, scale, {}, truth=(te, tb))
+    rms = np.sqrt(r["sq"] / n)
+    if not (np.isfinite(rms).all() and np.isfinite(r["P"]).all()):
         raise ValueError("ekf_batch_metrics: the filter state became non-finite")
+    n_sing = r["n_sing"]
     if n_sing.any():
         warnings.warn(f"ekf_batch_metrics: pitch near +-90 deg (Euler-angle singularity) in "
                       f"{int((n_sing > 0).sum())} of {b} runs ({int(n_sing.sum())} samples); see "
                       "BatchMetrics.n_singular", UserWarning, stacklevel=2)
-    return BatchMetrics(rmse=rms[:, :3], bias_rmse=rms[:, 3:], nees=nees / n, nees_att=att / n,
-                        nis=nis / (n - 1), nees_sum_t=nees_t, nees_att_sum_t=att_t, nis_sum_t=nis_t,
-                        final_std=np.sqrt(np.diagonal(f.P, axis1=1, axis2=2)), m=f.m, n_singular=n_sing)
+    return BatchMetrics(rmse=rms[:, :3], bias_rmse=rms[:, 3:], nees=r["nees"] / n, nees_att=r["att"] / n,
+                        nis=r["nis"] / (n - 1), nees_sum_t=r["nees_t"], nees_att_sum_t=r["att_t"],
+                        nis_sum_t=r["nis_t"], final_std=np.sqrt(np.diagonal(r["P"], axis1=1, axis2=2)),
+                        m=inputs.m, n_singular=n_sing)
 
 
 def run_ekf_records(imus, config=None, name: str = "ekf") -> list:

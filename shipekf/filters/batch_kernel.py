@@ -1,24 +1,21 @@
-r"""Arithmetic of one EKF step for B runs at once, laid out for NumPy.
+r"""The paper's EKF step, compiled (numba): one run's arithmetic, and a block of samples of
+B runs.
 
-Layout.  The run index is last, so every NumPy call works on contiguous blocks of B numbers
-and its fixed cost is shared by all runs: the state is ``X`` (6, B) and the symmetric
-covariance is kept *packed*, its upper triangle row by row, ``Pp`` (21, B): entry (a, b),
-a <= b, is row ``PACK[a, b]`` and row a of the matrix from its diagonal on is the contiguous
-block ``ROWS[a]``.  The 6 x 6 products are written out entry by entry using the structure of
-the model instead of calling ``matmul`` on B tiny matrices.
+The filter of :mod:`shipekf.filters.ekf` (filterpy's ``ExtendedKalmanFilter``) stays the
+reference; ``tests/test_batch.py`` holds this kernel to it within 1e-9 rad on every run.
 
 Prediction, eqs. (7), (21), (25): :math:`\mathbf x \leftarrow \mathbf x + \Delta t\,\mathbf f`
 and :math:`P \leftarrow F P F^T + Q` with :math:`F = I + \Delta t J`, :math:`Q =
-\mathrm{diag}(q)\,\Delta t`.  Only the first three rows of J are non-zero, so with
-:math:`D = \Delta t J`,
+\mathrm{diag}(q)\,\Delta t`.  Only the first three rows of J are non-zero and its column 2
+is zero, so with :math:`D = \Delta t J`,
 
 .. math:: F P F^T = P + DP + (DP)^T + D P D^T,
 
-where DP is (3, 6) and DPD^T (3, 3); only the upper triangle is formed.
+where DP is (3, 6) and DPD^T (3, 3); only the upper triangle is formed and mirrored, so P
+stays exactly symmetric.
 
 Update, eqs. (29)-(32) with :math:`H = [I_m\ 0]`: :math:`G = PH^T = P_{[:, :m]}`,
-:math:`S = P_{[:m,:m]} + R = LL^T` (Cholesky, written out for m = 2, 3) and
-:math:`W = G L^{-T}`, so that
+:math:`S = P_{[:m,:m]} + R = LL^T` (Cholesky) and :math:`W = G L^{-T}`, so that
 
 .. math:: K = W L^{-1},\quad \mathbf x \leftarrow \mathbf x + W (L^{-1}\mathbf y),\quad
           P \leftarrow P - W W^T,\quad \mathbf y^T S^{-1} \mathbf y = |L^{-1}\mathbf y|^2 .
@@ -26,224 +23,297 @@ Update, eqs. (29)-(32) with :math:`H = [I_m\ 0]`: :math:`G = PH^T = P_{[:, :m]}`
 :math:`P - WW^T = P - KSK^T` equals filterpy's Joseph form
 :math:`(I-KH)P(I-KH)^T + KRK^T` in exact arithmetic (expand the Joseph form with
 :math:`KS = PH^T`); in floating point they differ by rounding, and this one is symmetric
-by construction.  The tests hold the batched filter to the filterpy one within
-1e-9 rad on every run (``tests/test_batch.py``), including an hour in a Beaufort 9 sea
-(``tests/test_long_run.py``: P positive definite at every step).  Where they part: P - KSK^T
-subtracts two matrices of the size of P, so it carries absolute errors of order
-:math:`\epsilon\lVert P\rVert`, and with R so small that the posterior variance is of that
-order it can lose positive definiteness, which the Joseph form keeps.  At the paper's tuning
-(R of a few degrees squared) that is far away: ``tests/test_batch.py`` holds the two filters
-within 1e-9 rad, with P positive definite, on the paper's sea down to r_std = 1e-7 rad; far
-smaller R is where the two forms can part.  The Joseph form would need K itself and a second
-product the size of WW^T in every update.
+by construction.  Where they part: P - KSK^T subtracts two matrices of the size of P, so it
+carries absolute errors of order :math:`\epsilon\lVert P\rVert`, and with R so small that
+the posterior variance is of that order it can lose positive definiteness, which the Joseph
+form keeps.  At the paper's tuning (R of a few degrees squared) that is far away:
+``tests/test_batch.py`` holds the two filters within 1e-9 rad, with P positive definite,
+on the paper's sea down to r_std = 1e-7 rad, and ``tests/test_long_run.py`` over an hour in a
+Beaufort 9 sea.
 
-Cost.  A NumPy call has a fixed overhead worth many element operations, and a binary
-operation on contiguous arrays runs at memory speed, so the step is written to do few
-element operations in calls on whole (B,) or (k, B) blocks, each intermediate in a buffer
-allocated once (:class:`Kernel`); ``python -m shipekf.bench`` measures the result.
+:func:`run_block` advances B runs over a block of samples, time outer and run inner, so that
+each input row (K, ..., B) is read contiguously; the rules of :mod:`shipekf.filters.ekf`'s
+"Beyond the paper" section (magnetometer yaw at the predicted tilt, adaptive R, the
+singular band near pitch +-90 deg, the canonical range) are applied run by run, as the
+single-run filter applies them.  ``python -m shipekf.bench`` measures its cost per
+filter-step against VQF's C++ on the same samples.
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
+from numba import njit
+
+from shipekf.filters.ekf import SINGULAR_YAW_R_FACTOR
+from shipekf.filters.kinematics import SINGULAR_COS
 
 N_STATE = 6
-PACK = np.zeros((N_STATE, N_STATE), dtype=np.intp)
-PACK[np.triu_indices(N_STATE)] = np.arange(21)
-PACK = np.maximum(PACK, PACK.T)
-"""Row of entry (a, b) in the packed covariance (symmetric, ``PACK[a, b] == PACK[b, a]``)."""
-ROWS = tuple(slice(int(PACK[a, a]), int(PACK[a, a]) + N_STATE - a) for a in range(N_STATE))
-"""``Pp[ROWS[a]]`` are the entries (a, a), (a, a+1), ..., (a, 5)."""
-DIAG = np.array([PACK[a, a] for a in range(N_STATE)])
-"""Rows of the diagonal entries."""
+_SING_SIN = math.sqrt(1.0 - SINGULAR_COS**2)
+_TWO_PI = 2.0 * math.pi
 
 
-def pack(P: np.ndarray) -> np.ndarray:
-    """(6, 6, B) symmetric matrices -> packed (21, B) (upper triangle, row by row)."""
-    return np.ascontiguousarray(P[np.triu_indices(N_STATE)])
+@njit(cache=True)
+def _wrap(a):
+    """[-pi, pi), as :func:`shipekf.core.conventions.wrap_angle`."""
+    return (a + math.pi) % _TWO_PI - math.pi
 
 
-def unpack(Pp: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
-    """Packed (21, B) -> full (6, 6, B) symmetric matrices (into ``out`` if given)."""
-    b = Pp.shape[1]
-    if out is None:
-        out = np.empty((N_STATE, N_STATE, b))
-    np.take(Pp, PACK.ravel(), axis=0, out=out.reshape(N_STATE * N_STATE, b), mode="clip")  # "clip": unbuffered
-    return out
+@njit(cache=True)
+def _wrap_large(a):
+    """``a`` itself unless ``|a| > pi`` (as :func:`shipekf.filters.ekf._wrap_large`)."""
+    return _wrap(a) if abs(a) > math.pi else a
 
 
-def sincos(x: np.ndarray):
-    r"""``(sin x, cos x)`` from one tangent of the half angle, :math:`t = \tan(x/2)`:
-    :math:`\sin x = 2t/(1+t^2)`, :math:`\cos x = (1-t^2)/(1+t^2)`.
-
-    NumPy evaluates float64 ``tan`` with vector instructions where the CPU has them but
-    ``sin`` and ``cos`` one number at a time, so one ``tan`` can be cheaper than
-    ``np.sin`` plus ``np.cos`` (``make bench`` times the whole filter step, this included).
-    ``tests/test_batch.py`` holds the results within 2.3e-16 of ``np.sin`` and ``np.cos``
-    for ``|x| <= pi``.
-    """
-    t = np.tan(0.5 * x)
-    t2 = t * t
-    d = 1.0 / (1.0 + t2)
-    t *= 2.0
-    t *= d
-    np.subtract(1.0, t2, out=t2)
-    t2 *= d
-    return t, t2
-
-
-_PRED_ROWS = PACK[[0, 1, 4, 5, 3]].ravel()
-
-
-class Kernel:
-    """Work buffers and the step arithmetic for B runs with an m-dimensional measurement.
-
-    Parameters
-    ----------
-    b : int
-        Number of runs.
-    m : {2, 3}
-        Measured states: roll, pitch (and yaw).
-    """
-
-    def __init__(self, b: int, m: int):
-        if m not in (2, 3):
-            raise ValueError(f"m = {m} is not allowed; the kernel handles m = 2 or 3")
-        self.b, self.m = b, m
-        self._D4 = np.zeros((3, 4, b))                   # D = dt J, columns 0, 1, 4, 5
-        self._Pr = np.empty((5, N_STATE, b))             # rows 0, 1, 4, 5, 3 of P
-        self._DP = np.empty((3, N_STATE, b))
-        self._DPD = np.empty((3, 3, b))
-        self._t6 = np.empty((N_STATE, b))
-        self._gidx = PACK[:m].ravel()                   # G^T = rows 0..m-1 of P
-        self._W = np.empty((m, N_STATE, b))             # G^T, then W^T
-        self.S = np.empty((m, m, b))
-        """Innovation covariances of the last update (m, m, B)."""
-        self.v = np.empty((m, b))
-        """Whitened innovations of the last update, L^{-1} y (m, B)."""
-        self._L = np.zeros((m, m, b))
-        self._inv = np.empty((m, b))
-        self._A = np.empty((21, b))                      # Cholesky workspace (quad forms)
-        self._w = np.empty((N_STATE, b))
-
-    def predict(self, X: np.ndarray, Pp: np.ndarray, trig, xe: np.ndarray, u: np.ndarray,
-                dt: np.ndarray, q: np.ndarray) -> None:
-        """One prediction, in place on ``X`` (6, B) and ``Pp`` (21, B).
-
-        ``xe`` (6, B) is where f and J are evaluated (the state, or its de-singularised
-        copy; it may be ``X`` itself), ``trig = (sin, cos)`` of ``xe[:2]``, each (2, B);
-        ``u`` (3, B) the gyro readings (rad/s), ``dt`` (B,) s (or one number for all runs),
-        ``q`` (6,) the process-noise intensities.
-        """
-        (sr, sp), (cr, cp) = trig
-        ic = 1.0 / cp
-        tp = sp * ic
-        p, qr, rr = u - xe[3:]                 # bias-corrected body rates (3, B)
-        A = qr * cr - rr * sr                  # q cos(roll) - r sin(roll)
-        Bq = qr * sr + rr * cr                 # q sin(roll) + r cos(roll)
-        # D = dt J (kinematics.jacobian): rows 0-2, columns 0, 1, 4, 5 in D4; column 2 is
-        # zero and column 3 is -dt in row 0 only, so it is added separately
-        ad, bd, sd, cd = A * dt, Bq * dt, sr * dt, cr * dt
-        D4 = self._D4
-        np.multiply(ad, tp, out=D4[0, 0])
-        np.multiply(bd * ic, ic, out=D4[0, 1])
-        np.multiply(sd, tp, out=D4[0, 2])
-        np.multiply(cd, tp, out=D4[0, 3])
-        np.negative(D4[0, 2:], out=D4[0, 2:])
-        np.negative(bd, out=D4[1, 0])
-        np.negative(cd, out=D4[1, 2])
-        D4[1, 3] = sd
-        np.multiply(ad, ic, out=D4[2, 0])
-        np.multiply(bd * tp, ic, out=D4[2, 1])
-        np.multiply(sd, ic, out=D4[2, 2])
-        np.multiply(cd, ic, out=D4[2, 3])
-        np.negative(D4[2, 2:], out=D4[2, 2:])
-        # x <- x + dt f(x_eval, u), eqs. (26)-(28); xe is no longer read below
-        X[0] += dt * (p + Bq * tp)
-        X[1] += dt * A
-        X[2] += dt * (Bq * ic)
-
-        Pr, DP, DPD, t6 = self._Pr, self._DP, self._DPD, self._t6
-        np.take(Pp, _PRED_ROWS, axis=0, out=Pr.reshape(-1, self.b), mode="clip")  # rows 0, 1, 4, 5, 3 of P
-        np.einsum("ikb,kjb->ijb", D4, Pr[:4], out=DP)          # D P
-        np.multiply(Pr[4], dt, out=t6)
-        DP[0] -= t6
-        np.einsum("akb,lkb->alb", DP[:, :2], D4[:, :2], out=DPD)  # D P D^T
-        DPD += np.einsum("akb,lkb->alb", DP[:, 4:], D4[:, 2:])
-        np.multiply(DP[:, 3], dt, out=t6[:3])
-        DPD[:, 0] -= t6[:3]
-        for a in range(3):                      # upper triangle of P + DP + DP^T + DPD^T
-            row = Pp[ROWS[a]]
-            row += DP[a, a:]
-            np.add(DP[a:3, a], DPD[a, a:3], out=t6[:3 - a])
-            row[:3 - a] += t6[:3 - a]
-        np.multiply(q[:, None], dt, out=t6)     # Q = diag(q) dt
-        for a in range(N_STATE):
-            Pp[DIAG[a]] += t6[a]
-
-    def update(self, X: np.ndarray, Pp: np.ndarray, y: np.ndarray, r2: np.ndarray) -> None:
-        """One update with innovations ``y`` (m, B) and measurement variances ``r2`` (m, B)
-        or (m, 1) (R is diagonal, as every R in :mod:`shipekf.filters.config` is); in place on
-        ``X`` and ``Pp``.  Leaves S in :attr:`S` and :math:`L^{-1}y` in :attr:`v`.
-        """
-        m, W, S, v = self.m, self._W, self.S, self.v
-        # G^T (rows of P) into W, which becomes W^T in place below
-        np.take(Pp, self._gidx, axis=0, out=W.reshape(m * N_STATE, self.b), mode="clip")
-        for j in range(m):
-            np.add(W[j, j], r2[j], out=S[j, j])
-            for i in range(j + 1, m):
-                S[i, j] = S[j, i] = W[j, i]
-        # Cholesky S = L L^T (L lower) and inv[j] = 1 / L[j, j]
-        L, inv, t6 = self._L, self._inv, self._t6
-        for j in range(m):
-            d = S[j, j].copy()
-            for k in range(j):
-                d -= L[j, k] * L[j, k]
-            np.sqrt(d, out=L[j, j])
-            np.divide(1.0, L[j, j], out=inv[j])
-            for i in range(j + 1, m):
-                s = S[i, j].copy()
-                for k in range(j):
-                    s -= L[i, k] * L[j, k]
-                np.multiply(s, inv[j], out=L[i, j])
-        # W^T = L^{-1} G^T and v = L^{-1} y by forward substitution
-        for j in range(m):
-            np.copyto(v[j], y[j])
-            if j:
-                np.einsum("kb,kcb->cb", L[j, :j], W[:j], out=t6)
-                W[j] -= t6
-                v[j] -= np.einsum("kb,kb->b", L[j, :j], v[:j])
-            W[j] *= inv[j]
-            v[j] *= inv[j]
-        X += np.einsum("jab,jb->ab", W, v)      # x += W v
-        for a in range(N_STATE):                # upper triangle of P - W W^T
-            tmp = t6[:N_STATE - a]
-            np.einsum("jb,jcb->cb", W[:, a], W[:, a:], out=tmp)
-            Pp[ROWS[a]] -= tmp
-
-    def quad_forms(self, Pp: np.ndarray, e: np.ndarray, lead: int = 2):
-        """``e^T P^{-1} e`` for packed SPD ``Pp`` (21, B) and ``e`` (6, B), and the same
-        for the leading ``lead`` x ``lead`` block; returns two (B,) arrays.
-
-        By a Cholesky factorisation written out over the run axis (``numpy.linalg`` would
-        loop over B tiny matrices); the leading block's form comes for free, because the
-        Cholesky factor of a leading block is the leading block of the factor.
-        """
-        A, w = self._A, self._w
-        A[:] = Pp
-        w[:] = e
-        lead_form = None
+@njit(cache=True)
+def predict(x, P, u0, u1, u2, dt, q, D, DP):
+    """One prediction of one run over ``dt`` (s) with gyro reading ``(u0, u1, u2)`` (rad/s),
+    in place on ``x`` (6,) and ``P`` (6, 6); ``q`` (6,) the process-noise intensities, ``D``
+    (3, 6) and ``DP`` (3, 6) work arrays.  Returns whether the prediction started in the
+    singular band (:func:`shipekf.filters.ekf.desingularize`: f and F evaluated at the band's
+    edge, the state itself not moved)."""
+    s, c = math.sin(x[1]), math.cos(x[1])
+    singular = abs(c) < SINGULAR_COS
+    if singular:
+        edge = math.atan2(_SING_SIN if s >= 0.0 else -_SING_SIN, SINGULAR_COS if c >= 0.0 else -SINGULAR_COS)
+        s, c = math.sin(edge), math.cos(edge)
+    sr, cr = math.sin(x[0]), math.cos(x[0])
+    ic = 1.0 / c
+    tp = s * ic
+    p, qq, rr = u0 - x[3], u1 - x[4], u2 - x[5]
+    A = qq * cr - rr * sr                       # q cos(roll) - r sin(roll)
+    B = qq * sr + rr * cr                       # q sin(roll) + r cos(roll)
+    # D = dt J (kinematics.jacobian); column 2 is zero
+    D[0, 0] = A * tp * dt
+    D[0, 1] = B * ic * ic * dt
+    D[0, 3] = -dt
+    D[0, 4] = -sr * tp * dt
+    D[0, 5] = -cr * tp * dt
+    D[1, 0] = -B * dt
+    D[1, 1] = 0.0
+    D[1, 3] = 0.0
+    D[1, 4] = -cr * dt
+    D[1, 5] = sr * dt
+    D[2, 0] = A * ic * dt
+    D[2, 1] = B * tp * ic * dt
+    D[2, 3] = 0.0
+    D[2, 4] = -sr * ic * dt
+    D[2, 5] = -cr * ic * dt
+    x[0] += dt * (p + B * tp)                   # eqs. (26)-(28)
+    x[1] += dt * A
+    x[2] += dt * (B * ic)
+    for i in range(3):                          # DP = D P
         for j in range(N_STATE):
-            rj = ROWS[j]
-            piv = A[rj.start]
-            np.sqrt(piv, out=piv)               # L[j, j]
-            inv = 1.0 / piv
-            col = A[rj.start + 1:rj.stop]       # entries (j, i > j) become L[i, j]
-            col *= inv
-            w[j] *= inv
-            if j + 1 < N_STATE:
-                w[j + 1:] -= col * w[j]
-            for i in range(j + 1, N_STATE):     # trailing update of row i
-                A[ROWS[i]] -= col[i - j - 1] * col[i - j - 1:]
-            if j + 1 == lead:
-                lead_form = np.einsum("ib,ib->b", w[:lead], w[:lead])
-        return np.einsum("ib,ib->b", w, w), lead_form
+            DP[i, j] = (D[i, 0] * P[0, j] + D[i, 1] * P[1, j] + D[i, 3] * P[3, j]
+                        + D[i, 4] * P[4, j] + D[i, 5] * P[5, j])
+    for i in range(N_STATE):                    # upper triangle of P + DP + DP^T + D P D^T + Q
+        for j in range(i, N_STATE):
+            v = P[i, j]
+            if i < 3:
+                v += DP[i, j]
+                if j < 3:
+                    v += DP[j, i] + (DP[i, 0] * D[j, 0] + DP[i, 1] * D[j, 1] + DP[i, 3] * D[j, 3]
+                                     + DP[i, 4] * D[j, 4] + DP[i, 5] * D[j, 5])
+            elif j < 3:
+                v += DP[j, i]
+            if i == j:
+                v += q[i] * dt
+            P[i, j] = v
+            P[j, i] = v
+    return singular
+
+
+@njit(cache=True)
+def update(x, P, y, r2, m, S, L, W, v):
+    """One update of one run with innovation ``y`` (m,) and measurement variances ``r2``
+    (m,) (R diagonal), in place on ``x`` and ``P``; ``S`` (m, m) receives the innovation
+    covariance, ``v`` (m,) the whitened innovation :math:`L^{-1}\\mathbf y`; ``L`` (m, m) and
+    ``W`` (m, 6) are work arrays."""
+    for i in range(m):
+        for j in range(m):
+            S[i, j] = P[i, j]
+        S[i, i] += r2[i]
+    _cholesky(S, L, m)                          # S = L L^T
+    for j in range(m):                          # W^T = L^-1 G^T, v = L^-1 y
+        inv = 1.0 / L[j, j]
+        for c in range(N_STATE):
+            s = P[j, c]
+            for k in range(j):
+                s -= L[j, k] * W[k, c]
+            W[j, c] = s * inv
+        s = y[j]
+        for k in range(j):
+            s -= L[j, k] * v[k]
+        v[j] = s * inv
+    for a in range(N_STATE):                    # x += W v
+        s = 0.0
+        for j in range(m):
+            s += W[j, a] * v[j]
+        x[a] += s
+    for a in range(N_STATE):                    # P -= W W^T, upper triangle mirrored
+        for c in range(a, N_STATE):
+            s = 0.0
+            for j in range(m):
+                s += W[j, a] * W[j, c]
+            P[a, c] -= s
+            P[c, a] = P[a, c]
+
+
+@njit(cache=True)
+def canonicalize(x, P):
+    """The same attitude with ``|pitch| <= pi/2`` (:func:`shipekf.filters.ekf.canonicalize`),
+    in place on one run's ``x`` (6,) and ``P`` (6, 6)."""
+    th = x[1]
+    if abs(th) > 0.5 * math.pi:
+        x[1] = (math.pi if th > 0.0 else -math.pi) - th
+        x[0] = _wrap(x[0] + math.pi)
+        x[2] = _wrap(x[2] + math.pi)
+        for j in range(N_STATE):
+            if j != 1:
+                P[1, j] = -P[1, j]
+                P[j, 1] = -P[j, 1]
+    elif abs(x[0]) > math.pi:
+        x[0] = _wrap(x[0])
+
+
+@njit(cache=True)
+def _cholesky(A, L, m):
+    """Lower Cholesky factor of the leading m x m block of SPD ``A``, into ``L``."""
+    for j in range(m):
+        d = A[j, j]
+        for k in range(j):
+            d -= L[j, k] * L[j, k]
+        L[j, j] = math.sqrt(d)
+        for i in range(j + 1, m):
+            s = A[i, j]
+            for k in range(j):
+                s -= L[i, k] * L[j, k]
+            L[i, j] = s / L[j, j]
+
+
+@njit(cache=True)
+def quad_forms(P, e, L, w, lead):
+    """``(e^T P^-1 e, e_l^T P_l^-1 e_l)`` for SPD ``P`` (6, 6), ``e`` (6,) and the leading
+    ``lead`` x ``lead`` block, by one Cholesky factorisation (the factor of a leading block
+    is the leading block of the factor); ``L`` (6, 6) and ``w`` (6,) are work arrays."""
+    _cholesky(P, L, N_STATE)
+    full = 0.0
+    part = 0.0
+    for j in range(N_STATE):                    # w = L^-1 e
+        s = e[j]
+        for k in range(j):
+            s -= L[j, k] * w[k]
+        w[j] = s / L[j, j]
+        full += w[j] * w[j]
+        if j + 1 == lead:
+            part = full
+    return full, part
+
+
+@njit(cache=True)
+def run_block(s0, gyro, dt, z, mag, scale, truth, X, P, prev_sing, yaw_off, g_prev, dt_prev,
+              r2_base, q, decl, gyro_yaw, out_x, out_P, out_std, out_y, out_S, out_sing,
+              sq, nees, att, nis, nees_t, att_t, nis_t, n_sing):
+    """Advance B runs over samples ``s0 .. s0 + K - 1``, in place.
+
+    Inputs, run-last: ``gyro`` (K, 3, B) rad/s, ``dt`` (K, 1) or (K, B) s (``dt[j]`` from
+    sample s0+j to the next), ``z`` (K, m, B) rad (``z[:, 2]`` filled in or re-anchored
+    here), ``mag`` (K, 3, B) or (0, 3, 1) when not used, ``scale`` (N, B) adaptive-R factors
+    or (0, 0), ``truth`` (K, 6, B) or (0, 6, 1).  State, run-first, carried from block to
+    block: ``X`` (B, 6), ``P`` (B, 6, 6), ``prev_sing`` (B,) flags of the last sample,
+    ``yaw_off`` (B,), ``g_prev`` (B, 3) and ``dt_prev`` (B,) the last sample's gyro reading
+    and interval.  Sample 0 (``s0 == 0``) is the initial state: recorded, not updated.
+
+    Outputs, each skipped when its first axis is empty: ``out_x`` (B, N, 6), ``out_P``
+    (B, N, 6, 6), ``out_std`` (B, N, 6), ``out_y`` (B, N, m), ``out_S`` (B, N, m, m),
+    ``out_sing`` (B, N); metrics when ``truth`` is given: ``sq`` (B, 6) sums of squared
+    errors, ``nees``/``att``/``nis`` (B,) and ``nees_t``/``att_t``/``nis_t`` (N,) sums,
+    ``n_sing`` (B,) flagged samples.
+    """
+    kb, m, b_runs = z.shape[0], z.shape[1], z.shape[2]
+    use_mag = mag.shape[0] > 0
+    use_scale = scale.shape[0] > 0
+    metrics = truth.shape[0] > 0
+    per_run_dt = dt.shape[1] > 1
+    D = np.zeros((3, N_STATE))
+    DP = np.empty((3, N_STATE))
+    S = np.empty((m, m))
+    L = np.zeros((m, m))
+    W = np.empty((m, N_STATE))
+    v = np.empty(m)
+    y = np.empty(m)
+    r2 = np.empty(m)
+    L6 = np.zeros((N_STATE, N_STATE))
+    w6 = np.empty(N_STATE)
+    e = np.empty(N_STATE)
+    for j in range(kb):
+        k = s0 + j
+        for b in range(b_runs):
+            x = X[b]
+            Pb = P[b]
+            sing = prev_sing[b]
+            if k > 0:
+                sing = predict(x, Pb, g_prev[b, 0], g_prev[b, 1], g_prev[b, 2], dt_prev[b], q, D, DP)
+                if use_mag:
+                    sr, cr = math.sin(x[0]), math.cos(x[0])
+                    sp, cp = math.sin(x[1]), math.cos(x[1])
+                    mx, my, mz = mag[j, 0, b], mag[j, 1, b], mag[j, 2, b]
+                    z[j, 2, b] = math.atan2(cp * mx + sp * (sr * my + cr * mz), cr * my - sr * mz) - decl
+                elif gyro_yaw:
+                    if prev_sing[b] and not sing:      # leaving the band: re-anchor
+                        yaw_off[b] = _wrap(x[2] - z[j, 2, b])
+                    z[j, 2, b] += yaw_off[b]
+                for i in range(m):
+                    r2[i] = r2_base[i]
+                    y[i] = z[j, i, b] - x[i]
+                if use_scale:
+                    r2[0] *= scale[k, b]
+                    r2[1] *= scale[k, b]
+                y[0] = _wrap_large(y[0])
+                if m == 3:
+                    y[2] = _wrap_large(y[2])
+                    if sing:
+                        r2[2] *= SINGULAR_YAW_R_FACTOR
+                update(x, Pb, y, r2, m, S, L, W, v)
+                canonicalize(x, Pb)
+                sing = sing or abs(math.cos(x[1])) < SINGULAR_COS
+                prev_sing[b] = sing
+            for i in range(3):
+                g_prev[b, i] = gyro[j, i, b]
+            dt_prev[b] = dt[j, b] if per_run_dt else dt[j, 0]
+            if out_x.shape[0] > 0:
+                for i in range(N_STATE):
+                    out_x[b, k, i] = x[i]
+            if out_P.shape[0] > 0:
+                for i in range(N_STATE):
+                    for c in range(N_STATE):
+                        out_P[b, k, i, c] = Pb[i, c]
+            if out_std.shape[0] > 0:
+                for i in range(N_STATE):
+                    out_std[b, k, i] = math.sqrt(max(Pb[i, i], 0.0))
+            if out_y.shape[0] > 0:
+                for i in range(m):
+                    out_y[b, k, i] = y[i] if k > 0 else np.nan
+                    for c in range(m):
+                        out_S[b, k, i, c] = S[i, c] if k > 0 else (r2_base[i] if i == c else 0.0)
+            if out_sing.shape[0] > 0:
+                out_sing[b, k] = sing
+            if metrics:
+                for i in range(N_STATE):
+                    e[i] = x[i] - truth[j, i, b]
+                e[2] = _wrap_large(e[2])
+                for i in range(N_STATE):
+                    sq[b, i] += e[i] * e[i]
+                full, lead = quad_forms(Pb, e, L6, w6, 2)
+                nees[b] += full
+                att[b] += lead
+                nees_t[k] += full
+                att_t[k] += lead
+                if sing:
+                    n_sing[b] += 1
+                if k > 0:
+                    s = 0.0
+                    for i in range(m):
+                        s += v[i] * v[i]
+                    nis[b] += s
+                    nis_t[k] += s

@@ -95,7 +95,7 @@ import numpy as np
 from filterpy.kalman import ExtendedKalmanFilter
 
 from shipekf.core.conventions import G, wrap_angle
-from shipekf.core.validate import check_range
+from shipekf.core.validate import check_choice, check_range
 from shipekf.filters.estimate import Estimate
 from shipekf.filters.kinematics import SINGULAR_COS, SINGULAR_PITCH_DEG, euler_rates, jacobian
 from shipekf.sensors.imu_data import ImuData
@@ -354,8 +354,13 @@ def _accel_scale(imu: ImuData, cfg: EkfConfig):
     return adaptive_r_scale(acc, cfg.adaptive_r, cfg.adaptive_r_tau, imu.fs)
 
 
+ENGINES = ("filterpy", "compiled")
+"""Engines of :func:`shipekf.run_ekf`: filterpy's ``ExtendedKalmanFilter`` (the reference the
+book shows) or the compiled twin (:mod:`shipekf.filters.batch_kernel`)."""
+
+
 def run_ekf(imu: ImuData, config: EkfConfig | None = None, name: str = "ekf",
-            jacobian=None) -> Estimate:
+            jacobian=None, engine: str = "filterpy") -> Estimate:
     """Run :class:`AttitudeEKF` over a record.
 
     Parameters
@@ -368,7 +373,14 @@ def run_ekf(imu: ImuData, config: EkfConfig | None = None, name: str = "ekf",
     name : str
         Label of the returned estimate.
     jacobian : callable, optional
-        Passed to :class:`AttitudeEKF` (default: the corrected Jacobian).
+        Passed to :class:`AttitudeEKF` (default: the corrected Jacobian); filterpy engine only.
+    engine : {"filterpy", "compiled"}
+        ``"filterpy"``: :class:`AttitudeEKF`, a Python loop over filterpy's
+        ``ExtendedKalmanFilter`` (the reference).  ``"compiled"``: the same filter compiled
+        with numba (:func:`shipekf.run_ekf_batch` with one run), equal to it within 1e-9 rad
+        (``tests/test_batch.py``) and far faster; its P update is :math:`P - KSK^T` (through
+        the Cholesky factor of S) instead of the Joseph form, see
+        :mod:`shipekf.filters.batch_kernel`.
 
     Returns
     -------
@@ -387,6 +399,14 @@ def run_ekf(imu: ImuData, config: EkfConfig | None = None, name: str = "ekf",
     """
     if not isinstance(imu, ImuData):
         raise ValueError(f"imu must be an ImuData, got {type(imu).__name__}")
+    check_choice("engine", engine, ENGINES)
+    if engine == "compiled":
+        if jacobian is not None:
+            raise ValueError("jacobian: a custom Jacobian needs engine='filterpy' (the compiled engine "
+                             "has the corrected Jacobian built in)")
+        from shipekf.filters.batch import run_one
+
+        return run_one(imu, config, name)
     cfg = default_config(imu) if config is None else config
     use_mag = isinstance(cfg, EkfConfig) and cfg.yaw_source == "magnetometer"
     if use_mag and imu.mag is None:

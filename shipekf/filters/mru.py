@@ -96,7 +96,7 @@ from shipekf.core.validate import check_range, check_vector
 from shipekf.filters.mekf import MekfConfig, MekfEstimate, run_mekf
 from shipekf.sensors.imu_data import ImuData
 
-__all__ = ["MruConfig", "MruEstimate", "run_mru", "heave_filter_response", "delayed_heave_response",
+__all__ = ["MruConfig", "MruEstimate", "run_mru", "run_mru_grid", "heave_filter_response", "delayed_heave_response",
            "heave_at_point", "SETTLE_CORNERS", "HOLD_SHARE"]
 
 HOLD_SHARE = 0.2
@@ -255,20 +255,18 @@ class MruEstimate:
 
 
 # ------------------------------------------------------------------------------ rotations
+@njit(cache=True)
 def _rotate(q, v):
     """Body vectors ``v`` (N, 3) to the earth frame with quaternions ``q`` (N, 4)."""
-    w, x, y, z = q.T
-    R = np.empty((q.shape[0], 3, 3))
-    R[:, 0, 0] = 1 - 2 * (y * y + z * z)
-    R[:, 0, 1] = 2 * (x * y - w * z)
-    R[:, 0, 2] = 2 * (x * z + w * y)
-    R[:, 1, 0] = 2 * (x * y + w * z)
-    R[:, 1, 1] = 1 - 2 * (x * x + z * z)
-    R[:, 1, 2] = 2 * (y * z - w * x)
-    R[:, 2, 0] = 2 * (x * z - w * y)
-    R[:, 2, 1] = 2 * (y * z + w * x)
-    R[:, 2, 2] = 1 - 2 * (x * x + y * y)
-    return np.einsum("nij,nj->ni", R, v)
+    n = q.shape[0]
+    out = np.empty((n, 3))
+    for k in range(n):
+        w, x, y, z = q[k, 0], q[k, 1], q[k, 2], q[k, 3]
+        vx, vy, vz = v[k, 0], v[k, 1], v[k, 2]
+        out[k, 0] = (1 - 2 * (y * y + z * z)) * vx + 2 * (x * y - w * z) * vy + 2 * (x * z + w * y) * vz
+        out[k, 1] = 2 * (x * y + w * z) * vx + (1 - 2 * (x * x + z * z)) * vy + 2 * (y * z - w * x) * vz
+        out[k, 2] = 2 * (x * z - w * y) * vx + 2 * (y * z + w * x) * vy + (1 - 2 * (x * x + y * y)) * vz
+    return out
 
 
 @njit(cache=True)
@@ -475,11 +473,37 @@ def run_mru(imu: ImuData, config: MruConfig | None = None) -> MruEstimate:
     UserWarning
         When the record is shorter than the settling time: its real-time heave never settles.
     """
-    if not isinstance(imu, ImuData):
-        raise ValueError(f"imu must be an ImuData, got {type(imu).__name__}")
     cfg = MruConfig() if config is None else config
     if not isinstance(cfg, MruConfig):
         raise ValueError(f"config must be an MruConfig, got {type(cfg).__name__}")
+    return _run(imu, cfg, (cfg.heave_corner_ratio,), stacklevel=3)[0]
+
+
+def run_mru_grid(imu: ImuData, config: MruConfig | None = None, corner_ratios=(10.0,)) -> list:
+    """:func:`shipekf.run_mru` for several ``heave_corner_ratio`` values at once.
+
+    Equal, bit for bit, to ``[run_mru(imu, config.replace(heave_corner_ratio=r)) for r in
+    corner_ratios]`` (``tests/test_mru.py``), but the stages the ratio does not change (the
+    MEKF, the heave filter's attitude, the delayed attitude) run once: what a tuning grid
+    needs (:func:`shipekf.study.heave.tune_corner_ratio`).
+
+    Returns
+    -------
+    list of MruEstimate
+        One per ratio, in order.
+    """
+    cfg = MruConfig() if config is None else config
+    if not isinstance(cfg, MruConfig):
+        raise ValueError(f"config must be an MruConfig, got {type(cfg).__name__}")
+    ratios = [float(r) for r in corner_ratios]
+    for r in ratios:
+        cfg.replace(heave_corner_ratio=r)      # validates each ratio
+    return _run(imu, cfg, ratios, stacklevel=3)
+
+
+def _run(imu: ImuData, cfg: MruConfig, ratios, stacklevel: int) -> list:
+    if not isinstance(imu, ImuData):
+        raise ValueError(f"imu must be an ImuData, got {type(imu).__name__}")
     span = float(imu.t[-1] - imu.t[0])
     gaps = np.abs(imu.dt / np.median(imu.dt) - 1.0)
     if np.any(gaps > 0.01):
@@ -496,16 +520,8 @@ def run_mru(imu: ImuData, config: MruConfig | None = None) -> MruEstimate:
     dt = np.r_[0.0, np.diff(t)]
     w = np.ascontiguousarray(imu.gyro - att.gyro_bias)
     q_h = _complementary(np.ascontiguousarray(att.quat), w, dt, 2.0 * math.pi * cfg.heave_attitude_cutoff_hz)
-    az = _rotate(q_h, imu.accel)[:, 2] - G           # the bias state takes the local gravity's difference
+    az = np.ascontiguousarray(_rotate(q_h, imu.accel)[:, 2] - G)   # the bias state takes the local gravity's difference
     t_min, t_max = cfg.heave_corner_range
-    z_s, bias, period, corner = _heave_kernel(t, np.ascontiguousarray(az), float(cfg.heave_corner_ratio),
-                                              float(t_min), float(t_max), float(cfg.heave_initial_period),
-                                              float(cfg.heave_adapt_time))
-    settle = SETTLE_CORNERS * float(corner.max()) if cfg.settle_s is None else float(cfg.settle_s)
-    if span < settle:
-        import warnings
-        warnings.warn(f"run_mru: the record spans {span:g} s, shorter than the heave filter's settling "
-                      f"time {settle:g} s; no sample of its real-time heave is settled", stacklevel=2)
     point = np.asarray(cfg.lever_arm if cfg.point is None else cfg.point, dtype=float)
 
     # The delayed filters are chained, and the look-ahead of a chain is the sum of its stages'
@@ -532,28 +548,42 @@ def run_mru(imu: ImuData, config: MruConfig | None = None) -> MruEstimate:
     tilt = np.column_stack([-f_h[:, 1] / G, f_h[:, 0] / G, np.zeros(t.size)])
     q_d = quat_mult(quat_from_rotation_vector(-tilt), q1)
     q_d /= np.linalg.norm(q_d, axis=1)[:, None]
-
-    # delayed heave: zero-phase double integration of the de-biased vertical acceleration, plus
-    # the low-frequency part of the sensor's rise and fall about the centre of rotation, which
-    # the high-pass takes out and the attitude gives (the vertical channel hardly feels a tilt
-    # error, so the held attitude q1 serves and the chain stays within the delay)
-    az_d = _rotate(q1, imu.accel)[:, 2] - G - bias
-    z_d_s = _zero_phase(az_d, _delayed_heave_kernel(fs, half3, cfg.delayed_heave_cutoff_hz), half3)
-    if np.any(r != 0.0):
-        geo = _rotate(q1, np.broadcast_to(r, (t.size, 3)))[:, 2] - r[2]
-        z_d_s = z_d_s + geo - _zero_phase(geo, _highpass_kernel(fs, half3, cfg.delayed_heave_cutoff_hz), half3)
-
     late = t > t[-1] - cfg.delay_s
     q_d[late] = np.nan
-    z_d_s[late] = np.nan
-    heave = heave_at_point(z_s, q_h, cfg.lever_arm, point)
-    heave_d = heave_at_point(z_d_s, np.where(late[:, None], 0.0, q_d), cfg.lever_arm, point)
-    heave_d[late] = np.nan
     euler_d = np.full((t.size, 3), np.nan)
     euler_d[~late] = euler_from_quat(q_d[~late])
-    return MruEstimate(t=t, euler=att.euler, quat=att.quat, heave=heave, heave_delayed=heave_d,
-                       euler_delayed=euler_d, quat_delayed=q_d, quat_heave=q_h, heave_sensor=z_s,
-                       heave_delayed_sensor=z_d_s, heave_period=period,
-                       corner_period=corner, delay_s=float(cfg.delay_s), settle_s=settle, point=point,
-                       attitude=att)
+    az_q1 = _rotate(q1, imu.accel)[:, 2] - G
+    heave_kernel = _delayed_heave_kernel(fs, half3, cfg.delayed_heave_cutoff_hz)
+    geo = geo_high = None
+    if np.any(r != 0.0):
+        geo = _rotate(q1, np.broadcast_to(r, (t.size, 3)))[:, 2] - r[2]
+        geo_high = _zero_phase(geo, _highpass_kernel(fs, half3, cfg.delayed_heave_cutoff_hz), half3)
+
+    out = []
+    for ratio in ratios:
+        z_s, bias, period, corner = _heave_kernel(t, az, float(ratio), float(t_min), float(t_max),
+                                                  float(cfg.heave_initial_period), float(cfg.heave_adapt_time))
+        settle = SETTLE_CORNERS * float(corner.max()) if cfg.settle_s is None else float(cfg.settle_s)
+        if span < settle:
+            import warnings
+            warnings.warn(f"run_mru: the record spans {span:g} s, shorter than the heave filter's settling "
+                          f"time {settle:g} s; no sample of its real-time heave is settled", stacklevel=stacklevel)
+
+        # delayed heave: zero-phase double integration of the de-biased vertical acceleration,
+        # plus the low-frequency part of the sensor's rise and fall about the centre of rotation,
+        # which the high-pass takes out and the attitude gives (the vertical channel hardly feels
+        # a tilt error, so the held attitude q1 serves and the chain stays within the delay)
+        z_d_s = _zero_phase(az_q1 - bias, heave_kernel, half3)
+        if geo is not None:
+            z_d_s = z_d_s + geo - geo_high
+        z_d_s[late] = np.nan
+        heave = heave_at_point(z_s, q_h, cfg.lever_arm, point)
+        heave_d = heave_at_point(z_d_s, np.where(late[:, None], 0.0, q_d), cfg.lever_arm, point)
+        heave_d[late] = np.nan
+        out.append(MruEstimate(t=t, euler=att.euler, quat=att.quat, heave=heave, heave_delayed=heave_d,
+                               euler_delayed=euler_d, quat_delayed=q_d, quat_heave=q_h, heave_sensor=z_s,
+                               heave_delayed_sensor=z_d_s, heave_period=period,
+                               corner_period=corner, delay_s=float(cfg.delay_s), settle_s=settle, point=point,
+                               attitude=att))
+    return out
 

@@ -309,10 +309,20 @@ def synthesize(comp: WaveComponents, transfer: np.ndarray, n_samples: int, fs: f
     w = 2.0 * np.pi * np.asarray(freq_e, dtype=float)
     keep = _significant(c, w, derivatives, drop_energy)
     c, w = c[:, keep], w[keep]
-    t = np.arange(n_samples) / fs
-    step = max(1, 2_000_000 // max(w.size, 1))
+    step = min(n_samples, max(1, 2_000_000 // max(w.size, 1)))
+    # exp(i w t) at t = (i0 + j) / fs is exp(i w j / fs) exp(i w i0 / fs): the first factor is
+    # one table for every block and the second goes into the block's coefficients, so a
+    # block costs K exponentials and one real product, Re(e c) = Re(e) Re(c) - Im(e) Im(c),
+    # for all channels and derivatives at once
+    rot = np.exp(1j * np.outer(np.arange(step) / fs, w))    # (step, K)
+    table = rot.view(float)                                  # (step, 2K): Re, Im interleaved
+    cd = np.concatenate([(c * (1j * w) ** d).T for d in range(derivatives + 1)], axis=1)  # (K, (d+1) C)
+    coef = np.empty((2 * w.size, cd.shape[1]))
+    nc = c.shape[0]
     for i0 in range(0, n_samples, step):
-        e = np.exp(1j * np.outer(t[i0:i0 + step], w))  # (n, K)
-        for d in range(derivatives + 1):
-            out[d, :, i0:i0 + step] = (e @ (c * (1j * w) ** d).T).real.T
+        k = min(step, n_samples - i0)
+        cb = cd * np.exp(1j * (i0 / fs) * w)[:, None]
+        coef[0::2], coef[1::2] = cb.real, -cb.imag
+        y = table[:k] @ coef                                 # (k, (d+1) C)
+        out[:, :, i0:i0 + k] = y.T.reshape(derivatives + 1, nc, k)
     return out

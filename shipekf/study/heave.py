@@ -34,7 +34,7 @@ import pandas as pd
 from shipekf.core.conventions import (euler_from_quat, quat_conj, quat_from_rotation_vector, quat_mult,
                                        rotation_vector_from_quat)
 from shipekf.filters.mekf import MekfConfig
-from shipekf.filters.mru import MruConfig, heave_at_point, run_mru
+from shipekf.filters.mru import MruConfig, heave_at_point, run_mru, run_mru_grid
 from shipekf.sensors.imu_data import ImuData
 from shipekf.sea.waves import SeaState
 from shipekf.study.realmotion import HULL_CASES, HullCase, case_seed, hull_scenario, worst_axis_rmse
@@ -150,12 +150,16 @@ def scores(runs: Sequence[HeaveRun], config: MruConfig | None = None, points=(No
 def tune_corner_ratio(runs: Sequence[HeaveRun], grid: Sequence[float] = CORNER_GRID) -> tuple[float, pd.Series]:
     """The grid value of ``heave_corner_ratio`` with the lowest mean real-time score
     (RMSE over target, at the sensor and at :data:`FAR_POINT`) on ``runs``; and the mean score
-    of every grid value."""
-    means = {}
-    for k in grid:
-        s = scores(runs, MruConfig(heave_corner_ratio=float(k)))
-        means[float(k)] = float((s["rt_rmse_m"] / s["rt_target_m"]).mean())
-    table = pd.Series(means, name="mean real-time score")
+    of every grid value.  Each run goes through :func:`shipekf.filters.mru.run_mru_grid` once
+    for the whole grid (the same estimates as :func:`shipekf.run_mru` per value)."""
+    grid = [float(k) for k in grid]
+    ratios = {k: [] for k in grid}
+    for run in runs:
+        ests = run_mru_grid(run.sim.imu, MruConfig(lever_arm=run.case.lever_arm), grid)
+        for k, est in zip(grid, ests):
+            ratios[k] += [s["rt_rmse_m"] / s["rt_target_m"] for s in
+                          (_point_scores(est, run, point) for point in (None, FAR_POINT))]
+    table = pd.Series({k: float(np.mean(v)) for k, v in ratios.items()}, name="mean real-time score")
     return float(table.idxmin()), table
 
 

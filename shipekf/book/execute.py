@@ -1,0 +1,143 @@
+"""Execute every notebook of the book at once, on all cores, into the build's jupyter-cache.
+
+``scripts/build_book.sh`` runs ``python -m shipekf.book.execute CACHE`` in the book's root
+before ``jupyter-book build``.  It empties ``CACHE`` (the build's own
+``<BUILD_DIR>/.jupyter_cache``), executes each notebook named in ``_toc.yml`` from scratch in
+its own kernel, several at a time (:func:`execute_all`), and stores each executed notebook
+in the cache.  The book is then built in myst-nb's ``cache`` mode, which takes each
+notebook's outputs from that cache.  So every build still executes every notebook from
+scratch: the cache is emptied first and holds only this build's executions (nothing
+stale is ever served, and an edit to the package is always seen).
+
+Failure rules are those of the build: a cell that raises fails this step, which prints the
+notebook's traceback and exits 1 (and the build script then fails); a notebook that is not
+in the cache (for example one added to the toc while this ran) would be executed by myst-nb
+itself, which raises on a cell error too (``nb_execution_raise_on_error``).  The same
+executor as myst-nb's cache mode runs each notebook
+(``jupyter_cache.executors.utils.single_nb_execution``: the notebook's folder as working
+directory, the configuration's timeout, errors not allowed).
+
+Jobs: ``--jobs``, else the ``SHIPEKF_BOOK_JOBS`` environment variable, else the number of
+cores.  The later chapters are the slow ones, so notebooks start in reverse toc order.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from pathlib import Path
+
+__all__ = ["toc_notebooks", "execute_all", "main"]
+
+
+def toc_notebooks(root: Path) -> list[Path]:
+    """The notebooks (``.ipynb``) named in ``root/_toc.yml``, in toc order."""
+    import yaml
+
+    toc = yaml.safe_load((root / "_toc.yml").read_text(encoding="utf-8"))
+    names: list[str] = []
+
+    def walk(node):
+        if isinstance(node, dict):
+            for key in ("root", "file"):
+                if isinstance(node.get(key), str):
+                    names.append(node[key])
+            for value in node.values():
+                if isinstance(value, (list, dict)):
+                    walk(value)
+        elif isinstance(node, list):
+            for item in node:
+                walk(item)
+
+    walk(toc)
+    out = []
+    for name in names:
+        path = root / name
+        if path.suffix != ".ipynb":
+            path = path.with_name(path.name + ".ipynb")
+        if path.is_file() and path not in out:
+            out.append(path)
+    return out
+
+
+def _execute(path: str, timeout: int, allow_errors: bool):
+    """Execute one notebook (in a worker process): ``(path, notebook or None, seconds, error text)``."""
+    import nbformat
+    from jupyter_cache.executors.utils import single_nb_execution
+
+    nb = nbformat.read(path, as_version=4)
+    result = single_nb_execution(nb, cwd=str(Path(path).parent), timeout=timeout, allow_errors=allow_errors,
+                                 meta_override=True)
+    if result.err is not None:
+        return path, None, result.time, result.exc_string or repr(result.err)
+    return path, nb, result.time, None
+
+
+def execute_all(root: Path, cache_path: Path, jobs: int, timeout: int = 600, allow_errors: bool = False,
+                log=print) -> list[str]:
+    """Empty ``cache_path``, execute every toc notebook of ``root`` (``jobs`` at a time) and
+    cache the executed ones.  Returns the notebooks that failed (relative paths); each
+    failure's traceback is logged."""
+    from jupyter_cache import get_cache
+    from jupyter_cache.base import CacheBundleIn
+
+    if cache_path.exists():
+        shutil.rmtree(cache_path)
+    cache = get_cache(str(cache_path))
+    notebooks = toc_notebooks(root)
+    failed = []
+    start = time.perf_counter()
+    with ProcessPoolExecutor(max_workers=max(1, jobs)) as pool:
+        futures = [pool.submit(_execute, str(p), timeout, allow_errors) for p in reversed(notebooks)]
+        for future in as_completed(futures):
+            path, nb, seconds, error = future.result()
+            rel = Path(path).relative_to(root).as_posix()
+            if error is not None:
+                failed.append(rel)
+                log(f"notebook {rel} FAILED after {seconds:.1f} s:\n{error}")
+                continue
+            cache.cache_notebook_bundle(CacheBundleIn(nb, str(Path(path).resolve()),
+                                                      data={"execution_seconds": seconds}),
+                                        check_validity=False, overwrite=True)
+            log(f"executed {rel} in {seconds:.1f} s")
+    log(f"{len(notebooks)} notebooks executed in {time.perf_counter() - start:.1f} s with {jobs} jobs"
+        + (f"; {len(failed)} failed: {', '.join(sorted(failed))}" if failed else ""))
+    return failed
+
+
+def _config_execute(root: Path) -> dict:
+    import yaml
+
+    config = yaml.safe_load((root / "_config.yml").read_text(encoding="utf-8")) or {}
+    return config.get("execute") or {}
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m shipekf.book.execute",
+                                     description="Execute the book's notebooks in parallel into a fresh jupyter-cache.")
+    parser.add_argument("cache", type=Path, help="the build's jupyter-cache folder (emptied first)")
+    parser.add_argument("--root", type=Path, default=Path.cwd(), help="the book's root (default: here)")
+    parser.add_argument("--jobs", type=int, default=None, help="notebooks at once (default: SHIPEKF_BOOK_JOBS or the cores)")
+    args = parser.parse_args(argv)
+    jobs = args.jobs
+    if jobs is None:
+        env = os.environ.get("SHIPEKF_BOOK_JOBS", "")
+        try:
+            jobs = int(env) if env else (os.cpu_count() or 1)
+        except ValueError:
+            print(f"error: SHIPEKF_BOOK_JOBS = {env!r} must be a whole number >= 1", file=sys.stderr)
+            return 2
+    if jobs < 1:
+        print(f"error: jobs = {jobs} must be at least 1", file=sys.stderr)
+        return 2
+    execute = _config_execute(args.root)
+    failed = execute_all(args.root.resolve(), args.cache.resolve(), jobs, int(execute.get("timeout", 600)),
+                         bool(execute.get("allow_errors", False)), log=lambda s: print(s, flush=True))
+    return 1 if failed else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
