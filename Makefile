@@ -5,7 +5,8 @@ STAMP  := $(VENV)/.installed
 
 .PHONY: venv book test test-fast bench clean
 
-# The venv is rebuilt whenever the pins or the package metadata change.
+# The venv is rebuilt whenever the pins or the package metadata change; its last step compiles
+# the numba kernels into their cache (shipekf.warmup), so no first run pays for it.
 # Kernel "python3" = this venv's python. MPLBACKEND=Agg (set by `make book` and the
 # tests) would be inherited by the kernel and suppress every inline figure, so the
 # kernelspec pins the (Agg-based, GUI-free) inline backend for notebooks.
@@ -16,6 +17,7 @@ $(STAMP): environment.txt pyproject.toml
 	$(VENV)/bin/pip install --no-deps -e .
 	$(VENV)/bin/python -m ipykernel install --sys-prefix --name python3 \
 		--env MPLBACKEND module://matplotlib_inline.backend_inline
+	MPLBACKEND=Agg $(VENV)/bin/python -m shipekf.warmup
 	touch $@
 
 venv: $(STAMP)

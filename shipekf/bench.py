@@ -4,7 +4,7 @@ Everything printed comes from this one run on this machine; ratios are between n
 here, one after the other, so they say more than the absolute figures (these machines are
 shared).  Nothing is asserted.
 
-* One run of each engine on the same samples (the paper's scenario, 600 s at 100 Hz unless
+* One run of each engine on the same samples (the paper's scenario, 600 s at its 50 Hz unless
   ``--quick``), in microseconds per sample and as a ratio to VQF's C++ on those samples: the
   filterpy loop (:func:`shipekf.run_ekf`, on the first tenth of them), its compiled twin
   (``engine="compiled"``), the batched engine with B = 1, the complementary filter, the
@@ -13,9 +13,9 @@ shared).  Nothing is asserted.
   :func:`shipekf.run_ekf_batch` on B runs at once, in microseconds per filter-step (one
   predict + update of one run), against VQF per sample; and the whole machine, two
   processes at once each with its own runs, as ``shipekf sweep`` uses the cores.
-* Cold commands, each in a fresh process: ``shipekf filter`` on a one-hour 100 Hz log (with
-  the compiled kernels loaded from numba's cache, and compiled from nothing), and
-  ``shipekf sweep --beaufort 2-9 --seeds 40``.
+* Cold commands, each in a fresh process: ``shipekf filter`` on a one-hour 100 Hz log (to
+  ``.npz`` and to CSV, with the compiled kernels loaded from numba's cache, and compiled
+  from nothing), and ``shipekf sweep --beaufort 2-9 --seeds 40``.
 * The default book's build (``scripts/build_book.sh`` into a temporary ``BUILD_DIR``) with the
   time of each notebook, unless ``--no-book``; the fresh set-up (a new venv, ``pip install -r
   environment.txt`` and the package), with ``--setup`` (it needs the network or pip's cache).
@@ -48,10 +48,10 @@ def _best(fn, repeat: int) -> float:
     return min(out)
 
 
-def per_sample(duration: float, repeat: int = 3) -> tuple[dict, int]:
+def per_sample(duration: float, repeat: int = 3) -> tuple[dict, int, float]:
     """Seconds per sample of one run of each engine on the same record (the paper's
     scenario, ``duration`` s), VQF's C++ included; the filterpy loop runs on the first tenth
-    of the samples.  Returns ``({engine: s per sample}, samples)``."""
+    of the samples.  Returns ``({engine: s per sample}, samples, rate in Hz)``."""
     from shipekf.filters.batch import run_ekf_batch
     from shipekf.filters.complementary import run_complementary
     from shipekf.filters.ekf import run_ekf
@@ -81,7 +81,7 @@ def per_sample(duration: float, repeat: int = 3) -> tuple[dict, int]:
     for _ in range(repeat):      # interleaved, so a slow spell of the machine hits all alike
         for key, (fn, samples) in engines.items():
             out[key] = min(out.get(key, np.inf), _best(fn, 1) / samples)
-    return out, n
+    return out, n, float(imu.fs)
 
 
 def throughput(batch: int, duration: float, repeat: int = 1) -> dict:
@@ -179,13 +179,15 @@ def cold_commands(log_seconds: float, sweep_seeds: int) -> dict:
         n = len(sim.t)
         log = save_broad(Recording(imu=sim.imu, quat_ref=np.full((n, 4), np.nan), movement=np.ones(n, bool),
                                    fs=100.0, name="bench"), Path(tmp) / "log.npz")
-        out_csv = str(Path(tmp) / "e.csv")
+        csv, npz = str(Path(tmp) / "e.csv"), str(Path(tmp) / "e.npz")
         env = dict(os.environ)
         for label, extra, run_env in (
-                ("filter (MEKF), compiled kernels from the cache", (), env),
-                ("filter (MEKF), compiled from nothing", (), dict(env, NUMBA_CACHE_DIR=str(Path(tmp) / "numba"))),
-                ("filter --filter paper-ekf (compiled engine)", ("--filter", "paper-ekf"), env)):
-            out[label] = _shipekf("filter", str(log), "-o", out_csv, *extra, env=run_env)
+                ("filter -o e.npz (MEKF, kernels from numba's cache)", ("-o", npz), env),
+                ("filter -o e.csv (the same, written as text)", ("-o", csv), env),
+                ("filter -o e.npz, kernels compiled from nothing", ("-o", npz),
+                 dict(env, NUMBA_CACHE_DIR=str(Path(tmp) / "numba"))),
+                ("filter -o e.npz --filter paper-ekf (compiled)", ("-o", npz, "--filter", "paper-ekf"), env)):
+            out[label] = _shipekf("filter", str(log), *extra, env=run_env)
         out[f"sweep --beaufort 2-9 --seeds {sweep_seeds}"] = _shipekf(
             "sweep", "--beaufort", "2-9", "--seeds", str(sweep_seeds), "-o", str(Path(tmp) / "s.csv"), env=env)
     return out
@@ -246,9 +248,9 @@ def main(argv=None) -> int:
     print("shipekf bench: all numbers from this run; ratios compare numbers measured side by side")
     print(f"machine: {os.cpu_count()} cores; numpy {np.__version__}; python {sys.version.split()[0]}")
 
-    sr, n = per_sample(single_dur, repeat)
+    sr, n, fs = per_sample(single_dur, repeat)
     vqf = sr["VQF (C++)"]
-    print(f"\nOne run of each engine on the same samples (paper scenario, {single_dur:g} s at 100 Hz, "
+    print(f"\nOne run of each engine on the same samples (paper scenario, {single_dur:g} s at {fs:g} Hz, "
           f"{n} samples; the filterpy loop on the first tenth)")
     for label, s in sr.items():
         print(f"  {label:<44s} {1e6 * s:>9.3f} us/sample  {s / vqf:>8.2f}x VQF")

@@ -101,11 +101,10 @@ def scenario_from_args(args) -> Scenario:
 
 
 def _cmd_simulate(args) -> int:
-    from shipekf.core.files import atomic_path
+    from shipekf.core.files import write_csv
     from shipekf.study.simulation import simulate
     sim = simulate(scenario_from_args(args), args.seed)
-    with atomic_path(args.output) as tmp:
-        sim.to_frame().to_csv(tmp, index=False, float_format="%.10g")
+    write_csv(sim.to_frame(), args.output)
     print(f"wrote {len(sim.t)} samples to {args.output}")
     return 0
 
@@ -218,7 +217,9 @@ def filter_log(log, output, plot=None, kind: str = "mekf", lever_arm=None, heave
         0).  The delayed columns are empty (pandas writes NaN as an empty field with
         ``float_format="%.10g"``; ``pandas.read_csv`` reads it back as NaN) in the last
         ``delay_s`` seconds (150 s), where they do not exist.  Floats are written with
-        ``%.10g``.
+        ``%.10g`` (:func:`shipekf.core.files.write_csv`).  A name ending in ``.npz`` writes the
+        same columns as float64 (integer for the flags) arrays of that name instead, with
+        ``numpy.savez`` (NaN kept): text formatting is most of the time of a long log's CSV.
     plot : path, optional
         Also save :func:`shipekf.book.plots.recorded_estimate_figure` (``.png``, ``.pdf`` or
         ``.svg``), atomically; with ``heave``, of the attitude.
@@ -251,7 +252,7 @@ def filter_log(log, output, plot=None, kind: str = "mekf", lever_arm=None, heave
         path (before any work is done); with ``heave``, for a record no longer than the
         delay (from ``run_mru``, after reading the log; nothing is written).
     """
-    from shipekf.core.files import atomic_path, check_output
+    from shipekf.core.files import atomic_path, check_output, write_csv
     from shipekf.core.validate import check_choice, check_vector
     from shipekf.logs.read import read_log
 
@@ -297,8 +298,14 @@ def filter_log(log, output, plot=None, kind: str = "mekf", lever_arm=None, heave
         for i, a in enumerate(("roll", "pitch", "yaw")):
             df[f"{a}_delayed_rad"] = mru.euler_delayed[:, i]
         df["heave_settled"] = mru.settled.astype(int)
-    with atomic_path(output) as tmp:
-        df.to_csv(tmp, index=False, float_format="%.10g")
+    if output.suffix.lower() == ".npz":
+        import numpy as np
+
+        with atomic_path(output) as tmp:
+            with open(tmp, "wb") as fh:
+                np.savez(fh, **{c: df[c].to_numpy() for c in df.columns})
+    else:
+        write_csv(df, output)                  # = df.to_csv(index=False, float_format="%.10g"), faster
     if plot is not None:
         from shipekf.book import plots
 
@@ -357,7 +364,9 @@ def build_parser() -> argparse.ArgumentParser:
                                    "their standard deviations when the filter has them, as CSV; with "
                                    "--heave, also real-time and delayed heave and the delayed attitude.")
     f.add_argument("log", metavar="LOG", help="a BROAD trial (.mat or .npz) or an Xsens MT Manager export (.txt)")
-    f.add_argument("-o", "--output", default="estimates.csv", metavar="OUT.csv")
+    f.add_argument("-o", "--output", default="estimates.csv", metavar="OUT.csv",
+                   help="CSV (default estimates.csv), or .npz: the same columns as arrays, much faster "
+                        "to write for long logs")
     f.add_argument("--plot", metavar="OUT.png", help="also save a plot of the estimates")
     f.add_argument("--filter", choices=FILTERS, default=FILTERS[0],
                    help="mekf: the recommended quaternion error-state EKF (default); paper-ekf: the "

@@ -272,6 +272,20 @@ def test_single_run_compiled_engine_equals_filterpy():
     assert np.isnan(fast.innovation[0]).all() and fast.euler.shape == ref.euler.shape
     with pytest.raises(ValueError, match="engine = 'numpy' is not allowed"):
         run_ekf(imu, sc.ekf, engine="numpy")
-    with pytest.raises(ValueError, match="custom Jacobian needs engine='filterpy'"):
-        from shipekf.filters.kinematics import paper_jacobian
-        run_ekf(imu, sc.ekf, jacobian=paper_jacobian, engine="compiled")
+    with pytest.raises(ValueError, match="not allowed by the compiled engine"):
+        run_ekf(imu, sc.ekf, jacobian=lambda x, u: np.zeros((6, 6)), engine="compiled")
+
+
+def test_the_papers_printed_jacobian_compiled_equals_filterpy():
+    """Chapter 4's comparison: the matrix as printed (kinematics.paper_jacobian), compiled."""
+    from shipekf.filters.kinematics import paper_jacobian
+
+    sc, sims = _sims(6, seeds=(0, 1))
+    est = run_ekf_batch([s.imu for s in sims], sc.ekf, jacobian=paper_jacobian)
+    right = run_ekf_batch([s.imu for s in sims], sc.ekf)
+    for i, sim in enumerate(sims):
+        ref = run_ekf(sim.imu, sc.ekf, jacobian=paper_jacobian)
+        np.testing.assert_allclose(est.euler[i], ref.euler, rtol=0, atol=1e-9)
+        np.testing.assert_allclose(est.gyro_bias[i], ref.gyro_bias, rtol=0, atol=1e-9)
+        np.testing.assert_allclose(est.P[i], ref.P, rtol=0, atol=1e-12)
+        assert np.abs(est.P[i] - right.P[i]).max() > 1e-9     # the printed matrix does change P

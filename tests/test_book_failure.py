@@ -118,3 +118,15 @@ def test_the_executor_runs_every_toc_notebook_and_rejects_bad_jobs(tmp_path, rep
     outputs = sorted(c["outputs"][0]["text"] for r in get_cache(str(cache)).list_cache_records()
                      for c in get_cache(str(cache)).get_cache_bundle(r.pk).nb.cells)
     assert outputs == ["1\n", "2\n"]
+
+
+def test_notebook_pools_step_aside_while_notebooks_run_side_by_side(monkeypatch):
+    from shipekf.book import notebook
+
+    monkeypatch.delenv(notebook.PARALLEL_ENV, raising=False)
+    import os
+    assert notebook.workers(2) == min(2, os.cpu_count() or 1)
+    monkeypatch.setenv(notebook.PARALLEL_ENV, "2")
+    assert notebook.workers(2) == 1
+    monkeypatch.setenv(notebook.PARALLEL_ENV, "1")
+    assert notebook.workers(2) == min(2, os.cpu_count() or 1)

@@ -125,3 +125,25 @@ def test_run_executes_a_notebook_with_the_scenario_as_data(tmp_path, capsys, rep
                 glued[name] = o["data"]
     hs = float(next(iter(glued["waves_hs"].values())))
     assert hs == pytest.approx(Scenario.paper().at_beaufort(8).sea.Hs, rel=1e-9)
+
+
+def test_write_csv_writes_what_pandas_writes(tmp_path):
+    """shipekf.core.files.write_csv: the text of DataFrame.to_csv(index=False, float_format="%.10g"),
+    NaN as empty fields, integers and booleans as integers, in blocks of rows."""
+    from shipekf.core.files import write_csv
+
+    rng = np.random.default_rng(0)
+    n = 1000
+    df = pd.DataFrame({"t_s": np.arange(n) / 100.0, "x_rad": rng.normal(size=n) * 1e-3,
+                       "big": rng.normal(size=n) * 1e12, "flag": rng.integers(0, 2, n),
+                       "ok": rng.random(n) > 0.5, "gap_m": np.where(rng.random(n) > 0.7, np.nan, rng.normal(size=n))})
+    df.loc[5, "x_rad"] = np.inf
+    df.loc[0, "gap_m"] = np.nan
+    df.loc[n - 1, "gap_m"] = np.nan
+    ours, theirs = tmp_path / "ours.csv", tmp_path / "theirs.csv"
+    write_csv(df, ours, chunk_rows=300)
+    df.assign(ok=df["ok"].astype(int)).to_csv(theirs, index=False, float_format="%.10g")
+    assert ours.read_text() == theirs.read_text()
+    with pytest.raises(ValueError, match="dtype object"):
+        write_csv(df.assign(name="a"), tmp_path / "bad.csv")
+    assert not (tmp_path / "bad.csv").exists()

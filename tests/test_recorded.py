@@ -183,3 +183,14 @@ def test_batched_records_of_different_lengths_equal_single_runs():
         np.testing.assert_allclose(est.euler, ref.euler, atol=1e-10)
         np.testing.assert_allclose(est.std, ref.std, atol=1e-12)
         np.testing.assert_array_equal(est.singular, ref.singular)
+
+
+def test_filter_log_to_npz_holds_the_csv_columns(tmp_path):
+    log = _xsens(tmp_path / "rest.txt")
+    filter_log(log, tmp_path / "e.csv")
+    filter_log(log, tmp_path / "e.npz")
+    df = pd.read_csv(tmp_path / "e.csv")
+    with np.load(tmp_path / "e.npz") as z:
+        assert list(z.files) == list(df.columns)
+        for c in df.columns:
+            np.testing.assert_allclose(z[c], df[c].to_numpy(), rtol=1e-9, atol=1e-15, err_msg=c)

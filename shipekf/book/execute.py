@@ -82,14 +82,32 @@ def execute_all(root: Path, cache_path: Path, jobs: int, timeout: int = 600, all
     cache the executed ones.  Returns the notebooks that failed (relative paths); each
     failure's traceback is logged."""
     from jupyter_cache import get_cache
-    from jupyter_cache.base import CacheBundleIn
 
     if cache_path.exists():
         shutil.rmtree(cache_path)
     cache = get_cache(str(cache_path))
+    from shipekf.book.notebook import PARALLEL_ENV
+
     notebooks = toc_notebooks(root)
-    failed = []
     start = time.perf_counter()
+    saved = os.environ.get(PARALLEL_ENV)
+    os.environ[PARALLEL_ENV] = str(jobs)       # the kernels see it (shipekf.book.notebook.workers)
+    try:
+        failed = _run_pool(root, cache, notebooks, jobs, timeout, allow_errors, log)
+    finally:
+        if saved is None:
+            os.environ.pop(PARALLEL_ENV, None)
+        else:
+            os.environ[PARALLEL_ENV] = saved
+    log(f"{len(notebooks)} notebooks executed in {time.perf_counter() - start:.1f} s with {jobs} jobs"
+        + (f"; {len(failed)} failed: {', '.join(sorted(failed))}" if failed else ""))
+    return failed
+
+
+def _run_pool(root, cache, notebooks, jobs, timeout, allow_errors, log) -> list[str]:
+    from jupyter_cache.base import CacheBundleIn
+
+    failed = []
     with ProcessPoolExecutor(max_workers=max(1, jobs)) as pool:
         futures = [pool.submit(_execute, str(p), timeout, allow_errors) for p in reversed(notebooks)]
         for future in as_completed(futures):
@@ -103,8 +121,6 @@ def execute_all(root: Path, cache_path: Path, jobs: int, timeout: int = 600, all
                                                       data={"execution_seconds": seconds}),
                                         check_validity=False, overwrite=True)
             log(f"executed {rel} in {seconds:.1f} s")
-    log(f"{len(notebooks)} notebooks executed in {time.perf_counter() - start:.1f} s with {jobs} jobs"
-        + (f"; {len(failed)} failed: {', '.join(sorted(failed))}" if failed else ""))
     return failed
 
 

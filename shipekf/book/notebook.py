@@ -95,6 +95,20 @@ def setup(scenario_file=None, beaufort=None, seed=None) -> tuple[Scenario, int]:
     return scenario, seed
 
 
+PARALLEL_ENV = "SHIPEKF_BOOK_PARALLEL"
+"""Set by :mod:`shipekf.book.execute` to the number of notebooks it runs at once."""
+
+
+def workers(most: int = 2) -> int:
+    """Worker processes for a notebook's own pool (a sweep): ``min(most, cores)``, or 1 while
+    the book build runs several notebooks at once (:data:`PARALLEL_ENV`), whose kernels
+    already share the cores; the results do not depend on it
+    (``tests/test_sweep.py::test_workers_1_and_2_give_identical_tables``)."""
+    if int(os.environ.get(PARALLEL_ENV, "1") or 1) > 1:
+        return 1
+    return max(1, min(int(most), os.cpu_count() or 1))
+
+
 def glue(name: str, value, fmt: str | None = None):
     """``myst_nb.glue(name, value, display=False)`` for numbers that print cleanly.
 

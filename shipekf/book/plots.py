@@ -374,7 +374,7 @@ def roll_damping_figure(ships: dict, period_max: float = 25.0, resonance_period:
     axes[1].set_ylabel("phase (deg)")
     axes[1].set_ylim(-180.0, 180.0)
     axes[1].set_yticks([-180, -90, 0, 90, 180])
-    axes[0].legend(fontsize=7.5, frameon=False)
+    axes[0].legend(fontsize=7.5, frameon=False, loc="center right")   # clear of the resonance peak
     fig.tight_layout()
     return fig
 
@@ -1092,7 +1092,8 @@ def heave_series_figure(t, truth, realtime, delayed, window=(600.0, 800.0)):
     axes[1].set_ylabel("error (m)")
     axes[1].set_xlabel("time (s)")
     axes[1].axhline(0.0, color="0.6", lw=0.7)
-    axes[0].legend(ncol=3, fontsize=8, frameon=False, loc="upper right")
+    axes[0].legend(ncol=3, fontsize=8, frameon=False, loc="lower right", bbox_to_anchor=(1.0, 1.0),
+                   borderaxespad=0.2)          # above the axes: the crests reach the top
     fig.tight_layout()
     return fig
 

@@ -31,6 +31,7 @@ import numpy as np
 
 from shipekf.core.validate import check_choice
 from shipekf.filters import batch_kernel as kernel
+from shipekf.filters import kinematics
 from shipekf.filters.config import EkfConfig
 from shipekf.filters.ekf import SINGULAR_COS, _accel_scale, _warn_singular, default_config
 from shipekf.filters.estimate import Estimate
@@ -171,14 +172,26 @@ def _empty(*shape, dtype=float):
     return np.empty(shape, dtype=dtype)
 
 
-def _drive(cfg, inputs, scale, outputs: dict, truth=None) -> dict:
+def _jacobian_flag(jacobian) -> bool:
+    """Whether ``jacobian`` is the paper's printed matrix (True) or the corrected one (False)."""
+    if jacobian is None or jacobian is kinematics.jacobian:
+        return False
+    if jacobian is kinematics.paper_jacobian:
+        return True
+    raise ValueError(f"jacobian = {jacobian!r} is not allowed by the compiled engine; give "
+                     "shipekf.filters.kinematics.jacobian (the default) or paper_jacobian, or use "
+                     "run_ekf(..., engine='filterpy') for any other callable")
+
+
+def _drive(cfg, inputs, scale, outputs: dict, truth=None, jacobian=None) -> dict:
     """Run the compiled filter (:func:`shipekf.filters.batch_kernel.run_block`) over every
     block of ``inputs``.
 
     ``outputs`` names the per-sample arrays to fill (``x``, ``P``, ``std``, ``y``, ``S``,
     ``sing``, each batch-first); ``truth`` = (truth_euler, truth_bias), each (B, N, 3), turns
-    on the running metrics.  Returns the final state and, with truth, the sums.
+    on the running metrics; ``jacobian`` as in :func:`shipekf.run_ekf_batch`.  Returns the final state and, with truth, the sums.
     """
+    paper = _jacobian_flag(jacobian)
     b, m, n = inputs.b, inputs.m, inputs.n
     X = np.zeros((b, 6))
     P = np.empty((b, 6, 6))
@@ -213,7 +226,7 @@ def _drive(cfg, inputs, scale, outputs: dict, truth=None) -> dict:
             np.stack([x[s0:s0 + k] for x in truth[1]], axis=-1, out=tr[:, 3:])
         kernel.run_block(s0, g, d.reshape(k, -1), z, no_mag if mg is None else mg, scale, tr, X, P, prev_sing,
                          yaw_off, g_prev, dt_prev, r2, q, float(cfg.mag_declination),
-                         cfg.yaw_source == "gyro-integrated", out["x"], out["P"], out["std"], out["y"], out["S"],
+                         cfg.yaw_source == "gyro-integrated", paper, out["x"], out["P"], out["std"], out["y"], out["S"],
                          out["sing"], sums["sq"], sums["nees"], sums["att"], sums["nis"], sums["nees_t"],
                          sums["att_t"], sums["nis_t"], sums["n_sing"])
     return {"X": X, "P": P, **sums}
@@ -227,7 +240,7 @@ def _warn_batch(sing: np.ndarray, t, what: str) -> None:
 
 
 def run_ekf_batch(imus: Sequence[ImuData], config: EkfConfig | None = None, store: str = "full",
-                  name: str = "ekf") -> Estimate:
+                  name: str = "ekf", jacobian=None) -> Estimate:
     """Run the EKF on B records of equal length at once.
 
     Parameters
@@ -240,6 +253,12 @@ def run_ekf_batch(imus: Sequence[ImuData], config: EkfConfig | None = None, stor
     store : {"full", "std", "none"}
         Keep P (B, N, 6, 6), only its diagonal's square roots (B, N, 6), or no covariance.
         Innovations and their covariances are kept unless ``"none"``.
+    name : str
+        Label of the estimate.
+    jacobian : callable, optional
+        :func:`shipekf.filters.kinematics.jacobian` (the default, corrected) or
+        :func:`shipekf.filters.kinematics.paper_jacobian` (the matrix as printed, for the
+        comparison of chapter 4); no other callable (the Jacobian is compiled in).
 
     Returns
     -------
@@ -248,16 +267,16 @@ def run_ekf_batch(imus: Sequence[ImuData], config: EkfConfig | None = None, stor
         ``singular`` (B, N); agrees with :func:`shipekf.run_ekf` run by run to rounding error.
     """
     check_choice("store", store, STORE)
-    est, sing, t = _run(imus, config, store, name, "run_ekf_batch")
+    est, sing, t = _run(imus, config, store, name, "run_ekf_batch", jacobian)
     if sing.any():
         _warn_batch(sing, t, "run_ekf_batch")
     return est
 
 
-def run_one(imu: ImuData, config: EkfConfig | None = None, name: str = "ekf") -> Estimate:
+def run_one(imu: ImuData, config: EkfConfig | None = None, name: str = "ekf", jacobian=None) -> Estimate:
     """One record through the compiled engine (``run_ekf(imu, config, engine="compiled")``):
     :func:`shipekf.run_ekf_batch` with B = 1, the batch axis dropped, P kept."""
-    est, sing, t = _run([imu], config, "full", name, "run_ekf")
+    est, sing, t = _run([imu], config, "full", name, "run_ekf", jacobian)
     if sing.any():
         _warn_singular(sing[0], t, stacklevel=4)
     return Estimate(t=est.t, euler=est.euler[0], gyro_bias=est.gyro_bias[0], P=est.P[0],
@@ -265,7 +284,7 @@ def run_one(imu: ImuData, config: EkfConfig | None = None, name: str = "ekf") ->
                     singular=sing[0])
 
 
-def _run(imus, config, store, name, what):
+def _run(imus, config, store, name, what, jacobian=None):
     imus, n, cfg, inputs, scale = _prepare(imus, config)
     b, m = len(imus), inputs.m
     outputs = {"x": np.empty((b, n, 6)), "sing": np.empty((b, n), dtype=bool)}
@@ -275,7 +294,7 @@ def _run(imus, config, store, name, what):
         outputs["std"] = np.empty((b, n, 6))
     if store != "none":
         outputs["y"], outputs["S"] = np.empty((b, n, m)), np.empty((b, n, m, m))
-    _drive(cfg, inputs, scale, outputs)
+    _drive(cfg, inputs, scale, outputs, jacobian=jacobian)
     xs, sing = outputs["x"], outputs["sing"]
     P, sd, ys, Ss = (outputs.get(k) for k in ("P", "std", "y", "S"))
     bad = ~np.isfinite(xs).all(axis=(0, 2))

@@ -66,12 +66,14 @@ def _wrap_large(a):
 
 
 @njit(cache=True)
-def predict(x, P, u0, u1, u2, dt, q, D, DP):
+def predict(x, P, u0, u1, u2, dt, q, D, DP, paper_jacobian=False):
     """One prediction of one run over ``dt`` (s) with gyro reading ``(u0, u1, u2)`` (rad/s),
     in place on ``x`` (6,) and ``P`` (6, 6); ``q`` (6,) the process-noise intensities, ``D``
     (3, 6) and ``DP`` (3, 6) work arrays.  Returns whether the prediction started in the
     singular band (:func:`shipekf.filters.ekf.desingularize`: f and F evaluated at the band's
-    edge, the state itself not moved)."""
+    edge, the state itself not moved).  ``paper_jacobian``: F from the matrix as printed
+    (:func:`shipekf.filters.kinematics.paper_jacobian`, errors included) instead of the
+    corrected one; the state is propagated by the correct f either way."""
     s, c = math.sin(x[1]), math.cos(x[1])
     singular = abs(c) < SINGULAR_COS
     if singular:
@@ -99,6 +101,15 @@ def predict(x, P, u0, u1, u2, dt, q, D, DP):
     D[2, 3] = 0.0
     D[2, 4] = -sr * ic * dt
     D[2, 5] = -cr * ic * dt
+    if paper_jacobian:                          # eqs. (9)-(20) as printed: q_c = p_m - b_q,
+        Ap = (u0 - x[4]) * cr - rr * sr         # eq. (11) as 1 + tan^2, eq. (18) in column 4
+        Bp = (u0 - x[4]) * sr + rr * cr
+        D[0, 0] = Ap * tp * dt
+        D[0, 1] = Bp * (1.0 + tp * tp) * dt
+        D[1, 0] = -Bp * dt
+        D[2, 0] = Ap * ic * dt
+        D[2, 1] = 0.0
+        D[2, 3] = Bp * tp * ic * dt
     x[0] += dt * (p + B * tp)                   # eqs. (26)-(28)
     x[1] += dt * A
     x[2] += dt * (B * ic)
@@ -212,7 +223,7 @@ def quad_forms(P, e, L, w, lead):
 
 @njit(cache=True)
 def run_block(s0, gyro, dt, z, mag, scale, truth, X, P, prev_sing, yaw_off, g_prev, dt_prev,
-              r2_base, q, decl, gyro_yaw, out_x, out_P, out_std, out_y, out_S, out_sing,
+              r2_base, q, decl, gyro_yaw, paper_jacobian, out_x, out_P, out_std, out_y, out_S, out_sing,
               sq, nees, att, nis, nees_t, att_t, nis_t, n_sing):
     """Advance B runs over samples ``s0 .. s0 + K - 1``, in place.
 
@@ -223,6 +234,7 @@ def run_block(s0, gyro, dt, z, mag, scale, truth, X, P, prev_sing, yaw_off, g_pr
     block: ``X`` (B, 6), ``P`` (B, 6, 6), ``prev_sing`` (B,) flags of the last sample,
     ``yaw_off`` (B,), ``g_prev`` (B, 3) and ``dt_prev`` (B,) the last sample's gyro reading
     and interval.  Sample 0 (``s0 == 0``) is the initial state: recorded, not updated.
+    ``paper_jacobian``: as in :func:`predict`.
 
     Outputs, each skipped when its first axis is empty: ``out_x`` (B, N, 6), ``out_P``
     (B, N, 6, 6), ``out_std`` (B, N, 6), ``out_y`` (B, N, m), ``out_S`` (B, N, m, m),
@@ -253,7 +265,8 @@ def run_block(s0, gyro, dt, z, mag, scale, truth, X, P, prev_sing, yaw_off, g_pr
             Pb = P[b]
             sing = prev_sing[b]
             if k > 0:
-                sing = predict(x, Pb, g_prev[b, 0], g_prev[b, 1], g_prev[b, 2], dt_prev[b], q, D, DP)
+                sing = predict(x, Pb, g_prev[b, 0], g_prev[b, 1], g_prev[b, 2], dt_prev[b], q, D, DP,
+                               paper_jacobian)
                 if use_mag:
                     sr, cr = math.sin(x[0]), math.cos(x[0])
                     sp, cp = math.sin(x[1]), math.cos(x[1])

@@ -373,7 +373,9 @@ def run_ekf(imu: ImuData, config: EkfConfig | None = None, name: str = "ekf",
     name : str
         Label of the returned estimate.
     jacobian : callable, optional
-        Passed to :class:`AttitudeEKF` (default: the corrected Jacobian); filterpy engine only.
+        Passed to :class:`AttitudeEKF` (default: the corrected Jacobian); the compiled engine
+        takes only :func:`~shipekf.filters.kinematics.jacobian` and
+        :func:`~shipekf.filters.kinematics.paper_jacobian`.
     engine : {"filterpy", "compiled"}
         ``"filterpy"``: :class:`AttitudeEKF`, a Python loop over filterpy's
         ``ExtendedKalmanFilter`` (the reference).  ``"compiled"``: the same filter compiled
@@ -401,12 +403,9 @@ def run_ekf(imu: ImuData, config: EkfConfig | None = None, name: str = "ekf",
         raise ValueError(f"imu must be an ImuData, got {type(imu).__name__}")
     check_choice("engine", engine, ENGINES)
     if engine == "compiled":
-        if jacobian is not None:
-            raise ValueError("jacobian: a custom Jacobian needs engine='filterpy' (the compiled engine "
-                             "has the corrected Jacobian built in)")
         from shipekf.filters.batch import run_one
 
-        return run_one(imu, config, name)
+        return run_one(imu, config, name, jacobian)
     cfg = default_config(imu) if config is None else config
     use_mag = isinstance(cfg, EkfConfig) and cfg.yaw_source == "magnetometer"
     if use_mag and imu.mag is None:
