@@ -65,7 +65,9 @@ class _Inputs:
     copies cost a large part of a whole run when B is large (``make bench`` measures the
     time per filter-step); a block of K samples stays in cache, and no (N, B)-sized
     array is made.  Iterating gives, per block of samples s0 .. s0+K-1,
-    ``(s0, gyro (K, 3, B), dt (K, B), z (K, m, B), mag (K, 3, B) or None)`` with
+    ``(s0, gyro (K, 3, B), dt (K, B), z (K, m, B), mag (K, 3, B) or None)`` (K from
+    :data:`BLOCK_ELEMENTS`, less when each (sample, run) also stores ``out_width`` > 8 output
+    numbers) with
     ``dt[j] = t[s0+j+1] - t[s0+j]`` (unset for the last sample); when all runs have the same
     times, dt is (K,) and ``dt[j]`` one number for all runs (multiplying by it gives the
     same bits as by a row of copies).  The measurements ``z`` are
@@ -76,11 +78,14 @@ class _Inputs:
     of one block stay valid while the next is made.
     """
 
-    def __init__(self, imus, n: int, cfg: EkfConfig):
+    def __init__(self, imus, n: int, cfg: EkfConfig, out_width: int = 0):
         self.imus, self.n, self.b = imus, n, len(imus)
         self.cfg = cfg
         self.m = 2 if cfg.yaw_source == "none" else 3
-        self.block = max(16, min(n, BLOCK_ELEMENTS // self.b))
+        # a block's outputs (out_width numbers per sample and run) count against the budget too:
+        # one block of a long single run with its full P would not fit in the caches
+        pairs = BLOCK_ELEMENTS if out_width <= 8 else BLOCK_ELEMENTS * 8 // out_width
+        self.block = max(16, min(n, pairs // self.b))
         t0 = imus[0].t
         # the runs of one scenario share their times: then dt is one number per step
         self.shared_t = all(i.t is t0 or np.array_equal(i.t, t0) for i in imus[1:])
@@ -144,7 +149,7 @@ class _Inputs:
             yield s0, g, d, z, mg
 
 
-def _prepare(imus, config):
+def _prepare(imus, config, out_width: int = 0):
     """Checked inputs: ``(imus, n, cfg, inputs, scale)``; raises ValueError on bad input."""
     imus, n = _check_imus(imus)
     cfg = default_config(imus[0]) if config is None else config
@@ -153,7 +158,7 @@ def _prepare(imus, config):
     if cfg.yaw_source == "magnetometer" and any(i.mag is None for i in imus):
         raise ValueError("ekf.yaw_source = 'magnetometer' needs magnetometer readings; "
                          f"imus[{[i.mag is None for i in imus].index(True)}].mag is None")
-    inputs = _Inputs(imus, n, cfg)
+    inputs = _Inputs(imus, n, cfg, out_width)
     scale = _accel_scales(imus, cfg)
     return imus, n, cfg, inputs, None if scale is None else np.ascontiguousarray(scale.T)
 
@@ -200,9 +205,13 @@ def _drive(cfg, inputs, scale, outputs: dict, truth=None, jacobian=None) -> dict
     yaw_off, dt_prev, g_prev = np.zeros(b), np.zeros(b), np.zeros((b, 3))
     r2 = np.square(np.asarray(cfg.r_std[:m], dtype=float))
     q = np.asarray(cfg.q_psd, dtype=float)
-    out = {"x": _empty(0, 0, 6), "P": _empty(0, 0, 6, 6), "std": _empty(0, 0, 6), "y": _empty(0, 0, m),
-           "S": _empty(0, 0, m, m), "sing": _empty(0, 0, dtype=np.bool_)}
-    out.update(outputs)
+    # the kernel writes a block of samples run-last (contiguous in its run loop); each block
+    # is then copied into the batch-first outputs in one transposing copy
+    kb = inputs.block
+    tails = {"x": (6,), "P": (6, 6), "std": (6,), "y": (m,), "S": (m, m), "sing": ()}
+    buf = {key: np.empty((kb,) + tail + (b,), dtype=outputs[key].dtype) if key in outputs
+           else np.empty((0,) + tail + (1,), dtype=np.bool_ if key == "sing" else float)
+           for key, tail in tails.items()}
     sums = {"sq": _empty(0, 6), "nees": _empty(0), "att": _empty(0), "nis": _empty(0), "nees_t": _empty(0),
             "att_t": _empty(0), "nis_t": _empty(0), "n_sing": _empty(0, dtype=np.int64)}
     if truth is not None:
@@ -226,9 +235,11 @@ def _drive(cfg, inputs, scale, outputs: dict, truth=None, jacobian=None) -> dict
             np.stack([x[s0:s0 + k] for x in truth[1]], axis=-1, out=tr[:, 3:])
         kernel.run_block(s0, g, d.reshape(k, -1), z, no_mag if mg is None else mg, scale, tr, X, P, prev_sing,
                          yaw_off, g_prev, dt_prev, r2, q, float(cfg.mag_declination),
-                         cfg.yaw_source == "gyro-integrated", paper, out["x"], out["P"], out["std"], out["y"], out["S"],
-                         out["sing"], sums["sq"], sums["nees"], sums["att"], sums["nis"], sums["nees_t"],
+                         cfg.yaw_source == "gyro-integrated", paper, buf["x"], buf["P"], buf["std"], buf["y"], buf["S"],
+                         buf["sing"], sums["sq"], sums["nees"], sums["att"], sums["nis"], sums["nees_t"],
                          sums["att_t"], sums["nis_t"], sums["n_sing"])
+        for key, array in outputs.items():
+            array[:, s0:s0 + k] = np.moveaxis(buf[key][:k], -1, 0)
     return {"X": X, "P": P, **sums}
 
 
@@ -285,7 +296,9 @@ def run_one(imu: ImuData, config: EkfConfig | None = None, name: str = "ekf", ja
 
 
 def _run(imus, config, store, name, what, jacobian=None):
-    imus, n, cfg, inputs, scale = _prepare(imus, config)
+    m = 2 if isinstance(config, EkfConfig) and config.yaw_source == "none" else 3
+    width = 7 + {"full": 36 + m + m * m, "std": 6 + m + m * m, "none": 0}.get(store, 0)
+    imus, n, cfg, inputs, scale = _prepare(imus, config, width)
     b, m = len(imus), inputs.m
     outputs = {"x": np.empty((b, n, 6)), "sing": np.empty((b, n), dtype=bool)}
     if store == "full":

@@ -236,9 +236,10 @@ def run_block(s0, gyro, dt, z, mag, scale, truth, X, P, prev_sing, yaw_off, g_pr
     and interval.  Sample 0 (``s0 == 0``) is the initial state: recorded, not updated.
     ``paper_jacobian``: as in :func:`predict`.
 
-    Outputs, each skipped when its first axis is empty: ``out_x`` (B, N, 6), ``out_P``
-    (B, N, 6, 6), ``out_std`` (B, N, 6), ``out_y`` (B, N, m), ``out_S`` (B, N, m, m),
-    ``out_sing`` (B, N); metrics when ``truth`` is given: ``sq`` (B, 6) sums of squared
+    Outputs of the block, time first and run last (so that the run loop writes contiguous
+    memory), each skipped when its first axis is empty: ``out_x`` (K, 6, B), ``out_P``
+    (K, 6, 6, B), ``out_std`` (K, 6, B), ``out_y`` (K, m, B), ``out_S`` (K, m, m, B),
+    ``out_sing`` (K, B); metrics when ``truth`` is given: ``sq`` (B, 6) sums of squared
     errors, ``nees``/``att``/``nis`` (B,) and ``nees_t``/``att_t``/``nis_t`` (N,) sums,
     ``n_sing`` (B,) flagged samples.
     """
@@ -296,21 +297,21 @@ def run_block(s0, gyro, dt, z, mag, scale, truth, X, P, prev_sing, yaw_off, g_pr
             dt_prev[b] = dt[j, b] if per_run_dt else dt[j, 0]
             if out_x.shape[0] > 0:
                 for i in range(N_STATE):
-                    out_x[b, k, i] = x[i]
+                    out_x[j, i, b] = x[i]
             if out_P.shape[0] > 0:
                 for i in range(N_STATE):
                     for c in range(N_STATE):
-                        out_P[b, k, i, c] = Pb[i, c]
+                        out_P[j, i, c, b] = Pb[i, c]
             if out_std.shape[0] > 0:
                 for i in range(N_STATE):
-                    out_std[b, k, i] = math.sqrt(max(Pb[i, i], 0.0))
+                    out_std[j, i, b] = math.sqrt(max(Pb[i, i], 0.0))
             if out_y.shape[0] > 0:
                 for i in range(m):
-                    out_y[b, k, i] = y[i] if k > 0 else np.nan
+                    out_y[j, i, b] = y[i] if k > 0 else np.nan
                     for c in range(m):
-                        out_S[b, k, i, c] = S[i, c] if k > 0 else (r2_base[i] if i == c else 0.0)
+                        out_S[j, i, c, b] = S[i, c] if k > 0 else (r2_base[i] if i == c else 0.0)
             if out_sing.shape[0] > 0:
-                out_sing[b, k] = sing
+                out_sing[j, b] = sing
             if metrics:
                 for i in range(N_STATE):
                     e[i] = x[i] - truth[j, i, b]
