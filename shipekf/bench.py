@@ -18,7 +18,8 @@ shared).  Nothing is asserted.
   from nothing), and ``shipekf sweep --beaufort 2-9 --seeds 40``.
 * The default book's build (``scripts/build_book.sh`` into a temporary ``BUILD_DIR``) with the
   time of each notebook, unless ``--no-book``; the fresh set-up (a new venv, ``pip install -r
-  environment.txt`` and the package), with ``--setup`` (it needs the network or pip's cache).
+  environment.txt``, the package, the kernel spec and the kernels compiled, as ``make venv``),
+  with ``--setup`` (it needs the network or pip's cache).
 """
 from __future__ import annotations
 
@@ -213,16 +214,22 @@ def book_build_time(venv: str | None = None) -> tuple[float, int, dict]:
 
 
 def setup_time() -> tuple[float, int]:
-    """Seconds and exit status of a fresh set-up as the Makefile does it: a new venv,
-    ``pip install -r environment.txt`` and the package (``--no-deps -e``)."""
+    """Seconds and exit status of a fresh set-up as ``make venv`` does it: a new venv,
+    ``pip install -r environment.txt``, the package (``--no-deps -e``), the kernel spec and
+    :mod:`shipekf.warmup` (with an empty numba cache of its own, so every kernel is compiled)."""
     with tempfile.TemporaryDirectory(prefix="shipekf-bench-venv-") as tmp:
-        py = Path(tmp) / "bin" / "python"
+        venv = Path(tmp) / "venv"
+        py = venv / "bin" / "python"
+        env = dict(os.environ, NUMBA_CACHE_DIR=str(Path(tmp) / "numba"), MPLBACKEND="Agg")
         t = time.perf_counter()
         status = 0
-        for cmd in ([sys.executable, "-m", "venv", tmp],
+        for cmd in ([sys.executable, "-m", "venv", str(venv)],
+                    [str(py), "-m", "pip", "install", "--quiet", "--upgrade", "pip"],
                     [str(py), "-m", "pip", "install", "--quiet", "-r", str(REPO / "environment.txt")],
-                    [str(py), "-m", "pip", "install", "--quiet", "--no-deps", "-e", str(REPO)]):
-            status = subprocess.run(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL).returncode
+                    [str(py), "-m", "pip", "install", "--quiet", "--no-deps", "-e", str(REPO)],
+                    [str(py), "-m", "ipykernel", "install", "--sys-prefix", "--name", "python3"],
+                    [str(py), "-m", "shipekf.warmup"]):
+            status = subprocess.run(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env).returncode
             if status:
                 break
         return time.perf_counter() - t, status
@@ -290,7 +297,8 @@ def main(argv=None) -> int:
                  f"of notebook time" if notebooks else ""))
     if args.setup:
         seconds, status = setup_time()
-        print(f"\nfresh set-up (venv + pip install -r environment.txt + the package): {seconds:.0f} s"
+        print(f"\nfresh set-up as make venv (venv, pip install -r environment.txt, the package, the kernel "
+              f"spec, every numba kernel compiled): {seconds:.0f} s"
               + ("" if status == 0 else f" (FAILED, exit {status})"))
     return 0
 

@@ -218,3 +218,14 @@ def test_the_grid_equals_one_run_per_ratio_bit_for_bit():
     assert not np.array_equal(grid[0].heave, grid[1].heave)
     with pytest.raises(ValueError, match="heave_corner_ratio"):
         run_mru_grid(sim.imu, cfg, (10.0, -1.0))
+
+
+def test_the_two_filter_score_is_over_the_scored_samples():
+    run = hs.heave_runs(HULL_CASES[2:3], (902,), duration=700.0)[0]
+    row = hs.scores([run], points=(None,), two_filter=True).iloc[0]
+    est = run_mru(run.sim.imu, MruConfig(lever_arm=run.case.lever_arm))
+    keep = est.settled & est.delayed_valid
+    two = hs.two_filter_attitude(run.sim.imu, shipekf.MekfConfig(lever_arm=run.case.lever_arm))
+    assert row["att_two_filter_deg"] == math.degrees(worst_axis_rmse(two[keep], run.sim.euler[keep],
+                                                                     run.sim.t[keep], 0.0))
+    assert "att_two_filter_deg" not in hs.scores([run], points=(None,))

@@ -374,7 +374,8 @@ def roll_damping_figure(ships: dict, period_max: float = 25.0, resonance_period:
     axes[1].set_ylabel("phase (deg)")
     axes[1].set_ylim(-180.0, 180.0)
     axes[1].set_yticks([-180, -90, 0, 90, 180])
-    axes[0].legend(fontsize=7.5, frameon=False, loc="center right")   # clear of the resonance peak
+    axes[0].legend(fontsize=7.5, frameon=False, loc="lower left", bbox_to_anchor=(0.0, 1.0), ncol=2,
+                   borderaxespad=0.2)          # above the axes: the peak fills the top
     fig.tight_layout()
     return fig
 

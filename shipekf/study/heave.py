@@ -25,7 +25,7 @@ one's.  A score is the RMSE over its target, so 1 is the target and below 1 meet
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Sequence
 
 import numpy as np
@@ -96,7 +96,7 @@ def _offset_free_rms(error: np.ndarray, m: np.ndarray) -> float:
     return float(np.sqrt(np.mean((e - e.mean()) ** 2)))
 
 
-def _point_scores(est, run: HeaveRun, point) -> dict:
+def _point_scores(est, run: HeaveRun, point, two_filter=None) -> dict:
     p = run.case.lever_arm if point is None else point
     truth = run.sim.heave_at(p)
     m = est.settled & est.delayed_valid
@@ -117,10 +117,13 @@ def _point_scores(est, run: HeaveRun, point) -> dict:
         "att_delayed_deg": math.degrees(worst_axis_rmse(est.euler_delayed[m], run.sim.euler[m], t[m], 0.0)),
         "settle_s": float(est.settle_s),
         "corner_s": float(np.mean(est.corner_period[m])),
+        **({} if two_filter is None else
+           {"att_two_filter_deg": math.degrees(worst_axis_rmse(two_filter[m], run.sim.euler[m], t[m], 0.0))}),
     }
 
 
-def score_run(run: HeaveRun, config: MruConfig | None = None, points=(None, FAR_POINT)) -> list:
+def score_run(run: HeaveRun, config: MruConfig | None = None, points=(None, FAR_POINT),
+              two_filter: bool = False) -> list:
     """Scores of :func:`shipekf.run_mru` on one run at each of ``points`` (None = the sensor),
     one dict per point.
 
@@ -128,18 +131,24 @@ def score_run(run: HeaveRun, config: MruConfig | None = None, points=(None, FAR_
     ``delayed_rmse_m``, ``delayed_target_m``, ``att_rt_deg`` and ``att_delayed_deg`` (worst-axis
     roll/pitch RMSE), ``settle_s`` and ``corner_s`` (the mean corner period).  Scored over the samples that are settled and have a delayed
     output, against :meth:`shipekf.Simulation.heave_at`, the error's mean there not counted.
+    ``two_filter``: also ``att_two_filter_deg``, the worst-axis RMSE of
+    :func:`two_filter_attitude` (with the run's lever arm) over the same samples.
     """
     base = MruConfig() if config is None else config
     est = run_mru(run.sim.imu, base.replace(lever_arm=run.case.lever_arm, point=None))
-    return [_point_scores(est, run, point) for point in points]
+    two = None
+    if two_filter:
+        two = two_filter_attitude(run.sim.imu, replace(base.mekf or MekfConfig(), lever_arm=run.case.lever_arm))
+    return [_point_scores(est, run, point, two) for point in points]
 
 
-def scores(runs: Sequence[HeaveRun], config: MruConfig | None = None, points=(None, FAR_POINT)) -> pd.DataFrame:
+def scores(runs: Sequence[HeaveRun], config: MruConfig | None = None, points=(None, FAR_POINT),
+           two_filter: bool = False) -> pd.DataFrame:
     """:func:`score_run` for every run and point: one row each, with ``case``, ``beaufort``,
     ``seed`` and ``point`` ("sensor" or the point) columns."""
     rows = []
     for run in runs:
-        for point, sc in zip(points, score_run(run, config, points)):
+        for point, sc in zip(points, score_run(run, config, points, two_filter)):
             row = {"case": run.case.label, "beaufort": run.case.beaufort, "seed": run.seed,
                    "point": "sensor" if point is None else f"({point[0]:g}, {point[1]:g}, {point[2]:g}) m"}
             row.update(sc)
