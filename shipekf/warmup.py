@@ -23,7 +23,7 @@ def warm_up() -> float:
     from shipekf.filters.kinematics import paper_jacobian
     from shipekf.filters.mekf import MekfConfig, run_mekf
     from shipekf.filters.mru import MruConfig, run_mru
-    from shipekf.filters.peers import run_madgwick
+    from shipekf.filters.peers import run_madgwick, run_mahony
     from shipekf.study.scenario import Scenario
     from shipekf.study.simulation import simulate
 
@@ -42,6 +42,7 @@ def warm_up() -> float:
             run_mekf(imu)
             run_mekf(imu, MekfConfig.displacement_model(lever_arm=(5.0, 2.0, -10.0)))
         run_madgwick(imus[0].without_mag(), engine="numba")
+        run_mahony(imus[0].without_mag(), engine="numba")
         run_mru(imus[0].without_mag(), MruConfig(lever_arm=(5.0, 2.0, -10.0), point=(20.0, 0.0, 5.0), delay_s=20.0))
     return time.perf_counter() - start
 

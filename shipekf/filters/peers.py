@@ -324,7 +324,9 @@ def run_mahony(imu: ImuData, kp: float = BROAD_MAHONY_KP, ki: float = BROAD_MAHO
     return _estimate(imu, Q, B, name)
 
 
-def run_all(imu: ImuData, engine: str = "native") -> dict:
-    """VQF, Madgwick and Mahony with their default settings: ``{name: Estimate}``."""
+def run_all(imu: ImuData, engine: str = "numba") -> dict:
+    """VQF, Madgwick and Mahony with their default settings: ``{name: Estimate}``; Madgwick and
+    Mahony by ``engine`` (default the compiled transcription, equal to the Python one within
+    1e-12, ``tests/test_peers.py``)."""
     return {"VQF": run_vqf(imu), "Madgwick": run_madgwick(imu, engine=engine),
             "Mahony": run_mahony(imu, engine=engine)}
