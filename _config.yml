@@ -1,7 +1,7 @@
 # Jupyter Book 1.x configuration (jupyter-book>=1.0.4,<2; 2.x ignores this file).
 # The book root is the repository root: `make book` runs scripts/build_book.sh,
 # which executes every notebook (shipekf.book.execute) and calls
-# `jupyter-book build . --all -W -n --keep-going`; HTML lands in _build/html.
+# `jupyter-book build . --config <its copy> --all -W -n --keep-going`; HTML lands in _build/html.
 title: "shipekf: an executable EKF ship-attitude paper"
 author: shipekf developers
 copyright: ""
@@ -20,11 +20,11 @@ exclude_patterns:
   - shipekf
 
 execute:
-  # scripts/build_book.sh empties the build's jupyter-cache and executes every notebook into
-  # it (shipekf.book.execute, on all cores) before each build; "cache" then reads those
-  # outputs. The cache never outlives a build, so nothing stale is served (its key ignores
-  # changes to shipekf/)
-  execute_notebooks: cache
+  # force: a build run by hand executes every notebook itself (the cache's key ignores changes
+  # to shipekf/). scripts/build_book.sh instead executes them on all cores into an emptied
+  # cache of its own (shipekf.book.execute) and builds with a copy of this file that says
+  # "cache"; that cache is deleted when the script exits, so nothing stale is ever served
+  execute_notebooks: force
   timeout: 600               # seconds per cell (the default 30 is too short for sweeps)
   allow_errors: false
   run_in_temp: false         # cwd = the notebook's folder

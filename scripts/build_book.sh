@@ -50,20 +50,25 @@ if [[ -n "${BOOK_ROOT:-}" ]]; then
     cd "$BOOK_ROOT"
 fi
 
-rm -rf "$BUILD_DIR/html" "$BUILD_DIR/.doctrees" "$BUILD_DIR/jupyter_execute" "$BUILD_DIR/.jupyter_cache"
+rm -rf "$BUILD_DIR/html" "$BUILD_DIR/.doctrees" "$BUILD_DIR/jupyter_execute"
 
 start=$(date +%s)
 status=0
 # Every notebook is executed from scratch, several at once, into this build's own (emptied)
-# jupyter-cache; the build then takes the outputs from there (execute_notebooks: cache)
-"$PY" -m shipekf.book.execute "$BUILD_DIR/.jupyter_cache" || status=$?
+# jupyter-cache; the build then takes the outputs from there, with _config.yml's copy that
+# says execute_notebooks: cache (CONFIG); the cache is deleted when this script exits
+CACHE="$BUILD_DIR/.jupyter_cache"
+CONFIG="$BUILD_DIR/_config.cache.yml"
+mkdir -p "$BUILD_DIR"
+trap 'rm -rf "$CACHE" "$CONFIG"' EXIT
+"$PY" -m shipekf.book.execute "$CACHE" --config "$CONFIG" || status=$?
 if [[ $status -eq 0 ]]; then
-    "$JB" build . --path-output "$PATH_OUTPUT" --all -W -n --keep-going || status=$?
+    "$JB" build . --path-output "$PATH_OUTPUT" --config "$CONFIG" --all -W -n --keep-going || status=$?
 fi
 elapsed=$(( $(date +%s) - start ))
 
 if [[ $status -ne 0 ]]; then
-    echo "book build FAILED (exit $status) after ${elapsed} s; see the log above (notebook tracebacks, if any, also in $BUILD_DIR/html/reports/)" >&2
+    echo "book build FAILED (exit $status) after ${elapsed} s; see the log above (a failing notebook's traceback is printed there)" >&2
     exit "$status"
 fi
 if [[ -n "$NAME" ]]; then

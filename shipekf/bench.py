@@ -196,7 +196,8 @@ def cold_commands(log_seconds: float, sweep_seeds: int) -> dict:
 
 def book_build_time(venv: str | None = None) -> tuple[float, int, dict]:
     """Seconds, exit status and ``{notebook: seconds}`` of ``scripts/build_book.sh`` into a
-    temporary BUILD_DIR (the notebook times from :mod:`shipekf.book.execute`'s log)."""
+    temporary BUILD_DIR (the notebook times from :mod:`shipekf.book.execute`'s log; the key
+    ``"_jobs"`` holds the number of notebooks it ran at once)."""
     venv = venv or os.environ.get("VENV") or str(Path(sys.prefix))
     with tempfile.TemporaryDirectory(prefix="shipekf-bench-") as tmp:
         env = dict(os.environ, VENV=venv, BUILD_DIR=str(Path(tmp) / "_build"), SCENARIO="", BEAUFORT="")
@@ -207,6 +208,8 @@ def book_build_time(venv: str | None = None) -> tuple[float, int, dict]:
         elapsed = time.perf_counter() - t
     notebooks = {m.group(1): float(m.group(2))
                  for m in re.finditer(r"^executed (\S+) in ([0-9.]+) s$", proc.stdout, re.M)}
+    jobs = re.search(r"notebooks executed in [0-9.]+ s with (\d+) jobs", proc.stdout)
+    notebooks["_jobs"] = float(jobs.group(1)) if jobs else 0.0
     if proc.returncode != 0:
         tail = [ln for ln in proc.stdout.splitlines() if ln.strip()][-1:] or [""]
         print(f"  (book build failed, exit {proc.returncode}: {tail[0][:200]})")
@@ -227,7 +230,8 @@ def setup_time() -> tuple[float, int]:
                     [str(py), "-m", "pip", "install", "--quiet", "--upgrade", "pip"],
                     [str(py), "-m", "pip", "install", "--quiet", "-r", str(REPO / "environment.txt")],
                     [str(py), "-m", "pip", "install", "--quiet", "--no-deps", "-e", str(REPO)],
-                    [str(py), "-m", "ipykernel", "install", "--sys-prefix", "--name", "python3"],
+                    [str(py), "-m", "ipykernel", "install", "--sys-prefix", "--name", "python3",
+                     "--env", "MPLBACKEND", "module://matplotlib_inline.backend_inline"],
                     [str(py), "-m", "shipekf.warmup"]):
             status = subprocess.run(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env).returncode
             if status:
@@ -290,10 +294,11 @@ def main(argv=None) -> int:
     else:
         print("\nbook build (scripts/build_book.sh, the default book, into a temporary BUILD_DIR) ...", flush=True)
         seconds, status, notebooks = book_build_time()
+        jobs = int(notebooks.pop("_jobs", 0))
         for name, s in sorted(notebooks.items()):
             print(f"  {name:<44s} {s:>7.1f} s")
         print(f"book build: {seconds:.0f} s" + ("" if status == 0 else f" (FAILED, exit {status})")
-              + (f"; notebooks executed {os.cpu_count()} at a time, {sum(notebooks.values()):.0f} s "
+              + (f"; notebooks executed {jobs} at a time, {sum(notebooks.values()):.0f} s "
                  f"of notebook time" if notebooks else ""))
     if args.setup:
         seconds, status = setup_time()

@@ -159,8 +159,8 @@ def run_filter(imu, kind: str = "mekf", lever_arm=None):
     ``"mekf"``: :func:`shipekf.run_mekf` (with ``lever_arm``, m, body frame, when given);
     ``"paper-ekf"``: :func:`shipekf.run_ekf` with no configuration, so its defaults follow the
     data (:func:`shipekf.filters.ekf.default_config`: the accelerometer low-pass at
-    min(5 Hz, 0.4 fs)), on the compiled engine (:func:`shipekf.filters.batch.run_ekf_records`,
-    equal to filterpy's loop within 1e-9 rad, keeping the standard deviations, not all of P); ``"vqf"``, ``"madgwick"``: the peers of :mod:`shipekf.filters.peers`
+    min(5 Hz, 0.4 fs)), on the compiled engine (:func:`shipekf.filters.batch.run_one`, equal to
+    filterpy's loop within 1e-9 rad, keeping the standard deviations, not all of P); ``"vqf"``, ``"madgwick"``: the peers of :mod:`shipekf.filters.peers`
     (gyro and accelerometer only); ``"cf"``: :func:`shipekf.run_complementary`.  A lever arm
     is accepted by ``"mekf"`` only.
     """
@@ -174,9 +174,9 @@ def run_filter(imu, kind: str = "mekf", lever_arm=None):
 
         return run_mekf(imu, None if lever_arm is None else MekfConfig(lever_arm=tuple(lever_arm)))
     if kind == "paper-ekf":
-        from shipekf.filters.batch import run_ekf_records
+        from shipekf.filters.batch import run_one
 
-        return run_ekf_records([imu])[0]       # the compiled engine, standard deviations kept (not all of P)
+        return run_one(imu, store="std")       # the compiled engine, standard deviations kept (not all of P)
     if kind == "cf":
         from shipekf.filters.complementary import run_complementary
 

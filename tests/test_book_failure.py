@@ -52,25 +52,38 @@ def test_the_same_book_with_a_clean_cell_builds(tmp_path, repo_root):
     assert (book / "_build" / "html" / "broken.html").is_file()
 
 
-def test_real_config_raises_on_cell_errors(repo_root):
-    """The configuration as jupyter-book resolves it for Sphinx, not just the YAML text."""
+def test_real_config_raises_on_cell_errors(repo_root, tmp_path):
+    """The configuration as jupyter-book resolves it for Sphinx, not just the YAML text: the
+    repository's (force: a build by hand executes everything) and the build script's copy
+    (cache: the build's own cache, which shipekf.book.execute empties and fills first)."""
     from jupyter_book.config import get_final_config
 
-    sphinx_config, _ = get_final_config(user_yaml=repo_root / "_config.yml", sourcedir=repo_root,
-                                        cli_config={"latex_individualpages": False},
-                                        raise_on_invalid=True)
+    from shipekf.book.execute import derived_config
+
+    def resolved(path):
+        return get_final_config(user_yaml=path, sourcedir=repo_root, cli_config={"latex_individualpages": False},
+                                raise_on_invalid=True)[0]
+
+    sphinx_config = resolved(repo_root / "_config.yml")
     assert sphinx_config["nb_execution_raise_on_error"] is True
     assert sphinx_config["nb_execution_allow_errors"] is False
-    # outputs come from the build's own cache, which shipekf.book.execute empties and fills
-    # first (the two tests below show that a stale output is never served)
-    assert sphinx_config["nb_execution_mode"] == "cache"
-    assert not sphinx_config.get("nb_execution_cache_path"), "the cache must be the build's own"
+    assert sphinx_config["nb_execution_mode"] == "force"
+    copy = tmp_path / "_config.cache.yml"
+    cache = tmp_path / "_build" / ".jupyter_cache"
+    copy.write_text(yaml.safe_dump(derived_config(repo_root, cache), sort_keys=False), encoding="utf-8")
+    built = resolved(copy)
+    assert built["nb_execution_mode"] == "cache" and built["nb_execution_cache_path"] == str(cache.resolve())
+    assert built["nb_execution_raise_on_error"] is True and built["nb_execution_allow_errors"] is False
+    for key in ("nitpick_ignore_regex", "bibtex_bibfiles", "html_context", "numfig"):
+        assert built[key] == sphinx_config[key], key
     config = yaml.safe_load((repo_root / "_config.yml").read_text(encoding="utf-8"))
     assert config["sphinx"]["config"]["nb_execution_raise_on_error"] is True
     script = (repo_root / "scripts" / "build_book.sh").read_text(encoding="utf-8")
-    assert '"$PY" -m shipekf.book.execute "$BUILD_DIR/.jupyter_cache" || status=$?' in script
-    assert '"$JB" build . --path-output "$PATH_OUTPUT" --all -W -n --keep-going' in script
+    assert '"$PY" -m shipekf.book.execute "$CACHE" --config "$CONFIG" || status=$?' in script
+    assert ('"$JB" build . --path-output "$PATH_OUTPUT" --config "$CONFIG" --all -W -n --keep-going'
+            in script)
     assert script.index("shipekf.book.execute") < script.index('"$JB" build')
+    assert "trap 'rm -rf \"$CACHE\" \"$CONFIG\"' EXIT" in script
 
 
 def _helper_book(root: Path, repo_root: Path, value: str) -> Path:
@@ -97,6 +110,7 @@ def test_an_edit_outside_the_notebook_is_never_served_stale(tmp_path, repo_root)
         html = (book / "_build" / "html" / "chapter.html").read_text(encoding="utf-8")
         assert f"value={value}" in html, f"the build after the edit to {value!r} did not show it"
         assert "1 notebooks executed" in proc.stdout
+        assert not (book / "_build" / ".jupyter_cache").exists(), "the cache outlived the build"
 
 
 def test_the_executor_runs_every_toc_notebook_and_rejects_bad_jobs(tmp_path, repo_root):

@@ -144,6 +144,13 @@ def test_write_csv_writes_what_pandas_writes(tmp_path):
     write_csv(df, ours, chunk_rows=300)
     df.assign(ok=df["ok"].astype(int)).to_csv(theirs, index=False, float_format="%.10g")
     assert ours.read_text() == theirs.read_text()
+    big = pd.DataFrame({"n": np.array([2**64 - 1, 0], dtype=np.uint64), "x": [np.nan, 1.0]})
+    write_csv(big, ours)
+    assert ours.read_text() == big.to_csv(index=False, float_format="%.10g")
+    lone = pd.DataFrame({"x": [1.0, np.nan, 2.0]})
+    write_csv(lone, ours)
+    assert ours.read_text() == lone.to_csv(index=False, float_format="%.10g")
+    assert len(pd.read_csv(ours)) == 3
     with pytest.raises(ValueError, match="dtype object"):
         write_csv(df.assign(name="a"), tmp_path / "bad.csv")
     assert not (tmp_path / "bad.csv").exists()

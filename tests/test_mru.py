@@ -229,3 +229,14 @@ def test_the_two_filter_score_is_over_the_scored_samples():
     assert row["att_two_filter_deg"] == math.degrees(worst_axis_rmse(two[keep], run.sim.euler[keep],
                                                                      run.sim.t[keep], 0.0))
     assert "att_two_filter_deg" not in hs.scores([run], points=(None,))
+
+
+def test_tuning_scores_are_the_scores_of_each_ratio():
+    """tune_corner_ratio's shared-stage path gives the mean real-time score of scores() per ratio."""
+    runs = hs.heave_runs(HULL_CASES[2:3], seeds=(903,))
+    grid = (6.0, 10.0)
+    best, table = hs.tune_corner_ratio(runs, grid)
+    for k in grid:
+        s = hs.scores(runs, MruConfig(heave_corner_ratio=k))
+        assert math.isclose(table[k], float((s["rt_rmse_m"] / s["rt_target_m"]).mean()), rel_tol=1e-12)
+    assert best == float(table.idxmin())

@@ -1,13 +1,16 @@
 """Execute every notebook of the book at once, on all cores, into the build's jupyter-cache.
 
-``scripts/build_book.sh`` runs ``python -m shipekf.book.execute CACHE`` in the book's root
-before ``jupyter-book build``.  It empties ``CACHE`` (the build's own
+``scripts/build_book.sh`` runs ``python -m shipekf.book.execute CACHE --config CONFIG`` in the
+book's root before ``jupyter-book build``.  It empties ``CACHE`` (the build's own
 ``<BUILD_DIR>/.jupyter_cache``), executes each notebook named in ``_toc.yml`` from scratch in
-its own kernel, several at a time (:func:`execute_all`), and stores each executed notebook
-in the cache.  The book is then built in myst-nb's ``cache`` mode, which takes each
-notebook's outputs from that cache.  So every build still executes every notebook from
-scratch: the cache is emptied first and holds only this build's executions (nothing
-stale is ever served, and an edit to the package is always seen).
+its own kernel, several at a time (:func:`execute_all`), stores each executed notebook in the
+cache, and writes ``CONFIG``: ``_config.yml`` with ``execute_notebooks: cache`` and that
+cache (:func:`derived_config`).  The build script builds with ``--config CONFIG``, so myst-nb
+takes each notebook's outputs from the cache, and deletes the cache when it exits.  Every
+build still executes every notebook from scratch: the cache is emptied first and holds only
+this build's executions, so nothing stale is ever served and an edit to the package is
+always seen.  ``_config.yml`` itself keeps ``execute_notebooks: force``: a ``jupyter-book
+build`` run by hand executes every notebook itself and reads no cache.
 
 Failure rules are those of the build: a cell that raises fails this step, which prints the
 notebook's traceback and exits 1 (and the build script then fails); a notebook that is not
@@ -30,7 +33,7 @@ import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
-__all__ = ["toc_notebooks", "execute_all", "main"]
+__all__ = ["toc_notebooks", "execute_all", "derived_config", "main"]
 
 
 def toc_notebooks(root: Path) -> list[Path]:
@@ -91,7 +94,7 @@ def execute_all(root: Path, cache_path: Path, jobs: int, timeout: int = 600, all
     notebooks = toc_notebooks(root)
     start = time.perf_counter()
     saved = os.environ.get(PARALLEL_ENV)
-    os.environ[PARALLEL_ENV] = str(jobs)       # the kernels see it (shipekf.book.notebook.workers)
+    os.environ[PARALLEL_ENV] = str(min(jobs, len(notebooks)))   # the kernels see it (notebook.workers)
     try:
         failed = _run_pool(root, cache, notebooks, jobs, timeout, allow_errors, log)
     finally:
@@ -110,8 +113,12 @@ def _run_pool(root, cache, notebooks, jobs, timeout, allow_errors, log) -> list[
     failed = []
     with ProcessPoolExecutor(max_workers=max(1, jobs)) as pool:
         futures = [pool.submit(_execute, str(p), timeout, allow_errors) for p in reversed(notebooks)]
+        paths = dict(zip(futures, reversed(notebooks)))
         for future in as_completed(futures):
-            path, nb, seconds, error = future.result()
+            try:
+                path, nb, seconds, error = future.result()
+            except Exception as exc:               # the worker itself failed (not a cell)
+                path, nb, seconds, error = str(paths[future]), None, 0.0, f"{type(exc).__name__}: {exc}"
             rel = Path(path).relative_to(root).as_posix()
             if error is not None:
                 failed.append(rel)
@@ -124,11 +131,27 @@ def _run_pool(root, cache, notebooks, jobs, timeout, allow_errors, log) -> list[
     return failed
 
 
-def _config_execute(root: Path) -> dict:
+def _config(root: Path) -> dict:
     import yaml
 
-    config = yaml.safe_load((root / "_config.yml").read_text(encoding="utf-8")) or {}
-    return config.get("execute") or {}
+    return yaml.safe_load((root / "_config.yml").read_text(encoding="utf-8")) or {}
+
+
+def derived_config(root: Path, cache_path: Path) -> dict:
+    """``root/_config.yml`` with ``execute.execute_notebooks = "cache"`` and ``execute.cache =
+    cache_path`` (absolute), and the local extensions' folders made absolute (jupyter-book
+    reads them relative to the configuration file): what the build script builds with."""
+    config = _config(root)
+    sphinx = dict(config.get("sphinx") or {})
+    if sphinx.get("local_extensions"):        # jupyter-book resolves these beside the config file
+        sphinx["local_extensions"] = {name: str((Path(root) / path).resolve())
+                                      for name, path in sphinx["local_extensions"].items()}
+        config["sphinx"] = sphinx
+    execute = dict(config.get("execute") or {})
+    execute["execute_notebooks"] = "cache"
+    execute["cache"] = str(Path(cache_path).resolve())
+    config["execute"] = execute
+    return config
 
 
 def main(argv=None) -> int:
@@ -137,6 +160,8 @@ def main(argv=None) -> int:
     parser.add_argument("cache", type=Path, help="the build's jupyter-cache folder (emptied first)")
     parser.add_argument("--root", type=Path, default=Path.cwd(), help="the book's root (default: here)")
     parser.add_argument("--jobs", type=int, default=None, help="notebooks at once (default: SHIPEKF_BOOK_JOBS or the cores)")
+    parser.add_argument("--config", type=Path, default=None,
+                        help="also write the build's configuration here (derived_config), after a success")
     args = parser.parse_args(argv)
     jobs = args.jobs
     if jobs is None:
@@ -149,10 +174,19 @@ def main(argv=None) -> int:
     if jobs < 1:
         print(f"error: jobs = {jobs} must be at least 1", file=sys.stderr)
         return 2
-    execute = _config_execute(args.root)
+    execute = _config(args.root).get("execute") or {}
     failed = execute_all(args.root.resolve(), args.cache.resolve(), jobs, int(execute.get("timeout", 600)),
                          bool(execute.get("allow_errors", False)), log=lambda s: print(s, flush=True))
-    return 1 if failed else 0
+    if failed:
+        return 1
+    if args.config is not None:
+        import yaml
+
+        from shipekf.core.files import atomic_path
+
+        with atomic_path(args.config) as tmp:
+            tmp.write_text(yaml.safe_dump(derived_config(args.root, args.cache), sort_keys=False), encoding="utf-8")
+    return 0
 
 
 if __name__ == "__main__":

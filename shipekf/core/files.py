@@ -40,8 +40,8 @@ def atomic_path(path, suffix: str = ""):
 def write_csv(frame, path, float_format: str = "%.10g", chunk_rows: int = 65536) -> Path:
     """Write a pandas DataFrame as CSV, atomically, as ``frame.to_csv(path, index=False,
     float_format=float_format)`` does (the same text: floats through ``float_format``, NaN as
-    an empty field, integers and booleans as integers), but several times faster on long
-    records: each block of rows is formatted by one ``%`` operation per row instead of one
+    an empty field, integers of any size as integers), except that booleans are written as
+    1 and 0 (``to_csv`` writes True and False), but several times faster on long records: each block of rows is formatted by one ``%`` operation per row instead of one
     Python call per value (``tests/test_cli.py`` compares the two texts).
 
     Parameters
@@ -69,11 +69,12 @@ def write_csv(frame, path, float_format: str = "%.10g", chunk_rows: int = 65536)
             arrays.append(a.astype(float, copy=False))
         elif a.dtype.kind in "iub":
             fmts.append("%d")
-            arrays.append(a.astype(np.int64, copy=False))
+            arrays.append(a)                   # tolist() gives Python ints (and bools), any size
         else:
             raise ValueError(f"write_csv: column {c!r} has dtype {a.dtype}; floats, integers or booleans only")
     row = ",".join(fmts)
     nan_text = float_format % math.nan
+    empty = '""' if len(cols) == 1 else ""
     n = len(frame)
     with atomic_path(path) as tmp:
         with open(tmp, "wb") as fh:
@@ -81,8 +82,8 @@ def write_csv(frame, path, float_format: str = "%.10g", chunk_rows: int = 65536)
             for i0 in range(0, n, chunk_rows):
                 block = list(zip(*(a[i0:i0 + chunk_rows].tolist() for a in arrays)))
                 text = "\n".join([row % r for r in block]) + "\n"
-                if nan_text in text:     # pandas writes NaN as an empty field
-                    text = ",".join("" if f == nan_text else f for f in text.replace("\n", ",\n,").split(","))
+                if nan_text in text:     # pandas writes NaN as an empty field ('""' when it is the whole line)
+                    text = ",".join(empty if f == nan_text else f for f in text.replace("\n", ",\n,").split(","))
                     text = text.replace(",\n,", "\n")
                 fh.write(text.encode("ascii"))
     return Path(path)

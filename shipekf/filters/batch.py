@@ -284,13 +284,17 @@ def run_ekf_batch(imus: Sequence[ImuData], config: EkfConfig | None = None, stor
     return est
 
 
-def run_one(imu: ImuData, config: EkfConfig | None = None, name: str = "ekf", jacobian=None) -> Estimate:
+def run_one(imu: ImuData, config: EkfConfig | None = None, name: str = "ekf", jacobian=None,
+            store: str = "full") -> Estimate:
     """One record through the compiled engine (``run_ekf(imu, config, engine="compiled")``):
-    :func:`shipekf.run_ekf_batch` with B = 1, the batch axis dropped, P kept."""
-    est, sing, t = _run([imu], config, "full", name, "run_ekf", jacobian)
+    :func:`shipekf.run_ekf_batch` with B = 1, the batch axis dropped; P kept (``store="full"``)
+    or only its standard deviations (``"std"``); a singular band is reported as ``run_ekf``."""
+    check_choice("store", store, ("full", "std"))
+    est, sing, t = _run([imu], config, store, name, "run_ekf", jacobian)
     if sing.any():
         _warn_singular(sing[0], t, stacklevel=4)
-    return Estimate(t=est.t, euler=est.euler[0], gyro_bias=est.gyro_bias[0], P=est.P[0],
+    return Estimate(t=est.t, euler=est.euler[0], gyro_bias=est.gyro_bias[0],
+                    P=None if est.P is None else est.P[0], std_=None if est.std_ is None else est.std_[0],
                     innovation=est.innovation[0], innovation_cov=est.innovation_cov[0], name=name,
                     singular=sing[0])
 

@@ -43,7 +43,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit   # error_model="numpy": a zero pivot gives inf/NaN (then reported), not an exception
 
 from shipekf.filters.ekf import SINGULAR_YAW_R_FACTOR
 from shipekf.filters.kinematics import SINGULAR_COS
@@ -53,19 +53,19 @@ _SING_SIN = math.sqrt(1.0 - SINGULAR_COS**2)
 _TWO_PI = 2.0 * math.pi
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _wrap(a):
     """[-pi, pi), as :func:`shipekf.core.conventions.wrap_angle`."""
     return (a + math.pi) % _TWO_PI - math.pi
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _wrap_large(a):
     """``a`` itself unless ``|a| > pi`` (as :func:`shipekf.filters.ekf._wrap_large`)."""
     return _wrap(a) if abs(a) > math.pi else a
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def predict(x, P, u0, u1, u2, dt, q, D, DP, paper_jacobian=False):
     """One prediction of one run over ``dt`` (s) with gyro reading ``(u0, u1, u2)`` (rad/s),
     in place on ``x`` (6,) and ``P`` (6, 6); ``q`` (6,) the process-noise intensities, ``D``
@@ -134,7 +134,7 @@ def predict(x, P, u0, u1, u2, dt, q, D, DP, paper_jacobian=False):
     return singular
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def update(x, P, y, r2, m, S, L, W, v):
     """One update of one run with innovation ``y`` (m,) and measurement variances ``r2``
     (m,) (R diagonal), in place on ``x`` and ``P``; ``S`` (m, m) receives the innovation
@@ -170,7 +170,7 @@ def update(x, P, y, r2, m, S, L, W, v):
             P[c, a] = P[a, c]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def canonicalize(x, P):
     """The same attitude with ``|pitch| <= pi/2`` (:func:`shipekf.filters.ekf.canonicalize`),
     in place on one run's ``x`` (6,) and ``P`` (6, 6)."""
@@ -187,7 +187,7 @@ def canonicalize(x, P):
         x[0] = _wrap(x[0])
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _cholesky(A, L, m):
     """Lower Cholesky factor of the leading m x m block of SPD ``A``, into ``L``."""
     for j in range(m):
@@ -202,7 +202,7 @@ def _cholesky(A, L, m):
             L[i, j] = s / L[j, j]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def quad_forms(P, e, L, w, lead):
     """``(e^T P^-1 e, e_l^T P_l^-1 e_l)`` for SPD ``P`` (6, 6), ``e`` (6,) and the leading
     ``lead`` x ``lead`` block, by one Cholesky factorisation (the factor of a leading block
@@ -221,7 +221,7 @@ def quad_forms(P, e, L, w, lead):
     return full, part
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def run_block(s0, gyro, dt, z, mag, scale, truth, X, P, prev_sing, yaw_off, g_prev, dt_prev,
               r2_base, q, decl, gyro_yaw, paper_jacobian, out_x, out_P, out_std, out_y, out_S, out_sing,
               sq, nees, att, nis, nees_t, att_t, nis_t, n_sing):

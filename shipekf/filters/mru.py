@@ -490,7 +490,8 @@ def run_mru_grid(imu: ImuData, config: MruConfig | None = None, corner_ratios=(1
     Returns
     -------
     list of MruEstimate
-        One per ratio, in order.
+        One per ratio, in order.  The outputs the ratio does not change (the attitudes, the
+        delayed attitude, the heave filter's attitude) are the same arrays in all of them.
     """
     cfg = MruConfig() if config is None else config
     if not isinstance(cfg, MruConfig):

@@ -306,6 +306,8 @@ def synthesize(comp: WaveComponents, transfer: np.ndarray, n_samples: int, fs: f
             spec[:, 1:m // 2] = c * (1j * w) ** d * (m / 2.0)
             out[d] = sfft.irfft(spec, n=m, axis=-1)[:, :n_samples]
         return out
+    if n_samples == 0:
+        return out
     w = 2.0 * np.pi * np.asarray(freq_e, dtype=float)
     keep = _significant(c, w, derivatives, drop_energy)
     c, w = c[:, keep], w[keep]

@@ -96,21 +96,33 @@ def _offset_free_rms(error: np.ndarray, m: np.ndarray) -> float:
     return float(np.sqrt(np.mean((e - e.mean()) ** 2)))
 
 
-def _point_scores(est, run: HeaveRun, point, two_filter=None) -> dict:
-    p = run.case.lever_arm if point is None else point
-    truth = run.sim.heave_at(p)
+def _scored(est, run: HeaveRun) -> np.ndarray:
+    """The scored samples: settled, with a delayed output."""
     m = est.settled & est.delayed_valid
     if not m.any():
         raise ValueError(f"run {run.case.label}, seed {run.seed}: no sample is both settled and delayed")
+    return m
+
+
+def _rt_score(est, run: HeaveRun, p, truth, m) -> tuple[float, float, float]:
+    """``(2 sigma of the heave, real-time RMSE, its target)`` at point ``p`` (m)."""
     rt = heave_at_point(est.heave_sensor, est.quat_heave, run.case.lever_arm, p)
+    two_sigma = 2.0 * float(np.std(truth[m]))
+    return two_sigma, _offset_free_rms(rt - truth, m), max(0.05, 0.05 * two_sigma)
+
+
+def _point_scores(est, run: HeaveRun, point, two_filter=None) -> dict:
+    p = run.case.lever_arm if point is None else point
+    truth = run.sim.heave_at(p)
+    m = _scored(est, run)
+    two_sigma, rt_rmse, rt_target = _rt_score(est, run, p, truth, m)
     dl = heave_at_point(est.heave_delayed_sensor, np.where(m[:, None], est.quat_delayed, est.quat),
                         run.case.lever_arm, p)
-    two_sigma = 2.0 * float(np.std(truth[m]))
     t = run.sim.t
     return {
         "heave_2sigma_m": two_sigma,
-        "rt_rmse_m": _offset_free_rms(rt - truth, m),
-        "rt_target_m": max(0.05, 0.05 * two_sigma),
+        "rt_rmse_m": rt_rmse,
+        "rt_target_m": rt_target,
         "delayed_rmse_m": _offset_free_rms(dl - truth, m),
         "delayed_target_m": max(0.02, 0.02 * two_sigma),
         "att_rt_deg": math.degrees(worst_axis_rmse(est.euler[m], run.sim.euler[m], t[m], 0.0)),
@@ -165,9 +177,13 @@ def tune_corner_ratio(runs: Sequence[HeaveRun], grid: Sequence[float] = CORNER_G
     ratios = {k: [] for k in grid}
     for run in runs:
         ests = run_mru_grid(run.sim.imu, MruConfig(lever_arm=run.case.lever_arm), grid)
+        points = [run.case.lever_arm, FAR_POINT]
+        truths = [run.sim.heave_at(p) for p in points]          # the same for every ratio
         for k, est in zip(grid, ests):
-            ratios[k] += [s["rt_rmse_m"] / s["rt_target_m"] for s in
-                          (_point_scores(est, run, point) for point in (None, FAR_POINT))]
+            m = _scored(est, run)
+            for p, truth in zip(points, truths):
+                _, rmse, target = _rt_score(est, run, p, truth, m)
+                ratios[k].append(rmse / target)
     table = pd.Series({k: float(np.mean(v)) for k, v in ratios.items()}, name="mean real-time score")
     return float(table.idxmin()), table
 
