@@ -85,40 +85,25 @@ def execute_all(root: Path, cache_path: Path, jobs: int, timeout: int = 600, all
     cache the executed ones.  Returns the notebooks that failed (relative paths); each
     failure's traceback is logged."""
     from jupyter_cache import get_cache
+    from jupyter_cache.base import CacheBundleIn
+
+    from shipekf.book.notebook import PARALLEL_ENV
 
     if cache_path.exists():
         shutil.rmtree(cache_path)
     cache = get_cache(str(cache_path))
-    from shipekf.book.notebook import PARALLEL_ENV
-
     notebooks = toc_notebooks(root)
     start = time.perf_counter()
-    saved = os.environ.get(PARALLEL_ENV)
-    os.environ[PARALLEL_ENV] = str(min(jobs, len(notebooks)))   # the kernels see it (notebook.workers)
-    try:
-        failed = _run_pool(root, cache, notebooks, jobs, timeout, allow_errors, log)
-    finally:
-        if saved is None:
-            os.environ.pop(PARALLEL_ENV, None)
-        else:
-            os.environ[PARALLEL_ENV] = saved
-    log(f"{len(notebooks)} notebooks executed in {time.perf_counter() - start:.1f} s with {jobs} jobs"
-        + (f"; {len(failed)} failed: {', '.join(sorted(failed))}" if failed else ""))
-    return failed
-
-
-def _run_pool(root, cache, notebooks, jobs, timeout, allow_errors, log) -> list[str]:
-    from jupyter_cache.base import CacheBundleIn
-
     failed = []
-    with ProcessPoolExecutor(max_workers=max(1, jobs)) as pool:
-        futures = [pool.submit(_execute, str(p), timeout, allow_errors) for p in reversed(notebooks)]
-        paths = dict(zip(futures, reversed(notebooks)))
+    # the workers (and so the kernels they start) see how many notebooks run at once
+    with ProcessPoolExecutor(max_workers=max(1, jobs), initializer=os.environ.__setitem__,
+                             initargs=(PARALLEL_ENV, str(min(jobs, len(notebooks))))) as pool:
+        futures = {pool.submit(_execute, str(p), timeout, allow_errors): p for p in reversed(notebooks)}
         for future in as_completed(futures):
             try:
                 path, nb, seconds, error = future.result()
             except Exception as exc:               # the worker itself failed (not a cell)
-                path, nb, seconds, error = str(paths[future]), None, 0.0, f"{type(exc).__name__}: {exc}"
+                path, nb, seconds, error = str(futures[future]), None, 0.0, f"{type(exc).__name__}: {exc}"
             rel = Path(path).relative_to(root).as_posix()
             if error is not None:
                 failed.append(rel)
@@ -128,6 +113,8 @@ def _run_pool(root, cache, notebooks, jobs, timeout, allow_errors, log) -> list[
                                                       data={"execution_seconds": seconds}),
                                         check_validity=False, overwrite=True)
             log(f"executed {rel} in {seconds:.1f} s")
+    log(f"{len(notebooks)} notebooks executed in {time.perf_counter() - start:.1f} s with {jobs} jobs"
+        + (f"; {len(failed)} failed: {', '.join(sorted(failed))}" if failed else ""))
     return failed
 
 

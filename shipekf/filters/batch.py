@@ -149,8 +149,10 @@ class _Inputs:
             yield s0, g, d, z, mg
 
 
-def _prepare(imus, config, out_width: int = 0):
-    """Checked inputs: ``(imus, n, cfg, inputs, scale)``; raises ValueError on bad input."""
+def _prepare(imus, config, store: str | None = None):
+    """Checked inputs: ``(imus, n, cfg, inputs, scale)``; raises ValueError on bad input.
+    ``store`` (as in :func:`shipekf.run_ekf_batch`; None: nothing stored per sample) sizes
+    the blocks."""
     imus, n = _check_imus(imus)
     cfg = default_config(imus[0]) if config is None else config
     if not isinstance(cfg, EkfConfig):
@@ -158,7 +160,9 @@ def _prepare(imus, config, out_width: int = 0):
     if cfg.yaw_source == "magnetometer" and any(i.mag is None for i in imus):
         raise ValueError("ekf.yaw_source = 'magnetometer' needs magnetometer readings; "
                          f"imus[{[i.mag is None for i in imus].index(True)}].mag is None")
-    inputs = _Inputs(imus, n, cfg, out_width)
+    m = 2 if cfg.yaw_source == "none" else 3
+    per_sample = {None: 0, "none": 7, "std": 13 + m + m * m, "full": 43 + m + m * m}[store]   # x, flag, ...
+    inputs = _Inputs(imus, n, cfg, per_sample)
     scale = _accel_scales(imus, cfg)
     return imus, n, cfg, inputs, None if scale is None else np.ascontiguousarray(scale.T)
 
@@ -171,10 +175,6 @@ def _accel_scales(imus, cfg):
     if len(fs) > 1 and cfg.adaptive_r_tau > 0.0:
         raise ValueError(f"ekf.adaptive_r_tau > 0 needs one sampling rate for all runs; got {sorted(fs)}")
     return np.stack([_accel_scale(i, cfg) for i in imus])
-
-
-def _empty(*shape, dtype=float):
-    return np.empty(shape, dtype=dtype)
 
 
 def _jacobian_flag(jacobian) -> bool:
@@ -194,7 +194,8 @@ def _drive(cfg, inputs, scale, outputs: dict, truth=None, jacobian=None) -> dict
 
     ``outputs`` names the per-sample arrays to fill (``x``, ``P``, ``std``, ``y``, ``S``,
     ``sing``, each batch-first); ``truth`` = (truth_euler, truth_bias), each (B, N, 3), turns
-    on the running metrics; ``jacobian`` as in :func:`shipekf.run_ekf_batch`.  Returns the final state and, with truth, the sums.
+    on the running metrics; ``jacobian`` as in :func:`shipekf.run_ekf_batch`.  Returns the
+    final state and, with truth, the sums.
     """
     paper = _jacobian_flag(jacobian)
     b, m, n = inputs.b, inputs.m, inputs.n
@@ -212,15 +213,14 @@ def _drive(cfg, inputs, scale, outputs: dict, truth=None, jacobian=None) -> dict
     buf = {key: np.empty((kb,) + tail + (b,), dtype=outputs[key].dtype) if key in outputs
            else np.empty((0,) + tail + (1,), dtype=np.bool_ if key == "sing" else float)
            for key, tail in tails.items()}
-    sums = {"sq": _empty(0, 6), "nees": _empty(0), "att": _empty(0), "nis": _empty(0), "nees_t": _empty(0),
-            "att_t": _empty(0), "nis_t": _empty(0), "n_sing": _empty(0, dtype=np.int64)}
+    shapes = {"sq": (b, 6), "nees": (b,), "att": (b,), "nis": (b,), "nees_t": (n,), "att_t": (n,), "nis_t": (n,),
+              "n_sing": (b,)}                  # the running metrics; empty (first axis 0) without truth
+    sums = {key: np.zeros(shape if truth is not None else (0,) + shape[1:],
+                          dtype=np.int64 if key == "n_sing" else float) for key, shape in shapes.items()}
     if truth is not None:
-        sums = {"sq": np.zeros((b, 6)), "nees": np.zeros(b), "att": np.zeros(b), "nis": np.zeros(b),
-                "nees_t": np.zeros(n), "att_t": np.zeros(n), "nis_t": np.zeros(n),
-                "n_sing": np.zeros(b, dtype=np.int64)}
         truth_buf = np.empty((inputs.block, 6, b))
-    no_truth, no_mag = _empty(0, 6, 1), _empty(0, 3, 1)
-    scale = _empty(0, 0) if scale is None else scale
+    no_truth, no_mag = np.empty((0, 6, 1)), np.empty((0, 3, 1))   # "not given", with the kernel's types
+    scale = np.empty((0, 0)) if scale is None else scale
     for s0, g, d, z, mg in inputs:
         k = z.shape[0]
         if s0 == 0:                               # the initial state: the first measurement
@@ -300,9 +300,7 @@ def run_one(imu: ImuData, config: EkfConfig | None = None, name: str = "ekf", ja
 
 
 def _run(imus, config, store, name, what, jacobian=None):
-    m = 2 if isinstance(config, EkfConfig) and config.yaw_source == "none" else 3
-    width = 7 + {"full": 36 + m + m * m, "std": 6 + m + m * m, "none": 0}.get(store, 0)
-    imus, n, cfg, inputs, scale = _prepare(imus, config, width)
+    imus, n, cfg, inputs, scale = _prepare(imus, config, store)
     b, m = len(imus), inputs.m
     outputs = {"x": np.empty((b, n, 6)), "sing": np.empty((b, n), dtype=bool)}
     if store == "full":
