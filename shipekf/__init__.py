@@ -23,24 +23,77 @@ The filters never import ``shipekf.sea``: a filter knows the IMU samples, the da
 the mounting, never the sea state.  SI units and radians throughout; degrees only in plots
 and in column names that say so.  The names below are the user-facing API.
 """
-from shipekf.filters.batch import run_ekf_batch
-from shipekf.filters.complementary import run_complementary
-from shipekf.filters.config import CfConfig, EkfConfig
-from shipekf.filters.ekf import AttitudeEKF, run_ekf
-from shipekf.filters.estimate import Estimate
-from shipekf.filters.measurements import accel_angles
-from shipekf.filters.mekf import MekfConfig, MekfEstimate, run_mekf
-from shipekf.filters.mru import MruConfig, MruEstimate, run_mru
-from shipekf.logs.broad import Recording, read_broad
-from shipekf.logs.read import read_log
-from shipekf.logs.xsens import read_xsens
-from shipekf.sea.rao_table import RaoTable, read_rao_csv, read_wamit_rao
-from shipekf.sea.ship import ShipResponse
-from shipekf.sea.waves import SeaState
-from shipekf.sensors.imu import SensorSpec
-from shipekf.sensors.imu_data import ImuData
-from shipekf.study.scenario import Scenario
-from shipekf.study.simulation import Simulation, simulate
+import importlib
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:  # what the names are, for type checkers and readers; imported on first use
+    from shipekf.filters.batch import run_ekf_batch
+    from shipekf.filters.complementary import run_complementary
+    from shipekf.filters.config import CfConfig, EkfConfig
+    from shipekf.filters.ekf import AttitudeEKF, run_ekf
+    from shipekf.filters.estimate import Estimate
+    from shipekf.filters.measurements import accel_angles
+    from shipekf.filters.mekf import MekfConfig, MekfEstimate, run_mekf
+    from shipekf.filters.mru import MruConfig, MruEstimate, run_mru
+    from shipekf.logs.broad import Recording, read_broad
+    from shipekf.logs.read import read_log
+    from shipekf.logs.xsens import read_xsens
+    from shipekf.sea.rao_table import RaoTable, read_rao_csv, read_wamit_rao
+    from shipekf.sea.ship import ShipResponse
+    from shipekf.sea.waves import SeaState
+    from shipekf.sensors.imu import SensorSpec
+    from shipekf.sensors.imu_data import ImuData
+    from shipekf.study.scenario import Scenario
+    from shipekf.study.simulation import Simulation, simulate
+
+_HOME = {
+    "run_ekf_batch": "shipekf.filters.batch",
+    "run_complementary": "shipekf.filters.complementary",
+    "CfConfig": "shipekf.filters.config",
+    "EkfConfig": "shipekf.filters.config",
+    "AttitudeEKF": "shipekf.filters.ekf",
+    "run_ekf": "shipekf.filters.ekf",
+    "Estimate": "shipekf.filters.estimate",
+    "accel_angles": "shipekf.filters.measurements",
+    "MekfConfig": "shipekf.filters.mekf",
+    "MekfEstimate": "shipekf.filters.mekf",
+    "run_mekf": "shipekf.filters.mekf",
+    "MruConfig": "shipekf.filters.mru",
+    "MruEstimate": "shipekf.filters.mru",
+    "run_mru": "shipekf.filters.mru",
+    "Recording": "shipekf.logs.broad",
+    "read_broad": "shipekf.logs.broad",
+    "read_log": "shipekf.logs.read",
+    "read_xsens": "shipekf.logs.xsens",
+    "RaoTable": "shipekf.sea.rao_table",
+    "read_rao_csv": "shipekf.sea.rao_table",
+    "read_wamit_rao": "shipekf.sea.rao_table",
+    "ShipResponse": "shipekf.sea.ship",
+    "SeaState": "shipekf.sea.waves",
+    "SensorSpec": "shipekf.sensors.imu",
+    "ImuData": "shipekf.sensors.imu_data",
+    "Scenario": "shipekf.study.scenario",
+    "Simulation": "shipekf.study.simulation",
+    "simulate": "shipekf.study.simulation",
+}
+"""Where each top-level name lives.  A name is imported from its module on first use (PEP 562), so
+``import shipekf`` (and the ``shipekf`` command line) loads only what it calls: the command
+line's filters start without filterpy or pandas."""
+
+
+def __getattr__(name: str):
+    try:
+        module = _HOME[name]
+    except KeyError:
+        raise AttributeError(f"module 'shipekf' has no attribute {name!r}") from None
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_HOME))
+
 
 __version__ = "0.1.0"
 """The package version, written in this one place (``pyproject.toml`` reads it from here)."""

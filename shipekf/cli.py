@@ -12,11 +12,10 @@ import warnings
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from shipekf.filters.estimate import Estimate
-from shipekf.study.scenario import Scenario
-
-if TYPE_CHECKING:
+if TYPE_CHECKING:   # imported where used: `shipekf filter` starts without the sea or the study
+    from shipekf.filters.estimate import Estimate
     from shipekf.filters.mru import MruEstimate
+    from shipekf.study.scenario import Scenario
 
 EXIT_USAGE = 2
 
@@ -81,6 +80,8 @@ def _add_scenario_flags(p: argparse.ArgumentParser, multi_beaufort: bool = False
 
 
 def _file_scenario(args) -> Scenario:
+    from shipekf.study.scenario import Scenario
+
     return Scenario.load(args.scenario) if args.scenario is not None else Scenario.paper()
 
 
@@ -158,7 +159,7 @@ def run_filter(imu, kind: str = "mekf", lever_arm=None):
 
     ``"mekf"``: :func:`shipekf.run_mekf` (with ``lever_arm``, m, body frame, when given);
     ``"paper-ekf"``: :func:`shipekf.run_ekf` with no configuration, so its defaults follow the
-    data (:func:`shipekf.filters.ekf.default_config`: the accelerometer low-pass at
+    data (:func:`shipekf.filters.ekf_rules.default_config`: the accelerometer low-pass at
     min(5 Hz, 0.4 fs)), on the compiled engine (:func:`shipekf.filters.batch.run_one`, equal to
     filterpy's loop within 1e-9 rad, keeping the standard deviations, not all of P); ``"vqf"``, ``"madgwick"``: the peers of :mod:`shipekf.filters.peers`
     (gyro and accelerometer only); ``"cf"``: :func:`shipekf.run_complementary`.  A lever arm
@@ -286,7 +287,7 @@ def filter_log(log, output, plot=None, kind: str = "mekf", lever_arm=None, heave
     else:
         mru = None
         est = run_filter(imu, kind, lever_arm)
-    df = est.to_frame()
+    df = est.columns()                       # a dict of arrays (no pandas needed)
     quat = getattr(est, "quat", None)
     if quat is not None:
         for i, a in enumerate("wxyz"):
@@ -304,7 +305,7 @@ def filter_log(log, output, plot=None, kind: str = "mekf", lever_arm=None, heave
 
         with atomic_path(output) as tmp:
             with open(tmp, "wb") as fh:
-                np.savez(fh, **{c: df[c].to_numpy() for c in df.columns})
+                np.savez(fh, **df)
     else:
         write_csv(df, output)                  # = df.to_csv(index=False, float_format="%.10g"), faster
     if plot is not None:

@@ -141,9 +141,15 @@ def test_write_csv_writes_what_pandas_writes(tmp_path):
     df.loc[0, "gap_m"] = np.nan
     df.loc[n - 1, "gap_m"] = np.nan
     ours, theirs = tmp_path / "ours.csv", tmp_path / "theirs.csv"
-    write_csv(df, ours, chunk_rows=300)
+    write_csv(df, ours, chunk_rows=300, workers=1)
     df.assign(ok=df["ok"].astype(int)).to_csv(theirs, index=False, float_format="%.10g")
     assert ours.read_text() == theirs.read_text()
+    # blocks formatted by two forked workers, and a mapping of arrays instead of a DataFrame
+    two = tmp_path / "two.csv"
+    write_csv({c: df[c].to_numpy() for c in df.columns}, two, chunk_rows=97, workers=2)
+    assert two.read_bytes() == ours.read_bytes()
+    with pytest.raises(ValueError, match="'b' has shape"):
+        write_csv({"a": np.zeros(3), "b": np.zeros(4)}, tmp_path / "bad.csv")
     big = pd.DataFrame({"n": np.array([2**64 - 1, 0], dtype=np.uint64), "x": [np.nan, 1.0]})
     write_csv(big, ours)
     assert ours.read_text() == big.to_csv(index=False, float_format="%.10g")
@@ -154,3 +160,24 @@ def test_write_csv_writes_what_pandas_writes(tmp_path):
     with pytest.raises(ValueError, match="dtype object"):
         write_csv(df.assign(name="a"), tmp_path / "bad.csv")
     assert not (tmp_path / "bad.csv").exists()
+
+
+def test_filter_command_starts_without_filterpy_pandas_or_the_sea(tmp_path):
+    """``shipekf filter`` loads only what it runs: the MEKF and the compiled paper EKF start
+    without filterpy, pandas, the sea or the study (scipy.signal, which the low-pass needs,
+    still loads scipy.stats)."""
+    from shipekf.logs.broad import Recording, save_broad
+
+    sim = simulate(Scenario.paper().replace(duration=5.0, fs=50.0), 0)
+    n = len(sim.imu.t)
+    log = save_broad(Recording(imu=sim.imu, quat_ref=np.full((n, 4), np.nan), movement=np.ones(n, bool),
+                               fs=50.0, name="t"), tmp_path / "log.npz")
+    probe = ("import sys; from shipekf.cli import main; "
+             f"rc = [main(['filter', {str(log)!r}, '-o', {str(tmp_path / 'e.csv')!r}, '--filter', kind]) "
+             "for kind in ('mekf', 'paper-ekf')]; "
+             "print(rc, sorted(m for m in ('filterpy', 'pandas', 'shipekf.sea', 'shipekf.study') "
+             "if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert out.stdout.strip().splitlines()[-1] == "[0, 0] []"
+    assert (tmp_path / "e.csv").read_text().startswith("t_s,roll_rad,")

@@ -828,7 +828,7 @@ def tuning_sea_figure(tables: dict, level: float = 0.95):
 
 def _shade(ax, t, flags, color, label=None, alpha=0.25):
     """Shade the time spans where ``flags`` is True."""
-    from shipekf.filters.ekf import flag_ranges
+    from shipekf.filters.ekf_rules import flag_ranges
 
     for j, (a, b) in enumerate(flag_ranges(flags)):
         ax.axvspan(t[a], t[b], color=color, alpha=alpha, lw=0, label=label if j == 0 else None)

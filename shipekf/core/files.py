@@ -37,33 +37,61 @@ def atomic_path(path, suffix: str = ""):
         Path(tmp).unlink(missing_ok=True)
 
 
-def write_csv(frame, path, float_format: str = "%.10g", chunk_rows: int = 65536) -> Path:
-    """Write a pandas DataFrame as CSV, atomically, as ``frame.to_csv(path, index=False,
-    float_format=float_format)`` does (the same text: floats through ``float_format``, NaN as
-    an empty field, integers of any size as integers), except that booleans are written as
-    1 and 0 (``to_csv`` writes True and False), but several times faster on long records: each block of rows is formatted by one ``%`` operation per row instead of one
-    Python call per value (``tests/test_cli.py`` compares the two texts).
+_CSV_JOB: tuple = ()
+"""The arrays and formats of the `write_csv` in progress, read by its forked workers."""
+
+
+def _csv_block(i0: int) -> bytes:
+    """Rows ``i0 .. i0 + chunk_rows`` of the `write_csv` in progress, as text."""
+    arrays, row, nan_text, empty, chunk_rows = _CSV_JOB
+    block = list(zip(*(a[i0:i0 + chunk_rows].tolist() for a in arrays)))
+    text = "\n".join([row % r for r in block]) + "\n"
+    if nan_text in text:     # pandas writes NaN as an empty field ('""' when it is the whole line)
+        text = ",".join(empty if f == nan_text else f for f in text.replace("\n", ",\n,").split(","))
+        text = text.replace(",\n,", "\n")
+    return text.encode("ascii")
+
+
+def write_csv(frame, path, float_format: str = "%.10g", chunk_rows: int = 8192,
+              workers: int | None = None) -> Path:
+    """Write a pandas DataFrame (or a mapping of column names to arrays) as CSV, atomically, as
+    ``frame.to_csv(path, index=False, float_format=float_format)`` does (the same text: floats
+    through ``float_format``, NaN as an empty field, integers of any size as integers), except
+    that booleans are written as 1 and 0 (``to_csv`` writes True and False), but several times
+    faster on long records: each block of rows is formatted by one ``%`` operation per row
+    instead of one Python call per value, and blocks are formatted by ``workers`` processes
+    side by side (``tests/test_cli.py`` compares the texts).
 
     Parameters
     ----------
-    frame : pandas.DataFrame
-        Columns of float, integer or boolean dtype (booleans are written as 0/1).
+    frame : pandas.DataFrame or mapping
+        Columns of float, integer or boolean dtype (booleans are written as 0/1); a mapping
+        gives each column's name and its 1-D array, all of one length.
     path : path
     float_format : str
         ``%``-style format of the floats.
     chunk_rows : int
         Rows formatted and written at a time (memory, not the result).
+    workers : int, optional
+        Processes that format blocks (forked, so only where the platform forks; the text does
+        not depend on it).  Default: up to 2 (the CPUs this process may use) when there are
+        more than two blocks, else 1.
     """
     import math
 
     import numpy as np
 
-    cols = [str(c) for c in frame.columns]
+    global _CSV_JOB
+    if hasattr(frame, "columns"):
+        frame = {c: frame[c].to_numpy() for c in frame.columns}
+    cols = [str(c) for c in frame]
     if any("," in c or '"' in c or "\n" in c for c in cols):
         raise ValueError(f"write_csv: column names must not need quoting, got {cols!r}")
     fmts, arrays = [], []
-    for c in frame.columns:
-        a = frame[c].to_numpy()
+    for c, a in frame.items():
+        a = np.asarray(a)
+        if a.ndim != 1 or a.shape != np.shape(next(iter(frame.values()))):
+            raise ValueError(f"write_csv: column {c!r} has shape {a.shape}; every column must be 1-D, of one length")
         if a.dtype.kind == "f":
             fmts.append(float_format)
             arrays.append(a.astype(float, copy=False))
@@ -72,18 +100,33 @@ def write_csv(frame, path, float_format: str = "%.10g", chunk_rows: int = 65536)
             arrays.append(a)                   # tolist() gives Python ints (and bools), any size
         else:
             raise ValueError(f"write_csv: column {c!r} has dtype {a.dtype}; floats, integers or booleans only")
-    row = ",".join(fmts)
-    nan_text = float_format % math.nan
-    empty = '""' if len(cols) == 1 else ""
-    n = len(frame)
-    with atomic_path(path) as tmp:
-        with open(tmp, "wb") as fh:
-            fh.write((",".join(cols) + "\n").encode("ascii"))
-            for i0 in range(0, n, chunk_rows):
-                block = list(zip(*(a[i0:i0 + chunk_rows].tolist() for a in arrays)))
-                text = "\n".join([row % r for r in block]) + "\n"
-                if nan_text in text:     # pandas writes NaN as an empty field ('""' when it is the whole line)
-                    text = ",".join(empty if f == nan_text else f for f in text.replace("\n", ",\n,").split(","))
-                    text = text.replace(",\n,", "\n")
-                fh.write(text.encode("ascii"))
+    n = len(arrays[0]) if arrays else 0
+    starts = range(0, n, chunk_rows)
+    if workers is None:
+        workers = min(2, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1)
+        workers = workers if len(starts) > 2 else 1
+    if workers > 1 and "fork" not in _start_methods():
+        workers = 1
+    _CSV_JOB = (arrays, ",".join(fmts), float_format % math.nan, '""' if len(cols) == 1 else "", chunk_rows)
+    try:
+        with atomic_path(path) as tmp:
+            with open(tmp, "wb") as fh:
+                fh.write((",".join(cols) + "\n").encode("ascii"))
+                if workers > 1:
+                    import multiprocessing
+
+                    with multiprocessing.get_context("fork").Pool(workers) as pool:
+                        for text in pool.imap(_csv_block, starts):      # in order
+                            fh.write(text)
+                else:
+                    for i0 in starts:
+                        fh.write(_csv_block(i0))
+    finally:
+        _CSV_JOB = ()
     return Path(path)
+
+
+def _start_methods() -> list:
+    import multiprocessing
+
+    return multiprocessing.get_all_start_methods()

@@ -33,7 +33,8 @@ from shipekf.core.validate import check_choice
 from shipekf.filters import batch_kernel as kernel
 from shipekf.filters import kinematics
 from shipekf.filters.config import EkfConfig
-from shipekf.filters.ekf import SINGULAR_COS, _accel_scale, _warn_singular, default_config
+from shipekf.filters.ekf_rules import _accel_scale, _warn_singular, default_config
+from shipekf.filters.kinematics import SINGULAR_COS
 from shipekf.filters.estimate import Estimate
 from shipekf.filters.measurements import LowpassStream
 from shipekf.sensors.imu_data import ImuData
@@ -168,7 +169,7 @@ def _prepare(imus, config, store: str | None = None):
 
 
 def _accel_scales(imus, cfg):
-    """:func:`shipekf.filters.ekf.adaptive_r_scale` of every run, shape (B, N), or None when off."""
+    """:func:`shipekf.filters.ekf_rules.adaptive_r_scale` of every run, shape (B, N), or None when off."""
     if cfg.adaptive_r == 0.0:
         return None
     fs = {i.fs for i in imus}
@@ -259,7 +260,7 @@ def run_ekf_batch(imus: Sequence[ImuData], config: EkfConfig | None = None, stor
     imus : sequence of ImuData, length B
         Records with the same number of samples N (their times may differ).
     config : EkfConfig, optional
-        One configuration for all runs; default :func:`shipekf.filters.ekf.default_config` of the
+        One configuration for all runs; default :func:`shipekf.filters.ekf_rules.default_config` of the
         first record, as :func:`shipekf.run_ekf` does.
     store : {"full", "std", "none"}
         Keep P (B, N, 6, 6), only its diagonal's square roots (B, N, 6), or no covariance.
@@ -400,7 +401,7 @@ def run_ekf_records(imus, config=None, name: str = "ekf") -> list:
     causal, so the padding cannot change the samples before it), run together with
     :func:`shipekf.run_ekf_batch` (``store="std"``), and cut back.  Each result equals
     ``run_ekf(imu, config)`` to rounding error; ``config`` defaults to
-    :func:`shipekf.filters.ekf.default_config` of the first record, so give records of one rate.
+    :func:`shipekf.filters.ekf_rules.default_config` of the first record, so give records of one rate.
 
     Returns
     -------

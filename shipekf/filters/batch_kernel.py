@@ -45,7 +45,7 @@ import math
 import numpy as np
 from numba import njit   # error_model="numpy": a zero pivot gives inf/NaN (then reported), not an exception
 
-from shipekf.filters.ekf import SINGULAR_YAW_R_FACTOR
+from shipekf.filters.ekf_rules import SINGULAR_YAW_R_FACTOR
 from shipekf.filters.kinematics import SINGULAR_COS
 
 N_STATE = 6
@@ -61,7 +61,7 @@ def _wrap(a):
 
 @njit(cache=True, error_model="numpy")
 def _wrap_large(a):
-    """``a`` itself unless ``|a| > pi`` (as :func:`shipekf.filters.ekf._wrap_large`)."""
+    """``a`` itself unless ``|a| > pi`` (as :func:`shipekf.filters.ekf_rules._wrap_large`)."""
     return _wrap(a) if abs(a) > math.pi else a
 
 
@@ -70,7 +70,7 @@ def predict(x, P, u0, u1, u2, dt, q, D, DP, paper_jacobian=False):
     """One prediction of one run over ``dt`` (s) with gyro reading ``(u0, u1, u2)`` (rad/s),
     in place on ``x`` (6,) and ``P`` (6, 6); ``q`` (6,) the process-noise intensities, ``D``
     (3, 6) and ``DP`` (3, 6) work arrays.  Returns whether the prediction started in the
-    singular band (:func:`shipekf.filters.ekf.desingularize`: f and F evaluated at the band's
+    singular band (:func:`shipekf.filters.ekf_rules.desingularize`: f and F evaluated at the band's
     edge, the state itself not moved).  ``paper_jacobian``: F from the matrix as printed
     (:func:`shipekf.filters.kinematics.paper_jacobian`, errors included) instead of the
     corrected one; the state is propagated by the correct f either way."""
@@ -172,7 +172,7 @@ def update(x, P, y, r2, m, S, L, W, v):
 
 @njit(cache=True, error_model="numpy")
 def canonicalize(x, P):
-    """The same attitude with ``|pitch| <= pi/2`` (:func:`shipekf.filters.ekf.canonicalize`),
+    """The same attitude with ``|pitch| <= pi/2`` (:func:`shipekf.filters.ekf_rules.canonicalize`),
     in place on one run's ``x`` (6,) and ``P`` (6, 6)."""
     th = x[1]
     if abs(th) > 0.5 * math.pi:

@@ -74,7 +74,7 @@ class EkfConfig:
         default, turns it off): the roll and pitch variances of step k are multiplied by
         :math:`1 + c\\,s_k`, with :math:`s_k` the squared relative departure
         :math:`((|\\mathbf f_k| - g)/g)^2` of the low-passed specific force the angles are taken
-        from, smoothed over ``adaptive_r_tau`` (:func:`shipekf.filters.ekf.adaptive_r_scale`).
+        from, smoothed over ``adaptive_r_tau`` (:func:`shipekf.filters.ekf_rules.adaptive_r_scale`).
     adaptive_r_tau : float
         Time constant (s) of that smoothing, in [0, 1e4]; 0 uses each sample's own departure.
         Default 5 s, about a wave period: sample by sample, the rule down-weights the

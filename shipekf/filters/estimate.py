@@ -2,9 +2,12 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
-import pandas as pd
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 ANGLES = ("roll", "pitch", "yaw")
 BIASES = ("p", "q", "r")
@@ -117,11 +120,12 @@ class Estimate:
             return None
         return np.sqrt(np.clip(np.diagonal(self.P, axis1=-2, axis2=-1), 0.0, None))
 
-    def to_frame(self) -> pd.DataFrame:
-        """The estimate as a DataFrame: ``t_s``, ``roll_rad``.., ``bias_p_rad_s``.., and
-        ``roll_std_rad``.. ``bias_r_std_rad_s`` when P is known."""
+    def columns(self) -> dict:
+        """The estimate's columns, in order: ``t_s``, ``roll_rad``.., ``bias_p_rad_s``.., and
+        ``roll_std_rad``.. ``bias_r_std_rad_s`` when P is known; each an array of shape (N,).
+        The same as :meth:`to_frame` without pandas."""
         if self.batch_shape:
-            raise TypeError("to_frame() is for one run; use est[i].to_frame()")
+            raise TypeError("columns() and to_frame() are for one run; use est[i]")
         cols = {"t_s": self.t}
         for i, a in enumerate(ANGLES):
             cols[f"{a}_rad"] = self.euler[:, i]
@@ -133,4 +137,10 @@ class Estimate:
                 cols[f"{a}_std_rad"] = std[:, i]
             for i, a in enumerate(BIASES):
                 cols[f"bias_{a}_std_rad_s"] = std[:, 3 + i]
-        return pd.DataFrame(cols)
+        return cols
+
+    def to_frame(self) -> pd.DataFrame:
+        """The estimate as a DataFrame of :meth:`columns`."""
+        import pandas as pd   # here, not at the top: the command line's filters never need it
+
+        return pd.DataFrame(self.columns())
