@@ -113,12 +113,16 @@ def test_an_edit_outside_the_notebook_is_never_served_stale(tmp_path, repo_root)
         assert not (book / "_build" / ".jupyter_cache").exists(), "the cache outlived the build"
 
 
-def test_the_executor_runs_every_toc_notebook_and_rejects_bad_jobs(tmp_path, repo_root):
+def test_the_executor_runs_every_toc_notebook_and_rejects_bad_jobs(tmp_path, repo_root, monkeypatch):
+    """Both notebooks run, and their kernels see that two run at once, with one BLAS thread each."""
     import nbformat
 
-    from shipekf.book.execute import main, toc_notebooks
+    from shipekf.book.execute import BLAS_THREAD_VARIABLES, main, toc_notebooks
 
-    book = minimal_book(tmp_path / "jobs", repo_root, "a", [nbformat.v4.new_code_cell("print(1)")])
+    for k in BLAS_THREAD_VARIABLES:
+        monkeypatch.delenv(k, raising=False)
+    probe = "import os\nprint(1, os.environ.get('SHIPEKF_BOOK_PARALLEL'), os.environ.get('OPENBLAS_NUM_THREADS'))"
+    book = minimal_book(tmp_path / "jobs", repo_root, "a", [nbformat.v4.new_code_cell(probe)])
     nbformat.write(nbformat.v4.new_notebook(cells=[nbformat.v4.new_code_cell("print(2)")]), book / "b.ipynb")
     (book / "_toc.yml").write_text("format: jb-book\nroot: intro\nchapters:\n  - file: a\n  - file: b.ipynb\n",
                                    encoding="utf-8")
@@ -131,7 +135,7 @@ def test_the_executor_runs_every_toc_notebook_and_rejects_bad_jobs(tmp_path, rep
 
     outputs = sorted(c["outputs"][0]["text"] for r in get_cache(str(cache)).list_cache_records()
                      for c in get_cache(str(cache)).get_cache_bundle(r.pk).nb.cells)
-    assert outputs == ["1\n", "2\n"]
+    assert outputs == ["1 2 1\n", "2\n"]
 
 
 def test_notebook_pools_step_aside_while_notebooks_run_side_by_side(monkeypatch):

@@ -113,6 +113,32 @@ def test_the_sparse_covariance_prediction_equals_the_dense_product():
     np.testing.assert_array_equal(P, P.T)
 
 
+@pytest.mark.parametrize("n, m", [(9, 3), (9, 1), (12, 3)])
+def test_the_update_is_the_joseph_form(n, m):
+    """_update against the textbook Joseph form in dense NumPy: the same P, dx and S, P exactly
+    symmetric, and the work space reusable (a second update with other sizes is unaffected)."""
+    from shipekf.filters.mekf import _update, _workspace
+
+    W = _workspace(n)
+    for trial in range(3):
+        M = RNG.normal(size=(n, n))
+        P = M @ M.T + np.eye(n)
+        H = RNG.normal(size=(m, n))
+        N = RNG.normal(size=(m, m))
+        R = N @ N.T + 0.1 * np.eye(m)
+        dx, y = RNG.normal(size=n) * 1e-3, RNG.normal(size=m)
+        S = H @ P @ H.T + R
+        K = P @ H.T @ np.linalg.inv(S)
+        A = np.eye(n) - K @ H
+        P_expected = A @ P @ A.T + K @ R @ K.T
+        dx_expected = dx + K @ (y - H @ dx)
+        S_got = _update(P, dx, H, R, y, W).copy()
+        np.testing.assert_allclose(S_got, S, rtol=1e-12)
+        np.testing.assert_allclose(dx, dx_expected, rtol=1e-10, atol=1e-13)
+        np.testing.assert_allclose(P, P_expected, rtol=1e-10, atol=1e-12)
+        np.testing.assert_array_equal(P, P.T)
+
+
 def test_quat_exp_is_a_unit_rotation_about_the_vector():
     phi = np.array([0.3, -0.2, 0.5])
     q = quat_exp(phi)

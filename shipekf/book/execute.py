@@ -79,6 +79,24 @@ def _execute(path: str, timeout: int, allow_errors: bool):
     return path, nb, result.time, None
 
 
+BLAS_THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+"""Thread counts of the BLAS libraries, set to 1 in the kernels when notebooks run side by side."""
+
+
+def worker_environment(at_once: int) -> dict:
+    """What the executor's workers, and so the kernels they start, add to their environment:
+    how many notebooks run at once (:data:`shipekf.book.notebook.PARALLEL_ENV`) and, when
+    that is more than one, one BLAS thread per kernel (the notebooks already fill the cores;
+    two BLAS threads per kernel on top made the wave sums' matrix products about 10 % slower).
+    A variable the caller set itself is kept."""
+    from shipekf.book.notebook import PARALLEL_ENV
+
+    env = {PARALLEL_ENV: str(at_once)}
+    if at_once > 1:
+        env.update({k: os.environ.get(k, "1") for k in BLAS_THREAD_VARIABLES})
+    return env
+
+
 def execute_all(root: Path, cache_path: Path, jobs: int, timeout: int = 600, allow_errors: bool = False,
                 log=print) -> list[str]:
     """Empty ``cache_path``, execute every toc notebook of ``root`` (``jobs`` at a time) and
@@ -87,8 +105,6 @@ def execute_all(root: Path, cache_path: Path, jobs: int, timeout: int = 600, all
     from jupyter_cache import get_cache
     from jupyter_cache.base import CacheBundleIn
 
-    from shipekf.book.notebook import PARALLEL_ENV
-
     if cache_path.exists():
         shutil.rmtree(cache_path)
     cache = get_cache(str(cache_path))
@@ -96,8 +112,9 @@ def execute_all(root: Path, cache_path: Path, jobs: int, timeout: int = 600, all
     start = time.perf_counter()
     failed = []
     # the workers (and so the kernels they start) see how many notebooks run at once
-    with ProcessPoolExecutor(max_workers=max(1, jobs), initializer=os.environ.__setitem__,
-                             initargs=(PARALLEL_ENV, str(min(jobs, len(notebooks))))) as pool:
+    at_once = min(jobs, len(notebooks))
+    with ProcessPoolExecutor(max_workers=max(1, jobs), initializer=os.environ.update,
+                             initargs=(worker_environment(at_once),)) as pool:
         futures = {pool.submit(_execute, str(p), timeout, allow_errors): p for p in reversed(notebooks)}
         for future in as_completed(futures):
             try:

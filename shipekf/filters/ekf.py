@@ -100,7 +100,7 @@ from shipekf.filters.ekf_rules import (  # noqa: F401  (the rules' names stay im
     SINGULAR_YAW_R_FACTOR, _accel_scale, _check_finite, _warn_singular, _wrap_large, adaptive_r_scale,
     canonicalize, default_config, desingularize, flag_ranges, singular_message)
 from shipekf.filters.estimate import Estimate
-from shipekf.filters.kinematics import SINGULAR_COS, euler_rates, jacobian
+from shipekf.filters.kinematics import SINGULAR_COS, SINGULAR_PITCH_DEG, euler_rates, jacobian  # noqa: F401
 from shipekf.filters.measurements import angle_measurements
 from shipekf.sensors.imu_data import ImuData
 from shipekf.sensors.magnetometer import tilt_compensated_yaw

@@ -541,19 +541,22 @@ def _jac_F_displacement(R, force, leak, F, omega_hat, r, leak_p):
 
 @njit(cache=True)
 def _jac_H(R, omega_hat, r, H):
-    """Jacobian (3, 9) of the centre-of-rotation velocity into ``H`` (module docstring)."""
+    """Jacobian (3, 9) of the centre-of-rotation velocity into ``H`` (module docstring):
+    attitude columns :math:`[R(\hat{\boldsymbol\omega}\times\mathbf r)]_\times` without the
+    yaw column, bias columns :math:`-R[\mathbf r]_\times`, velocity columns :math:`I_3`
+    (written out: no temporary arrays, no BLAS call)."""
     H[:, :] = 0.0
-    w = np.cross(omega_hat, r)
-    S = np.empty((3, 3))
-    _skew(R @ w, S)
-    Sr = np.empty((3, 3))
-    _skew(r, Sr)
-    RS = R @ Sr
-    for i in range(3):
+    w0 = omega_hat[1] * r[2] - omega_hat[2] * r[1]              # omega x r
+    w1 = omega_hat[2] * r[0] - omega_hat[0] * r[2]
+    w2 = omega_hat[0] * r[1] - omega_hat[1] * r[0]
+    u0 = R[0, 0] * w0 + R[0, 1] * w1 + R[0, 2] * w2             # R (omega x r)
+    u1 = R[1, 0] * w0 + R[1, 1] * w1 + R[1, 2] * w2
+    u2 = R[2, 0] * w0 + R[2, 1] * w1 + R[2, 2] * w2
+    H[0, 1], H[1, 0] = -u2, u2                                  # [u]x, no yaw column: see
+    H[2, 0], H[2, 1] = -u1, u0                                  # "Heading" in the docstring
+    for i in range(3):                                          # -R [r]x
         for j in range(3):
-            H[i, 3 + j] = -RS[i, j]
-        for j in range(2):                         # no yaw column: see "Heading" in the docstring
-            H[i, j] = S[i, j]
+            H[i, 3 + j] = R[i, (j + 2) % 3] * r[(j + 1) % 3] - R[i, (j + 1) % 3] * r[(j + 2) % 3]
         H[i, 6 + i] = 1.0
 
 
@@ -624,79 +627,95 @@ def _propagate_general(P, F, h, q_white, A):
 
 
 @njit(cache=True)
-def _matmul(X, Y, transpose_y):
-    """``X @ Y`` (or ``X @ Y.T``) as plain loops: for these small matrices cheaper than the
-    BLAS call that ``@`` makes."""
-    n = X.shape[0]
-    k = X.shape[1]
-    m = Y.shape[0] if transpose_y else Y.shape[1]
-    out = np.empty((n, m))
-    for i in range(n):
-        for j in range(m):
-            s = 0.0
-            for l in range(k):
-                s += X[i, l] * (Y[j, l] if transpose_y else Y[l, j])
-            out[i, j] = s
-    return out
+def _workspace(n):
+    """Work space of :func:`_update` for ``n`` error states: P H^T, K, (I - K H) P H^T, K R
+    (each (n, 3)), (I - K H) P (n, n); S, its Cholesky factor L, L^-1 and S^-1 (each (3, 3))."""
+    return (np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, n)),
+            np.zeros((3, 3)), np.zeros((3, 3)), np.zeros((3, 3)), np.zeros((3, 3)))
 
 
 @njit(cache=True)
-def _update(P, dx, H, Rm, y):
-    """Joseph-form update of the error state ``dx`` (9,) and ``P`` (9, 9) in place; returns
-    the innovation covariance S (m, m).
+def _update(P, dx, H, Rm, y, W):
+    """Joseph-form update of the error state ``dx`` (n,) and ``P`` (n, n) in place, for
+    ``m <= 3`` measurements; returns the innovation covariance S (m, m), a view into the work
+    space ``W`` (:func:`_workspace`), valid until the next update.
 
-    Loops instead of ``@`` (no BLAS calls for these small matrices); S is inverted through
-    its Cholesky factor."""
+    With :math:`U = P H^T`, :math:`S = H U + R = L L^T` and :math:`K = U S^{-1}`, the Joseph
+    form :math:`(I - KH) P (I - KH)^T + K R K^T` is evaluated as :math:`B = P - K U^T`
+    (that is :math:`(I - KH)P`, P being symmetric), then :math:`B - (B H^T) K^T + (KR) K^T`,
+    upper triangle mirrored: O(n^2 m) operations, no allocation and no BLAS call."""
     n, m = dx.shape[0], y.shape[0]
-    U = _matmul(P, H, True)                       # P H^T
-    S = _matmul(H, U, False) + Rm                 # H P H^T + R
-    L = np.zeros((m, m))                          # S = L L^T
-    for a in range(m):
+    U, K, G, KR, B, S, L, Z, Si = W
+    for i in range(n):                            # U = P H^T
+        for a in range(m):
+            s = 0.0
+            for l in range(n):
+                s += P[i, l] * H[a, l]
+            U[i, a] = s
+    for a in range(m):                            # S = H U + R
+        for c in range(m):
+            s = Rm[a, c]
+            for l in range(n):
+                s += H[a, l] * U[l, c]
+            S[a, c] = s
+    for a in range(m):                            # S = L L^T (Cholesky)
         for c in range(a + 1):
             s = S[a, c]
             for l in range(c):
                 s -= L[a, l] * L[c, l]
             L[a, c] = math.sqrt(s) if a == c else s / L[c, c]
-    Sinv = np.zeros((m, m))
-    for c in range(m):                            # columns of S^-1 by two triangular solves
-        z = np.zeros(m)
+    for c in range(m):                            # Z = L^-1 (lower triangular)
+        Z[c, c] = 1.0 / L[c, c]
+        for a in range(c + 1, m):
+            s = 0.0
+            for l in range(c, a):
+                s -= L[a, l] * Z[l, c]
+            Z[a, c] = s / L[a, a]
+    for a in range(m):                            # S^-1 = Z^T Z
+        for c in range(a, m):
+            s = 0.0
+            for l in range(c, m):
+                s += Z[l, a] * Z[l, c]
+            Si[a, c] = s
+            Si[c, a] = s
+    for i in range(n):                            # K = U S^-1
         for a in range(m):
-            s = 1.0 if a == c else 0.0
-            for l in range(a):
-                s -= L[a, l] * z[l]
-            z[a] = s / L[a, a]
-        for a in range(m - 1, -1, -1):
-            s = z[a]
-            for l in range(a + 1, m):
-                s -= L[l, a] * Sinv[l, c]
-            Sinv[a, c] = s / L[a, a]
-    K = _matmul(U, Sinv, False)
-    r = y.copy()                                  # y - H dx
-    for a in range(m):
+            s = 0.0
+            for c in range(m):
+                s += U[i, c] * Si[c, a]
+            K[i, a] = s
+    for a in range(m):                            # dx += K (y - H dx)
+        r = y[a]
         for l in range(n):
-            r[a] -= H[a, l] * dx[l]
+            r -= H[a, l] * dx[l]
+        G[0, a] = r
     for i in range(n):
         for a in range(m):
-            dx[i] += K[i, a] * r[a]
-    A = np.empty((n, n))                          # I - K H
-    for i in range(n):
+            dx[i] += K[i, a] * G[0, a]
+    for i in range(n):                            # B = P - K U^T
         for j in range(n):
-            s = 1.0 if i == j else 0.0
+            s = P[i, j]
             for a in range(m):
-                s -= K[i, a] * H[a, j]
-            A[i, j] = s
-    B = _matmul(A, P, False)                      # A P
-    KR = _matmul(K, Rm, False)
-    for i in range(n):                            # P = B A^T + K R K^T, symmetric
-        for j in range(i, n):
+                s -= K[i, a] * U[j, a]
+            B[i, j] = s
+    for i in range(n):                            # G = B H^T, KR = K R
+        for a in range(m):
             s = 0.0
             for l in range(n):
-                s += B[i, l] * A[j, l]
+                s += B[i, l] * H[a, l]
+            G[i, a] = s
+            s = 0.0
             for c in range(m):
-                s += KR[i, c] * K[j, c]
+                s += K[i, c] * Rm[c, a]
+            KR[i, a] = s
+    for i in range(n):                            # P = B - G K^T + KR K^T, symmetric
+        for j in range(i, n):
+            s = B[i, j]
+            for a in range(m):
+                s += (KR[i, a] - G[i, a]) * K[j, a]
             P[i, j] = s
             P[j, i] = s
-    return S
+    return S[:m, :m]
 
 
 @njit(cache=True)
@@ -710,6 +729,17 @@ def _reset(q, b, v, p, dx):
         p[i] += dx[N_ERR + i]
     dx[:] = 0.0
     return q
+
+
+@njit(cache=True)
+def _centre(R, v, w, r, out):
+    """``out = v - R (w x r)``: the earth-frame velocity of the centre of rotation (m/s), from
+    the sensor's velocity ``v``, the rate ``w`` and the lever arm ``r`` (no temporary arrays)."""
+    c0 = w[1] * r[2] - w[2] * r[1]
+    c1 = w[2] * r[0] - w[0] * r[2]
+    c2 = w[0] * r[1] - w[1] * r[0]
+    for i in range(3):
+        out[i] = v[i] - (R[i, 0] * c0 + R[i, 1] * c1 + R[i, 2] * c2)
 
 
 @njit(cache=True)
@@ -743,15 +773,19 @@ def _kernel(t, gyro, accel, mag, use_mag, r, q0, P0, q_white, leak, rv, vel_dt, 
     p = np.zeros(0)                               # no displacement states here
     P = P0.copy()
     dx = np.zeros(N_ERR)
+    W = _workspace(N_ERR)
     R = np.empty((3, 3))
     F = np.zeros((N_ERR, N_ERR))
     A = np.empty((N_ERR, N_ERR))
     phi = np.empty(3)
+    w_now = np.empty(3)
+    y = np.empty(3)
     H = np.empty((3, N_ERR))
     Hm = np.zeros((1, N_ERR))
     Hm[0, 2] = 1.0
     Rv = np.eye(3) * rv
     Rmag = np.full((1, 1), mag_var)
+    yy = np.empty(1)
     gz = np.array([0.0, 0.0, -G])
     qs[0] = q
     Ps[0] = P[:6, :6]
@@ -799,8 +833,11 @@ def _kernel(t, gyro, accel, mag, use_mag, r, q0, P0, q_white, leak, rv, vel_dt, 
         if k == 0 or t[k] - t_vel >= vel_dt * (1.0 - 1e-9):
             t_vel = t[k]
             _rot(q, R)
-            w_now = gyro[k] - b
-            y = -(v - R @ np.cross(w_now, r))
+            for i in range(3):
+                w_now[i] = gyro[k, i] - b[i]
+            _centre(R, v, w_now, r, y)
+            for i in range(3):
+                y[i] = -y[i]                      # the centre velocity's pseudo-measurement 0
             if adapt:
                 n_upd += 1                        # cumulative mean until adapt_time has passed
                 a = max(min(1.0, vel_dt / adapt_time), 1.0 / (n_upd + prior_n))
@@ -816,13 +853,13 @@ def _kernel(t, gyro, accel, mag, use_mag, r, q0, P0, q_white, leak, rv, vel_dt, 
                 for i in range(3):
                     Rv[i, i] = rv_k
             if at_rest:
-                _update(P, dx, Hz, Rz, -v)
+                _update(P, dx, Hz, Rz, -v, W)
                 q = _reset(q, b, v, p, dx)
-                _update(P, dx, Hb, Rb, lpg - b)
+                _update(P, dx, Hb, Rb, lpg - b, W)
                 q = _reset(q, b, v, p, dx)
             else:
                 _jac_H(R, w_now, r, H)
-                Ss[k] = _update(P, dx, H, Rv, y)
+                Ss[k] = _update(P, dx, H, Rv, y, W)
                 ys[k] = y
                 q = _reset(q, b, v, p, dx)
         if use_mag:
@@ -834,9 +871,9 @@ def _kernel(t, gyro, accel, mag, use_mag, r, q0, P0, q_white, leak, rv, vel_dt, 
                 hx = cp * mk[0] + sp * (sr * mk[1] + cr * mk[2])
                 hy = cr * mk[1] - sr * mk[2]
                 z = math.atan2(hx, hy) - decl
-                yy = np.array([(z - yaw + math.pi) % (2 * math.pi) - math.pi])
+                yy[0] = (z - yaw + math.pi) % (2 * math.pi) - math.pi
                 if t[k] - t[0] <= mag_ref_s or yy[0] * yy[0] / (P[2, 2] + mag_var) <= mag_gate:
-                    _update(P, dx, Hm, Rmag, yy)
+                    _update(P, dx, Hm, Rmag, yy, W)
                     q = _reset(q, b, v, p, dx)
                     used[k] = True
         qs[k] = q
@@ -886,17 +923,23 @@ def _kernel_general(t, gyro, accel, mag, use_mag, r, q0, P0, q_white, leak, rv, 
     p = np.zeros(3)                               # centre displacement (with the displacement states)
     P = P0.copy()
     dx = np.zeros(ne)
+    W = _workspace(ne)
     R = np.empty((3, 3))
     F = np.zeros((ne, ne))
     A = np.empty((ne, ne))
     phi = np.empty(3)
     wk = np.empty(3)
     vc0 = np.empty(3)
+    vc = np.empty(3)
+    w_now = np.empty(3)
+    y = np.empty(3)
+    dp = 1.0
     H = np.empty((3, ne))
     Hm = np.zeros((1, ne))
     Hm[0, 2] = 1.0
     Rv = np.eye(3) * rv
     Rmag = np.full((1, 1), mag_var)
+    yy = np.empty(1)
     gz = np.array([0.0, 0.0, -G])
     qs[0] = q
     Ps[0] = P[:6, :6]
@@ -929,10 +972,11 @@ def _kernel_general(t, gyro, accel, mag, use_mag, r, q0, P0, q_white, leak, rv, 
                 for i in range(3):
                     P[i, i] += scale_q * w2 * h
             if disp:
-                vc0[:] = v - R @ np.cross(wk, r)
+                _centre(R, v, wk, r, vc0)
             if h != last_h:                      # uniform sampling: two exp() once, not per sample
                 decay = math.exp(-h / leak)
                 al = 1.0 - math.exp(-h / rest_tau)
+                dp = math.exp(-h / leak_p)
                 last_h = h
             for i in range(3):
                 v[i] = decay * v[i] + h * (R[i, 0] * f[0] + R[i, 1] * f[1] + R[i, 2] * f[2] + gz[i])
@@ -940,8 +984,7 @@ def _kernel_general(t, gyro, accel, mag, use_mag, r, q0, P0, q_white, leak, rv, 
             _integrate(q, phi)
             if disp:                              # trapezoid of the centre velocity
                 _rot(q, R)
-                vc = v - R @ np.cross(wk, r)
-                dp = math.exp(-h / leak_p)
+                _centre(R, v, wk, r, vc)
                 for i in range(3):
                     p[i] = dp * p[i] + h * 0.5 * (vc[i] + vc0[i])
             moved = False
@@ -959,8 +1002,15 @@ def _kernel_general(t, gyro, accel, mag, use_mag, r, q0, P0, q_white, leak, rv, 
         if k == 0 or t[k] - t_vel >= vel_dt * (1.0 - 1e-9):
             t_vel = t[k]
             _rot(q, R)
-            w_now = gyro[k] - b
-            y = -p.copy() if disp else -(v - R @ np.cross(w_now, r))
+            for i in range(3):
+                w_now[i] = gyro[k, i] - b[i]
+            if disp:
+                for i in range(3):
+                    y[i] = -p[i]
+            else:
+                _centre(R, v, w_now, r, y)
+                for i in range(3):
+                    y[i] = -y[i]
             if adapt:
                 n_upd += 1                        # cumulative mean until adapt_time has passed
                 a = max(min(1.0, vel_dt / adapt_time), 1.0 / (n_upd + prior_n))
@@ -979,17 +1029,17 @@ def _kernel_general(t, gyro, accel, mag, use_mag, r, q0, P0, q_white, leak, rv, 
                 for i in range(3):
                     Rv[i, i] = rv_k
             if at_rest:
-                _update(P, dx, Hz, Rz, -v)
+                _update(P, dx, Hz, Rz, -v, W)
                 q = _reset(q, b, v, p, dx)
-                _update(P, dx, Hb, Rb, lpg - b)
+                _update(P, dx, Hb, Rb, lpg - b, W)
                 q = _reset(q, b, v, p, dx)
             elif disp:
-                Ss[k] = _update(P, dx, Hp, Rv, y)
+                Ss[k] = _update(P, dx, Hp, Rv, y, W)
                 ys[k] = y
                 q = _reset(q, b, v, p, dx)
             else:
                 _jac_H(R, w_now, r, H)
-                Ss[k] = _update(P, dx, H, Rv, y)
+                Ss[k] = _update(P, dx, H, Rv, y, W)
                 ys[k] = y
                 q = _reset(q, b, v, p, dx)
         if use_mag:
@@ -1001,9 +1051,9 @@ def _kernel_general(t, gyro, accel, mag, use_mag, r, q0, P0, q_white, leak, rv, 
                 hx = cp * mk[0] + sp * (sr * mk[1] + cr * mk[2])
                 hy = cr * mk[1] - sr * mk[2]
                 z = math.atan2(hx, hy) - decl
-                yy = np.array([(z - yaw + math.pi) % (2 * math.pi) - math.pi])
+                yy[0] = (z - yaw + math.pi) % (2 * math.pi) - math.pi
                 if t[k] - t[0] <= mag_ref_s or yy[0] * yy[0] / (P[2, 2] + mag_var) <= mag_gate:
-                    _update(P, dx, Hm, Rmag, yy)
+                    _update(P, dx, Hm, Rmag, yy, W)
                     q = _reset(q, b, v, p, dx)
                     used[k] = True
         qs[k] = q
