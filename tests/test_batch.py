@@ -190,7 +190,7 @@ def test_imu_intervals_are_computed_once_and_read_only():
 
 
 def test_readings_with_no_lateral_or_vertical_force_agree():
-    """f_y = f_z = 0 (the x axis vertical) takes the trig fallback of batch._Inputs."""
+    """f_y = f_z = 0 (the x axis vertical) takes the trig fallback of the kernel's yaw (batch_kernel.run_block)."""
     imu = simulate(Scenario.paper().replace(duration=6.0), 0).imu
     acc = imu.accel.copy()
     acc[100:110] = [[-9.81, 0.0, 0.0]] * 10

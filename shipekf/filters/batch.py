@@ -16,9 +16,10 @@ noise and the handling of pitch near +-90 deg are those of :mod:`shipekf.filters
 "Beyond the paper" section), run by run.  :func:`~shipekf.run_ekf_batch` stores what the
 caller asks for; :func:`ekf_batch_metrics` keeps nothing per step but running sums (squared
 errors, NEES, NIS), so a sweep's memory does not grow with the number of runs times their
-length.  The measurements (low-passed accelerometer angles, the gyro-integrated yaw) are
-made by NumPy a block of samples at a time (:data:`BLOCK_ELEMENTS`); the results do not
-depend on the block size, bit for bit (``tests/test_batch.py``).  One run
+length.  The inputs are stacked a block of samples at a time (:data:`BLOCK_ELEMENTS`) and the
+measurements (low-passed accelerometer angles, the gyro-integrated yaw) made from them in
+the kernel, sample by sample; the results do not depend on the block size, bit for bit
+(``tests/test_batch.py``).  One run
 (``run_ekf(imu, engine="compiled")``) is this engine with B = 1.
 """
 from __future__ import annotations
@@ -38,7 +39,6 @@ from shipekf.filters.kinematics import SINGULAR_COS
 from shipekf.filters.estimate import Estimate
 from shipekf.filters.measurements import LowpassStream
 from shipekf.sensors.imu_data import ImuData
-from shipekf.sensors.magnetometer import tilt_compensated_yaw
 
 STORE = ("full", "std", "none")
 
@@ -60,29 +60,31 @@ BLOCK_ELEMENTS = 1 << 19
 
 
 class _Inputs:
-    """The filter's inputs for all runs, run-last, made block by block as the filter goes.
+    """The filter's inputs for all runs, run-last, stacked block by block as the filter goes.
 
     Stacking the B records whole makes (N, 3, B) arrays whose first writes and strided
     copies cost a large part of a whole run when B is large (``make bench`` measures the
     time per filter-step); a block of K samples stays in cache, and no (N, B)-sized
     array is made.  Iterating gives, per block of samples s0 .. s0+K-1,
-    ``(s0, gyro (K, 3, B), dt (K, B), z (K, m, B), mag (K, 3, B) or None)`` (K from
+    ``(s0, gyro (K, 3, B), dt (K, B), accel (K, 3, B), mag (K, 3, B) or None)`` (K from
     :data:`BLOCK_ELEMENTS`, less when each (sample, run) also stores ``out_width`` > 8 output
-    numbers) with
-    ``dt[j] = t[s0+j+1] - t[s0+j]`` (unset for the last sample); when all runs have the same
-    times, dt is (K,) and ``dt[j]`` one number for all runs (multiplying by it gives the
-    same bits as by a row of copies).  The measurements ``z`` are
-    :func:`shipekf.filters.measurements.angle_measurements` of each run (roll and pitch from the low-passed
-    accelerometer, the gyro-integrated yaw), with the low-pass state and the running yaw sum
-    carried from block to block, so that they equal the whole-record values; like it, the
-    filter uses each record's nominal rate.  Two sets of buffers alternate, so the arrays
-    of one block stay valid while the next is made.
+    numbers) with ``dt[j] = t[s0+j+1] - t[s0+j]`` (unset for the last sample); when all runs
+    have the same times, dt is (K,) and ``dt[j]`` one number for all runs (multiplying by it
+    gives the same bits as by a row of copies).  The measurements are made from them in the
+    kernel (:func:`shipekf.filters.batch_kernel.run_block`), whose low-pass state and
+    running yaw carry over from block to block, so that they equal the whole-record values
+    of :func:`shipekf.filters.measurements.angle_measurements`; like it, the filter uses each
+    record's nominal rate (:attr:`sos`, one set of low-pass sections per rate).  Two sets
+    of buffers alternate, so the arrays of one block stay valid while the next is made.
     """
 
     def __init__(self, imus, n: int, cfg: EkfConfig, out_width: int = 0):
+        from scipy import signal
+
         self.imus, self.n, self.b = imus, n, len(imus)
         self.cfg = cfg
         self.m = 2 if cfg.yaw_source == "none" else 3
+        self.yaw_mode = {"none": 0, "gyro-integrated": 1, "magnetometer": 2}[cfg.yaw_source]
         # a block's outputs (out_width numbers per sample and run) count against the budget too:
         # one block of a long single run with its full P would not fit in the caches
         pairs = BLOCK_ELEMENTS if out_width <= 8 else BLOCK_ELEMENTS * 8 // out_width
@@ -91,25 +93,31 @@ class _Inputs:
         # the runs of one scenario share their times: then dt is one number per step
         self.shared_t = all(i.t is t0 or np.array_equal(i.t, t0) for i in imus[1:])
         self._dt_shared = np.append(imus[0].dt, np.nan) if self.shared_t else None
-        fs = np.array([i.fs for i in imus])
-        rates = np.unique(fs)
-        self.groups = [fs == r for r in rates]   # runs of each rate, used when there are several
-        self.filters = ([LowpassStream(float(r), cfg.lowpass_hz, cfg.lowpass_order) for r in rates]
-                        if cfg.lowpass_hz > 0.0 else None)
+        rates, group = np.unique([i.fs for i in imus], return_inverse=True)
+        self.group = group.astype(np.int64)
+        if cfg.lowpass_hz > 0.0:
+            sos = [LowpassStream(float(r), cfg.lowpass_hz, cfg.lowpass_order).sos for r in rates]
+        else:
+            sos = []
+        if sos and sos[0] is not None:
+            self.sos = np.ascontiguousarray(np.stack(sos))                      # (G, S, 6)
+            zi_unit = np.stack([signal.sosfilt_zi(x) for x in sos])             # (G, S, 2)
+        else:                                                                   # no low-pass
+            self.sos, zi_unit = np.zeros((len(rates), 0, 6)), np.zeros((len(rates), 0, 2))
+        # the low-pass state of every run and axis, a unit step's: the kernel scales it by
+        # the run's first sample (sosfilt_zi times x[0], as lowpass() starts)
+        self.zi = np.ascontiguousarray(np.broadcast_to(zi_unit[self.group][:, :, None, :],
+                                                       (self.b, zi_unit.shape[1], 3, 2)))
 
     def __iter__(self):
-        imus, n, b, m, kb = self.imus, self.n, self.b, self.m, self.block
+        imus, n, b, kb = self.imus, self.n, self.b, self.block
         mag = self.cfg.yaw_source == "magnetometer"
-        yaw = self.cfg.yaw_source == "gyro-integrated"
-        lim = np.arccos(SINGULAR_COS)  # as shipekf.filters.ekf.measurements: cos(pitch) >= SINGULAR_COS
-        cos_lim = np.cos(lim)
-        bufs = [(np.empty((kb, 3, b)), np.full((kb, b), np.nan), np.zeros((kb, m, b)),
-                 np.empty((kb, 3, b)) if mag else None, np.empty((kb, 3, b))) for _ in range(2)]
-        yaw_at_s0 = np.zeros(b)
+        bufs = [(np.empty((kb, 3, b)), np.full((kb, b), np.nan), np.empty((kb, 3, b)) if mag else None,
+                 np.empty((kb, 3, b))) for _ in range(2)]
         for i, s0 in enumerate(range(0, n, kb)):
             s1 = min(s0 + kb, n)
             k, e = s1 - s0, min(s1, n - 1) - s0        # samples, and intervals, in the block
-            g, d, z, mg, acc = (None if a is None else a[:k] for a in bufs[i % 2])
+            g, d, mg, acc = (None if a is None else a[:k] for a in bufs[i % 2])
             np.stack([r.gyro[s0:s1] for r in imus], axis=-1, out=g)
             if self.shared_t:
                 d = self._dt_shared[s0:s1]               # (K,): d[j] is one number
@@ -118,36 +126,7 @@ class _Inputs:
             np.stack([r.accel[s0:s1] for r in imus], axis=-1, out=acc)
             if mag:
                 np.stack([r.mag[s0:s1] for r in imus], axis=-1, out=mg)
-            if self.filters is not None and len(self.filters) == 1:
-                acc = self.filters[0](acc)
-            elif self.filters is not None:              # runs at different rates
-                for sel, lp in zip(self.groups, self.filters):
-                    acc[:, :, sel] = lp(acc[:, :, sel])
-            ax, ay, az = acc[:, 0], acc[:, 1], acc[:, 2]
-            roll, pitch = z[:, 0], z[:, 1]
-            h = np.hypot(ay, az)
-            np.arctan2(ay, az, out=roll)
-            np.arctan2(-ax, h, out=pitch)
-            if yaw:                                     # psi_{j+1} = psi_j + dt_j * rate_j
-                # rate = (q sin(roll) + r cos(roll)) / cos(pitch clipped to the singular band),
-                # with sin(roll) = f_y/h, cos(roll) = f_z/h, cos(pitch) = h/|f| (h >= 0): no trig
-                he = h[:e]
-                inc = g[:e, 1] * ay[:e]
-                inc += g[:e, 2] * az[:e]
-                with np.errstate(divide="ignore", invalid="ignore"):   # h = 0: replaced below
-                    inc /= he * np.maximum(he / np.hypot(ax[:e], he), cos_lim)
-                de = d[:e, None] if self.shared_t else d[:e]
-                inc *= de
-                if not he.all():                        # f_y = f_z = 0: atan2's own conventions
-                    w = he == 0.0
-                    inc[w] = ((g[:e, 1] * np.sin(roll[:e]) + g[:e, 2] * np.cos(roll[:e]))
-                              / np.cos(np.clip(pitch[:e], -lim, lim)) * de)[w]
-                # cumsum of [psi_s0, inc...] repeats the whole-record sum's additions exactly
-                terms = np.concatenate([yaw_at_s0[None], inc[:k - 1]])
-                np.cumsum(terms, axis=0, out=z[:, 2])
-                if e == k:
-                    yaw_at_s0 = z[k - 1, 2] + inc[k - 1]
-            yield s0, g, d, z, mg
+            yield s0, g, d, acc, mg
 
 
 def _prepare(imus, config, store: str | None = None):
@@ -204,9 +183,12 @@ def _drive(cfg, inputs, scale, outputs: dict, truth=None, jacobian=None) -> dict
     P = np.empty((b, 6, 6))
     P[:] = np.diag(np.square(np.asarray(cfg.p0_std, dtype=float)))
     prev_sing = np.zeros(b, dtype=bool)
-    yaw_off, dt_prev, g_prev = np.zeros(b), np.zeros(b), np.zeros((b, 3))
+    yaw_int, yaw_off, dt_prev, g_prev = np.zeros(b), np.zeros(b), np.zeros(b), np.zeros((b, 3))
     r2 = np.square(np.asarray(cfg.r_std[:m], dtype=float))
     q = np.asarray(cfg.q_psd, dtype=float)
+    lim = float(np.arccos(SINGULAR_COS))       # as angle_measurements: cos(pitch) >= SINGULAR_COS
+    cos_lim = float(np.cos(lim))
+    zi = inputs.zi.copy()
     # the kernel writes a block of samples run-last (contiguous in its run loop); each block
     # is then copied into the batch-first outputs in one transposing copy
     kb = inputs.block
@@ -222,23 +204,18 @@ def _drive(cfg, inputs, scale, outputs: dict, truth=None, jacobian=None) -> dict
         truth_buf = np.empty((inputs.block, 6, b))
     no_truth, no_mag = np.empty((0, 6, 1)), np.empty((0, 3, 1))   # "not given", with the kernel's types
     scale = np.empty((0, 0)) if scale is None else scale
-    for s0, g, d, z, mg in inputs:
-        k = z.shape[0]
-        if s0 == 0:                               # the initial state: the first measurement
-            if mg is not None:
-                z[0, 2] = tilt_compensated_yaw(mg[0].T, z[0, 0], z[0, 1], cfg.mag_declination)
-            X[:, :m] = z[0].T
-            prev_sing[:] = np.abs(np.cos(X[:, 1])) < SINGULAR_COS
+    for s0, g, d, acc, mg in inputs:
+        k = g.shape[0]
         tr = no_truth
         if truth is not None:                     # the truth, run-last, a block at a time
             tr = truth_buf[:k]
             np.stack([x[s0:s0 + k] for x in truth[0]], axis=-1, out=tr[:, :3])
             np.stack([x[s0:s0 + k] for x in truth[1]], axis=-1, out=tr[:, 3:])
-        kernel.run_block(s0, g, d.reshape(k, -1), z, no_mag if mg is None else mg, scale, tr, X, P, prev_sing,
-                         yaw_off, g_prev, dt_prev, r2, q, float(cfg.mag_declination),
-                         cfg.yaw_source == "gyro-integrated", paper, buf["x"], buf["P"], buf["std"], buf["y"], buf["S"],
-                         buf["sing"], sums["sq"], sums["nees"], sums["att"], sums["nis"], sums["nees_t"],
-                         sums["att_t"], sums["nis_t"], sums["n_sing"])
+        kernel.run_block(s0, n, g, d.reshape(k, -1), acc, no_mag if mg is None else mg, inputs.group, inputs.sos, zi,
+                         cos_lim, lim, m, inputs.yaw_mode, scale, tr, X, P, prev_sing, yaw_int, yaw_off, g_prev,
+                         dt_prev, r2, q, float(cfg.mag_declination), paper, buf["x"], buf["P"], buf["std"],
+                         buf["y"], buf["S"], buf["sing"], sums["sq"], sums["nees"], sums["att"], sums["nis"],
+                         sums["nees_t"], sums["att_t"], sums["nis_t"], sums["n_sing"])
         for key, array in outputs.items():
             array[:, s0:s0 + k] = np.moveaxis(buf[key][:k], -1, 0)
     return {"X": X, "P": P, **sums}

@@ -32,7 +32,10 @@ on the paper's sea down to r_std = 1e-7 rad, and ``tests/test_long_run.py`` over
 Beaufort 9 sea.
 
 :func:`run_block` advances B runs over a block of samples, time outer and run inner, so that
-each input row (K, ..., B) is read contiguously; the rules of :mod:`shipekf.filters.ekf`'s
+each input row (K, ..., B) is read contiguously and the runs' independent steps overlap in
+the processor; it makes each sample's measurements itself (the low-pass, the accelerometer
+angles, the gyro-integrated yaw, as :func:`shipekf.filters.measurements.angle_measurements`
+does), and the rules of :mod:`shipekf.filters.ekf`'s
 "Beyond the paper" section (magnetometer yaw at the predicted tilt, adaptive R, the
 singular band near pitch +-90 deg, the canonical range) are applied run by run, as the
 single-run filter applies them.  ``python -m shipekf.bench`` measures its cost per
@@ -222,19 +225,31 @@ def quad_forms(P, e, L, w, lead):
 
 
 @njit(cache=True, error_model="numpy")
-def run_block(s0, gyro, dt, z, mag, scale, truth, X, P, prev_sing, yaw_off, g_prev, dt_prev,
-              r2_base, q, decl, gyro_yaw, paper_jacobian, out_x, out_P, out_std, out_y, out_S, out_sing,
+def run_block(s0, n_total, gyro, dt, accel, mag, group, sos, zi, cos_lim, lim, m, yaw_mode, scale, truth,
+              X, P, prev_sing, yaw_int, yaw_off, g_prev, dt_prev, r2_base, q, decl, paper_jacobian,
+              out_x, out_P, out_std, out_y, out_S, out_sing,
               sq, nees, att, nis, nees_t, att_t, nis_t, n_sing):
-    """Advance B runs over samples ``s0 .. s0 + K - 1``, in place.
+    r"""Advance B runs over samples ``s0 .. s0 + K - 1`` of records of ``n_total`` samples, in
+    place: each sample's measurements, then the filter step.
 
-    Inputs, run-last: ``gyro`` (K, 3, B) rad/s, ``dt`` (K, 1) or (K, B) s (``dt[j]`` from
-    sample s0+j to the next), ``z`` (K, m, B) rad (``z[:, 2]`` filled in or re-anchored
-    here), ``mag`` (K, 3, B) or (0, 3, 1) when not used, ``scale`` (N, B) adaptive-R factors
-    or (0, 0), ``truth`` (K, 6, B) or (0, 6, 1).  State, run-first, carried from block to
-    block: ``X`` (B, 6), ``P`` (B, 6, 6), ``prev_sing`` (B,) flags of the last sample,
-    ``yaw_off`` (B,), ``g_prev`` (B, 3) and ``dt_prev`` (B,) the last sample's gyro reading
-    and interval.  Sample 0 (``s0 == 0``) is the initial state: recorded, not updated.
-    ``paper_jacobian``: as in :func:`predict`.
+    Inputs, run-last: ``gyro`` and ``accel`` (K, 3, B) rad/s and m/s^2, ``dt`` (K, 1) or
+    (K, B) s (``dt[j]`` from sample s0+j to the next), ``mag`` (K, 3, B) or (0, 3, 1) when
+    not used, ``scale`` (N, B) adaptive-R factors or (0, 0), ``truth`` (K, 6, B) or
+    (0, 6, 1).  The measurements, as :func:`shipekf.filters.measurements.angle_measurements`
+    makes them: ``group`` (B,) each run's row of ``sos`` (G, S, 6), the accelerometer
+    low-pass sections (``scipy.signal.butter``; S = 0: none), applied as
+    ``scipy.signal.sosfilt`` does (direct form II transposed, section by section) from the
+    state ``zi`` (B, S, 3, 2); roll ``atan2(f_y, f_z)``, pitch ``atan2(-f_x, hypot(f_y,
+    f_z))``; with ``yaw_mode`` 1 the gyro-integrated yaw, the running sum ``yaw_int`` (B,)
+    of :math:`\Delta t_k (q\sin\phi + r\cos\phi)/\cos\theta`, its pitch clipped to the
+    band (``cos_lim``, ``lim``); with ``yaw_mode`` 2 the magnetometer yaw at the predicted
+    tilt (at sample 0 at the accelerometer's); 0: no yaw (``m`` = 2).  State, run-first,
+    carried from block to block: ``X`` (B, 6), ``P`` (B, 6, 6; the initial covariance at
+    sample 0), ``prev_sing`` (B,) flags of the last sample, ``yaw_int`` and ``yaw_off`` (B,),
+    ``g_prev`` (B, 3) and ``dt_prev`` (B,) the last sample's gyro reading and interval.
+    Sample 0 (``s0 == 0``) is the initial state, the first measurement: recorded, not
+    updated.  ``paper_jacobian``: as in :func:`predict`.  Time is the outer loop and the runs
+    the inner one: the runs' steps are independent, so the processor overlaps them.
 
     Outputs of the block, time first and run last (so that the run loop writes contiguous
     memory), each skipped when its first axis is empty: ``out_x`` (K, 6, B), ``out_P``
@@ -243,8 +258,10 @@ def run_block(s0, gyro, dt, z, mag, scale, truth, X, P, prev_sing, yaw_off, g_pr
     errors, ``nees``/``att``/``nis`` (B,) and ``nees_t``/``att_t``/``nis_t`` (N,) sums,
     ``n_sing`` (B,) flagged samples.
     """
-    kb, m, b_runs = z.shape[0], z.shape[1], z.shape[2]
-    use_mag = mag.shape[0] > 0
+    kb, b_runs = gyro.shape[0], gyro.shape[2]
+    n_sec = sos.shape[1]
+    use_mag = yaw_mode == 2
+    gyro_yaw = yaw_mode == 1
     use_scale = scale.shape[0] > 0
     metrics = truth.shape[0] > 0
     per_run_dt = dt.shape[1] > 1
@@ -255,6 +272,7 @@ def run_block(s0, gyro, dt, z, mag, scale, truth, X, P, prev_sing, yaw_off, g_pr
     W = np.empty((m, N_STATE))
     v = np.empty(m)
     y = np.empty(m)
+    z = np.empty(3)
     r2 = np.empty(m)
     L6 = np.zeros((N_STATE, N_STATE))
     w6 = np.empty(N_STATE)
@@ -264,22 +282,57 @@ def run_block(s0, gyro, dt, z, mag, scale, truth, X, P, prev_sing, yaw_off, g_pr
         for b in range(b_runs):
             x = X[b]
             Pb = P[b]
-            sing = prev_sing[b]
-            if k > 0:
+            gi = group[b]
+            for a in range(3):                  # the low-passed specific force
+                xc = accel[j, a, b]
+                if k == 0:
+                    for s in range(n_sec):      # the filter at rest on the first sample
+                        zi[b, s, a, 0] *= xc
+                        zi[b, s, a, 1] *= xc
+                for s in range(n_sec):
+                    xn = sos[gi, s, 0] * xc + zi[b, s, a, 0]
+                    zi[b, s, a, 0] = sos[gi, s, 1] * xc - sos[gi, s, 4] * xn + zi[b, s, a, 1]
+                    zi[b, s, a, 1] = sos[gi, s, 2] * xc - sos[gi, s, 5] * xn
+                    xc = xn
+                e[a] = xc
+            fx, fy, fz = e[0], e[1], e[2]
+            h = math.hypot(fy, fz)
+            z[0] = math.atan2(fy, fz)
+            z[1] = math.atan2(-fx, h)
+            z[2] = yaw_int[b]
+            if gyro_yaw and k + 1 < n_total:    # the next sample's gyro-integrated yaw
+                if h != 0.0:
+                    inc = gyro[j, 1, b] * fy + gyro[j, 2, b] * fz
+                    inc /= h * max(h / math.hypot(fx, h), cos_lim)
+                else:                           # f_y = f_z = 0: atan2's own conventions
+                    inc = ((gyro[j, 1, b] * math.sin(z[0]) + gyro[j, 2, b] * math.cos(z[0]))
+                           / math.cos(min(max(z[1], -lim), lim)))
+                yaw_int[b] += inc * (dt[j, b] if per_run_dt else dt[j, 0])
+            if k == 0:                          # the initial state: the first measurement
+                if use_mag:
+                    sr, cr = math.sin(z[0]), math.cos(z[0])
+                    sp, cp = math.sin(z[1]), math.cos(z[1])
+                    mx, my, mz = mag[j, 0, b], mag[j, 1, b], mag[j, 2, b]
+                    z[2] = math.atan2(cp * mx + sp * (sr * my + cr * mz), cr * my - sr * mz) - decl
+                for i in range(m):
+                    x[i] = z[i]
+                sing = abs(math.cos(x[1])) < SINGULAR_COS
+                prev_sing[b] = sing
+            else:
                 sing = predict(x, Pb, g_prev[b, 0], g_prev[b, 1], g_prev[b, 2], dt_prev[b], q, D, DP,
                                paper_jacobian)
                 if use_mag:
                     sr, cr = math.sin(x[0]), math.cos(x[0])
                     sp, cp = math.sin(x[1]), math.cos(x[1])
                     mx, my, mz = mag[j, 0, b], mag[j, 1, b], mag[j, 2, b]
-                    z[j, 2, b] = math.atan2(cp * mx + sp * (sr * my + cr * mz), cr * my - sr * mz) - decl
+                    z[2] = math.atan2(cp * mx + sp * (sr * my + cr * mz), cr * my - sr * mz) - decl
                 elif gyro_yaw:
                     if prev_sing[b] and not sing:      # leaving the band: re-anchor
-                        yaw_off[b] = _wrap(x[2] - z[j, 2, b])
-                    z[j, 2, b] += yaw_off[b]
+                        yaw_off[b] = _wrap(x[2] - z[2])
+                    z[2] += yaw_off[b]
                 for i in range(m):
                     r2[i] = r2_base[i]
-                    y[i] = z[j, i, b] - x[i]
+                    y[i] = z[i] - x[i]
                 if use_scale:
                     r2[0] *= scale[k, b]
                     r2[1] *= scale[k, b]

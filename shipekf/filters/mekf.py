@@ -541,7 +541,7 @@ def _jac_F_displacement(R, force, leak, F, omega_hat, r, leak_p):
 
 @njit(cache=True)
 def _jac_H(R, omega_hat, r, H):
-    """Jacobian (3, 9) of the centre-of-rotation velocity into ``H`` (module docstring):
+    r"""Jacobian (3, 9) of the centre-of-rotation velocity into ``H`` (module docstring):
     attitude columns :math:`[R(\hat{\boldsymbol\omega}\times\mathbf r)]_\times` without the
     yaw column, bias columns :math:`-R[\mathbf r]_\times`, velocity columns :math:`I_3`
     (written out: no temporary arrays, no BLAS call)."""
