@@ -131,9 +131,10 @@ def digests():
 """
 
 
-def _digests(hashseed: str) -> dict:
+def _digests(hashseed: str, **extra) -> dict:
     env = {k: v for k, v in os.environ.items() if not k.startswith("SHIPEKF_")}
     env["PYTHONHASHSEED"] = hashseed
+    env.update(extra)
     script = _DIGESTS + "\nprint(json.dumps(digests()))\n"
     proc = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True, text=True,
                           timeout=300)
@@ -149,3 +150,12 @@ def test_simulate_is_bit_identical_across_processes():
     assert namespace["digests"]() == a
     assert len(set(a.values())) == len(a)  # the cases differ from each other
     assert all(len(v) == len(hashlib.sha256().hexdigest()) for v in a.values())
+
+
+def test_simulate_does_not_depend_on_the_number_of_blas_threads():
+    """The direct wave sum (ship speed > 0) is a matrix product, which a threaded BLAS splits
+    by thread; the book runs its kernels with one BLAS thread each, a user's Python with all
+    the cores: the same bits either way."""
+    one = _digests("0", OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1")
+    two = _digests("0", OPENBLAS_NUM_THREADS="2", OMP_NUM_THREADS="2")
+    assert one == two

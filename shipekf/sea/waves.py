@@ -39,6 +39,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 from scipy import fft as sfft
 from scipy import integrate
+from threadpoolctl import threadpool_limits
 
 from shipekf.core.conventions import G
 from shipekf.core.validate import check_choice, check_range
@@ -321,10 +322,13 @@ def synthesize(comp: WaveComponents, transfer: np.ndarray, n_samples: int, fs: f
     cd = np.concatenate([(c * (1j * w) ** d).T for d in range(derivatives + 1)], axis=1)  # (K, (d+1) C)
     coef = np.empty((2 * w.size, cd.shape[1]))
     nc = c.shape[0]
-    for i0 in range(0, n_samples, step):
-        k = min(step, n_samples - i0)
-        cb = cd * np.exp(1j * (i0 / fs) * w)[:, None]
-        coef[0::2], coef[1::2] = cb.real, -cb.imag
-        y = table[:k] @ coef                                 # (k, (d+1) C)
-        out[:, :, i0:i0 + k] = y.T.reshape(derivatives + 1, nc, k)
+    # one BLAS thread: a threaded matrix product splits its sums by the number of threads,
+    # and the same seed must give the same bits however many cores the machine lends
+    with threadpool_limits(limits=1, user_api="blas"):
+        for i0 in range(0, n_samples, step):
+            k = min(step, n_samples - i0)
+            cb = cd * np.exp(1j * (i0 / fs) * w)[:, None]
+            coef[0::2], coef[1::2] = cb.real, -cb.imag
+            y = table[:k] @ coef                             # (k, (d+1) C)
+            out[:, :, i0:i0 + k] = y.T.reshape(derivatives + 1, nc, k)
     return out
