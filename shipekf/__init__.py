@@ -81,7 +81,19 @@ _HOME = {
 line's filters start without filterpy or pandas."""
 
 
+_SUBPACKAGES = ("core", "sea", "sensors", "filters", "logs", "study", "book", "cli", "bench", "warmup")
+"""The package's subpackages and top-level modules, also imported on first use: after
+``import shipekf``, ``shipekf.sea.waves`` imports ``shipekf.sea`` with all its modules."""
+
+
 def __getattr__(name: str):
+    if name in _SUBPACKAGES:
+        import pkgutil
+
+        module = importlib.import_module(f"shipekf.{name}")
+        for info in pkgutil.iter_modules(getattr(module, "__path__", [])):
+            importlib.import_module(f"shipekf.{name}.{info.name}")
+        return module
     try:
         module = _HOME[name]
     except KeyError:
@@ -92,7 +104,7 @@ def __getattr__(name: str):
 
 
 def __dir__():
-    return sorted(set(globals()) | set(_HOME))
+    return sorted(set(globals()) | set(_HOME) | set(_SUBPACKAGES))
 
 
 __version__ = "0.1.0"

@@ -113,14 +113,14 @@ def test_the_sparse_covariance_prediction_equals_the_dense_product():
     np.testing.assert_array_equal(P, P.T)
 
 
-@pytest.mark.parametrize("n, m", [(9, 3), (9, 1), (12, 3)])
-def test_the_update_is_the_joseph_form(n, m):
+@pytest.mark.parametrize("n", [9, 12])
+def test_the_update_is_the_joseph_form(n):
     """_update against the textbook Joseph form in dense NumPy: the same P, dx and S, P exactly
-    symmetric, and the work space reusable (a second update with other sizes is unaffected)."""
+    symmetric, with one work space reused by updates of 3, 1, 2 and 3 measurements in turn."""
     from shipekf.filters.mekf import _update, _workspace
 
     W = _workspace(n)
-    for trial in range(3):
+    for m in (3, 1, 2, 3):
         M = RNG.normal(size=(n, n))
         P = M @ M.T + np.eye(n)
         H = RNG.normal(size=(m, n))

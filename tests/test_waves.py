@@ -112,3 +112,41 @@ def test_hs_and_tp_need_the_dnv_form():
         SeaState(tp=15.0)
     sea = SeaState(form="dnv", hs=2.0, tp=15.0)
     assert sea.fp == pytest.approx(1 / 15.0) and sea.Hs == pytest.approx(2.0, rel=0.02)
+
+
+def test_the_one_blas_thread_limit_holds_while_any_thread_is_inside():
+    """The direct sum's BLAS limit is process-wide: with two threads inside at once, the first
+    to leave must not give the limit back while the other still multiplies; the last restores it."""
+    import threading
+
+    from threadpoolctl import threadpool_info
+
+    from shipekf.sea.waves import _one_blas_thread
+
+    def blas():
+        return [i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas"]
+
+    before = blas()
+    a_in, b_in, a_out = threading.Event(), threading.Event(), threading.Event()
+    seen = {}
+
+    def first():
+        with _one_blas_thread:
+            a_in.set()
+            b_in.wait(10)
+        a_out.set()
+
+    def second():
+        a_in.wait(10)
+        with _one_blas_thread:
+            b_in.set()
+            a_out.wait(10)
+            seen["inside"] = blas()
+
+    threads = [threading.Thread(target=f) for f in (first, second)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join(20)
+    assert seen["inside"] and set(seen["inside"]) == {1}
+    assert blas() == before

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import sys
 import tempfile
 from pathlib import Path
 
@@ -37,19 +38,37 @@ def atomic_path(path, suffix: str = ""):
         Path(tmp).unlink(missing_ok=True)
 
 
-_CSV_JOB: tuple = ()
-"""The arrays and formats of the `write_csv` in progress, read by its forked workers."""
-
-
-def _csv_block(i0: int) -> bytes:
-    """Rows ``i0 .. i0 + chunk_rows`` of the `write_csv` in progress, as text."""
-    arrays, row, nan_text, empty, chunk_rows = _CSV_JOB
+def _csv_block(job: tuple, i0: int) -> bytes:
+    """Rows ``i0 .. i0 + chunk_rows`` of a `write_csv` job, as text."""
+    arrays, row, nan_text, empty, chunk_rows = job
     block = list(zip(*(a[i0:i0 + chunk_rows].tolist() for a in arrays)))
     text = "\n".join([row % r for r in block]) + "\n"
     if nan_text in text:     # pandas writes NaN as an empty field ('""' when it is the whole line)
         text = ",".join(empty if f == nan_text else f for f in text.replace("\n", ",\n,").split(","))
         text = text.replace(",\n,", "\n")
     return text.encode("ascii")
+
+
+_WORKER_JOB: tuple = ()
+"""In a forked `write_csv` worker only: the job it formats blocks of (set by its initializer)."""
+
+
+def _set_worker_job(job: tuple) -> None:
+    global _WORKER_JOB
+    _WORKER_JOB = job
+
+
+def _worker_block(i0: int) -> bytes:
+    return _csv_block(_WORKER_JOB, i0)
+
+
+def _can_fork_workers() -> bool:
+    """Forked worker processes are used on Linux only (macOS's fork is unsafe with its system
+    libraries, Windows has none), and never from a daemonic process (which may not have
+    children: a ``multiprocessing`` pool's or a Dask nanny's worker)."""
+    import multiprocessing
+
+    return sys.platform.startswith("linux") and not multiprocessing.current_process().daemon
 
 
 def write_csv(frame, path, float_format: str = "%.10g", chunk_rows: int = 8192,
@@ -73,15 +92,14 @@ def write_csv(frame, path, float_format: str = "%.10g", chunk_rows: int = 8192,
     chunk_rows : int
         Rows formatted and written at a time (memory, not the result).
     workers : int, optional
-        Processes that format blocks (forked, so only where the platform forks; the text does
-        not depend on it).  Default: up to 2 (the CPUs this process may use) when there are
-        more than two blocks, else 1.
+        Processes that format blocks (forked, on Linux only and never from a daemonic
+        process; elsewhere 1; the text does not depend on it).  Default: up to 2 (the CPUs
+        this process may use) when there are more than two blocks, else 1.
     """
     import math
 
     import numpy as np
 
-    global _CSV_JOB
     if hasattr(frame, "columns"):
         frame = {c: frame[c].to_numpy() for c in frame.columns}
     cols = [str(c) for c in frame]
@@ -105,28 +123,23 @@ def write_csv(frame, path, float_format: str = "%.10g", chunk_rows: int = 8192,
     if workers is None:
         workers = min(2, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1)
         workers = workers if len(starts) > 2 else 1
-    if workers > 1 and "fork" not in _start_methods():
+    if workers > 1 and not _can_fork_workers():
         workers = 1
-    _CSV_JOB = (arrays, ",".join(fmts), float_format % math.nan, '""' if len(cols) == 1 else "", chunk_rows)
-    try:
-        with atomic_path(path) as tmp:
-            with open(tmp, "wb") as fh:
-                fh.write((",".join(cols) + "\n").encode("ascii"))
-                if workers > 1:
-                    import multiprocessing
+    job = (arrays, ",".join(fmts), float_format % math.nan, '""' if len(cols) == 1 else "", chunk_rows)
+    with atomic_path(path) as tmp:
+        with open(tmp, "wb") as fh:
+            fh.write((",".join(cols) + "\n").encode("ascii"))
+            if workers > 1:
+                import multiprocessing
+                from concurrent.futures import ProcessPoolExecutor
 
-                    with multiprocessing.get_context("fork").Pool(workers) as pool:
-                        for text in pool.imap(_csv_block, starts):      # in order
-                            fh.write(text)
-                else:
-                    for i0 in starts:
-                        fh.write(_csv_block(i0))
-    finally:
-        _CSV_JOB = ()
+                # forked, so the arrays reach the workers without pickling; a worker that dies
+                # raises BrokenProcessPool here (and the temporary file is removed)
+                with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("fork"),
+                                         initializer=_set_worker_job, initargs=(job,)) as pool:
+                    for text in pool.map(_worker_block, starts):           # in order
+                        fh.write(text)
+            else:
+                for i0 in starts:
+                    fh.write(_csv_block(job, i0))
     return Path(path)
-
-
-def _start_methods() -> list:
-    import multiprocessing
-
-    return multiprocessing.get_all_start_methods()

@@ -73,7 +73,9 @@ class _Inputs:
     gives the same bits as by a row of copies).  The measurements are made from them in the
     kernel (:func:`shipekf.filters.batch_kernel.run_block`), whose low-pass state and
     running yaw carry over from block to block, so that they equal the whole-record values
-    of :func:`shipekf.filters.measurements.angle_measurements`; like it, the filter uses each
+    of :func:`shipekf.filters.measurements.angle_measurements` (to rounding: the kernel's
+    libm ``atan2`` and NumPy's vectorised ``arctan2`` may differ in the last bit); like it,
+    the filter uses each
     record's nominal rate (:attr:`sos`, one set of low-pass sections per rate).  Two sets
     of buffers alternate, so the arrays of one block stay valid while the next is made.
     """

@@ -122,8 +122,8 @@ class Estimate:
 
     def columns(self) -> dict:
         """The estimate's columns, in order: ``t_s``, ``roll_rad``.., ``bias_p_rad_s``.., and
-        ``roll_std_rad``.. ``bias_r_std_rad_s`` when P is known; each an array of shape (N,).
-        The same as :meth:`to_frame` without pandas."""
+        ``roll_std_rad``.. ``bias_r_std_rad_s`` when P is known; each an array of shape (N,),
+        a view of the estimate's own arrays (:meth:`to_frame` copies them into a DataFrame)."""
         if self.batch_shape:
             raise TypeError("columns() and to_frame() are for one run; use est[i]")
         cols = {"t_s": self.t}

@@ -34,12 +34,12 @@ from __future__ import annotations
 
 import functools
 import math
+import threading
 from dataclasses import dataclass, field, replace
 
 import numpy as np
 from scipy import fft as sfft
 from scipy import integrate
-from threadpoolctl import threadpool_limits
 
 from shipekf.core.conventions import G
 from shipekf.core.validate import check_choice, check_range
@@ -266,6 +266,38 @@ def _significant(c: np.ndarray, w: np.ndarray, derivatives: int, drop: float) ->
     return keep
 
 
+class _OneBlasThread:
+    """A context in which the process's BLAS (OpenBLAS or MKL, what threadpoolctl can limit)
+    runs on one thread.  The limit is process-wide, so it is taken by the first of the
+    threads that enter and given back by the last that leaves: threads of one process
+    (a multi-threaded Dask worker's) synthesizing at once all keep one BLAS thread."""
+
+    def __init__(self):
+        self._lock = threading.Lock()
+        self._depth = 0
+        self._limiter = None
+
+    def __enter__(self):
+        with self._lock:
+            if self._depth == 0:
+                from threadpoolctl import threadpool_limits
+
+                self._limiter = threadpool_limits(limits=1, user_api="blas")
+            self._depth += 1
+        return self
+
+    def __exit__(self, *exc):
+        with self._lock:
+            self._depth -= 1
+            if self._depth == 0:
+                self._limiter.restore_original_limits()
+                self._limiter = None
+        return False
+
+
+_one_blas_thread = _OneBlasThread()
+
+
 def synthesize(comp: WaveComponents, transfer: np.ndarray, n_samples: int, fs: float,
                freq_e: np.ndarray | None = None, derivatives: int = 0,
                drop_energy: float = DROP_ENERGY) -> np.ndarray:
@@ -324,7 +356,7 @@ def synthesize(comp: WaveComponents, transfer: np.ndarray, n_samples: int, fs: f
     nc = c.shape[0]
     # one BLAS thread: a threaded matrix product splits its sums by the number of threads,
     # and the same seed must give the same bits however many cores the machine lends
-    with threadpool_limits(limits=1, user_api="blas"):
+    with _one_blas_thread:
         for i0 in range(0, n_samples, step):
             k = min(step, n_samples - i0)
             cb = cd * np.exp(1j * (i0 / fs) * w)[:, None]
