@@ -52,23 +52,25 @@ from shipekf.filters.ekf_rules import SINGULAR_YAW_R_FACTOR
 from shipekf.filters.kinematics import SINGULAR_COS
 
 N_STATE = 6
+# The step's functions below are inlined into run_block by numba (inline="always"): called,
+# they cost about 15 % of a step with the running metrics (make bench; min over repeats).
 _SING_SIN = math.sqrt(1.0 - SINGULAR_COS**2)
 _TWO_PI = 2.0 * math.pi
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _wrap(a):
     """[-pi, pi), as :func:`shipekf.core.conventions.wrap_angle`."""
     return (a + math.pi) % _TWO_PI - math.pi
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _wrap_large(a):
     """``a`` itself unless ``|a| > pi`` (as :func:`shipekf.filters.ekf_rules._wrap_large`)."""
     return _wrap(a) if abs(a) > math.pi else a
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def predict(x, P, u0, u1, u2, dt, q, D, DP, paper_jacobian=False):
     """One prediction of one run over ``dt`` (s) with gyro reading ``(u0, u1, u2)`` (rad/s),
     in place on ``x`` (6,) and ``P`` (6, 6); ``q`` (6,) the process-noise intensities, ``D``
@@ -137,7 +139,7 @@ def predict(x, P, u0, u1, u2, dt, q, D, DP, paper_jacobian=False):
     return singular
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def update(x, P, y, r2, m, S, L, W, v):
     """One update of one run with innovation ``y`` (m,) and measurement variances ``r2``
     (m,) (R diagonal), in place on ``x`` and ``P``; ``S`` (m, m) receives the innovation
@@ -173,7 +175,7 @@ def update(x, P, y, r2, m, S, L, W, v):
             P[c, a] = P[a, c]
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def canonicalize(x, P):
     """The same attitude with ``|pitch| <= pi/2`` (:func:`shipekf.filters.ekf_rules.canonicalize`),
     in place on one run's ``x`` (6,) and ``P`` (6, 6)."""
@@ -190,7 +192,7 @@ def canonicalize(x, P):
         x[0] = _wrap(x[0])
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _cholesky(A, L, m):
     """Lower Cholesky factor of the leading m x m block of SPD ``A``, into ``L``."""
     for j in range(m):
@@ -205,7 +207,7 @@ def _cholesky(A, L, m):
             L[i, j] = s / L[j, j]
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def quad_forms(P, e, L, w, lead):
     """``(e^T P^-1 e, e_l^T P_l^-1 e_l)`` for SPD ``P`` (6, 6), ``e`` (6,) and the leading
     ``lead`` x ``lead`` block, by one Cholesky factorisation (the factor of a leading block
