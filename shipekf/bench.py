@@ -2,7 +2,8 @@
 
 Everything printed comes from this one run on this machine; ratios are between numbers measured
 here, one after the other, so they say more than the absolute figures (these machines are
-shared).  Nothing is asserted.
+shared).  The one-process engines are timed by this process's processor time (the least over
+the repeats), the rest by the wall clock.  Nothing is asserted.
 
 * One run of each engine on the same samples (the paper's scenario, 600 s at its 50 Hz unless
   ``--quick``), in microseconds per sample and as a ratio to VQF's C++ on those samples: the
@@ -40,12 +41,15 @@ REPO = Path(__file__).resolve().parent.parent
 
 
 def _best(fn, repeat: int) -> float:
-    """Smallest wall time of ``repeat`` calls of ``fn`` (s)."""
+    """Smallest processor time of this process over ``repeat`` calls of ``fn`` (s).  Every
+    engine timed with it runs on one thread, so this is its time on a core of its own; on a
+    shared machine the wall time also counts the other tenants' turns, which made the ratios
+    move by 20-30 % between runs."""
     out = []
     for _ in range(repeat):
-        t = time.perf_counter()
+        t = time.process_time()
         fn()
-        out.append(time.perf_counter() - t)
+        out.append(time.process_time() - t)
     return min(out)
 
 
@@ -257,6 +261,8 @@ def main(argv=None) -> int:
         batch = args.batch
 
     print("shipekf bench: all numbers from this run; ratios compare numbers measured side by side")
+    print("(one-process engines: the least processor time over the repeats; the two-process figure,"
+          " the cold commands and the book: wall time)")
     print(f"machine: {os.cpu_count()} cores; numpy {np.__version__}; python {sys.version.split()[0]}")
 
     sr, n, fs = per_sample(single_dur, repeat)

@@ -276,13 +276,16 @@ class _OneBlasThread:
         self._lock = threading.Lock()
         self._depth = 0
         self._limiter = None
+        self._controller = None   # the loaded libraries, looked up once (about 1 ms a time)
 
     def __enter__(self):
         with self._lock:
             if self._depth == 0:
-                from threadpoolctl import threadpool_limits
+                if self._controller is None:
+                    from threadpoolctl import ThreadpoolController
 
-                self._limiter = threadpool_limits(limits=1, user_api="blas")
+                    self._controller = ThreadpoolController()
+                self._limiter = self._controller.limit(limits=1, user_api="blas")
             self._depth += 1
         return self
 
