@@ -149,8 +149,9 @@ def score_run(run: HeaveRun, config: MruConfig | None = None, points=(None, FAR_
     base = MruConfig() if config is None else config
     est = run_mru(run.sim.imu, base.replace(lever_arm=run.case.lever_arm, point=None))
     two = None
-    if two_filter:
-        two = two_filter_attitude(run.sim.imu, replace(base.mekf or MekfConfig(), lever_arm=run.case.lever_arm))
+    if two_filter:                   # the forward run is the MRU's own MEKF (the same configuration)
+        two = two_filter_attitude(run.sim.imu, replace(base.mekf or MekfConfig(), lever_arm=run.case.lever_arm),
+                                  forward=est.attitude)
     return [_point_scores(est, run, point, two) for point in points]
 
 
@@ -198,7 +199,7 @@ def _reversed(imu: ImuData) -> ImuData:
                    None if imu.mag is None else imu.mag[::-1].copy())
 
 
-def two_filter_attitude(imu: ImuData, config: MekfConfig | None = None) -> np.ndarray:
+def two_filter_attitude(imu: ImuData, config: MekfConfig | None = None, forward=None) -> np.ndarray:
     """Attitude of the two-filter (Fraser-Potter) smoother over the whole record, as Euler
     angles (N, 3) rad: the MEKF run forwards and backwards, their attitudes fused with their
     covariances, :math:`\\hat q = \\operatorname{Exp}(P_f (P_f + P_b)^{-1}\\delta)\\,\\hat q_f`,
@@ -207,11 +208,12 @@ def two_filter_attitude(imu: ImuData, config: MekfConfig | None = None) -> np.nd
     posterior with the other's prior) equals the RTS smoother; this one fuses both posteriors,
     so it counts the sample's own measurement twice.  It is the book's measure of what
     smoothing the MEKF's own estimates can give, and is not causal with any delay (the backward
-    run starts at the record's end)."""
+    run starts at the record's end).  ``forward``: the forward run, when the caller has it
+    (``run_mekf(imu, config)``'s estimate, e.g. :attr:`shipekf.MruEstimate.attitude`)."""
     from shipekf.filters.mekf import run_mekf
 
     cfg = MekfConfig() if config is None else config
-    f = run_mekf(imu, cfg)
+    f = run_mekf(imu, cfg) if forward is None else forward
     b = run_mekf(_reversed(imu), cfg)
     qb, Pb, Pf = b.quat[::-1], b.P[::-1, :3, :3], f.P[:, :3, :3]
     d = rotation_vector_from_quat(quat_mult(qb, quat_conj(f.quat)))
