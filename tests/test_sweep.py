@@ -149,3 +149,29 @@ def test_bench_quick_prints_a_ratio(capsys):
     assert "us/filter-step" in out and "us/sample" in out
     vqf_rows = [ln for ln in out.splitlines() if ln.strip().startswith("VQF (C++)")]
     assert vqf_rows and "1.00x VQF" in vqf_rows[0]
+
+
+def test_several_tunings_on_one_set_of_runs_equal_separate_sweeps():
+    """run_sweep_tunings simulates each (sea, seed) once and gives, value for value, the tables
+    of separate run_sweep calls: the paper's tuning with every estimator, another EKF tuning,
+    and that tuning's R derived per sea."""
+    from shipekf.study import tuning
+    from shipekf.study.sweep import run_sweep, run_sweep_tunings
+
+    base = Scenario.paper().replace(duration=20.0)
+    args = dict(n_seeds=3, chunk_size=2, progress=False)
+    spec = {"paper": {},
+            "proposed": {"estimators": ("ekf",), "ekf_config": tuning.proposed_ekf_config},
+            "oracle": {"estimators": ("ekf", "accel"), "ekf_config": tuning.proposed_ekf_config,
+                       "per_sea_r": True}}
+    for workers in (1, 2):
+        together = run_sweep_tunings(base, [3, 6], spec, workers=workers, **args)
+        assert list(together) == ["paper", "proposed", "oracle"]
+        for name, kwargs in spec.items():
+            alone = run_sweep(base, [3, 6], workers=1, **args, **kwargs)
+            pd.testing.assert_frame_equal(together[name], alone, check_exact=True)
+    assert not together["proposed"]["nees"].equals(together["oracle"]["nees"])   # the tunings differ
+    with pytest.raises(ValueError, match="non-empty dict"):
+        run_sweep_tunings(base, [3], {}, **args)
+    with pytest.raises(ValueError, match="keys among"):
+        run_sweep_tunings(base, [3], {"a": {"tau": 3.0}}, **args)

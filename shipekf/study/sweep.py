@@ -18,6 +18,10 @@ once and three estimators are scored on it:
     The EKF's own measurements (:func:`shipekf.filters.measurements.angle_measurements` with
     the scenario's EKF low-pass): low-passed accelerometer roll and pitch, gyro-integrated yaw.
 
+:func:`run_sweep_tunings` gives several such tables (other EKF tunings, an oracle R) from one
+set of simulated runs: each (sea, seed) is simulated once and every table's estimators are
+scored on it.
+
 The work is cut into chunks (one Beaufort number, up to ``chunk_size`` consecutive seeds);
 a chunk holds only its own runs, and returns only its rows.  Chunks run in-process
 (``workers=1``), in a local process pool, or on a Dask cluster; the chunking does not depend
@@ -61,38 +65,55 @@ class Chunk:
     scenario: Scenario
     seeds: tuple
     estimators: tuple = ESTIMATORS
+    extra: tuple = ()
+    """More tables on the same runs (:func:`run_sweep_tunings`): ``(name, estimators,
+    EkfConfig)`` each; their rows carry the name in a ``tuning`` column."""
 
 
 def run_chunk(chunk: Chunk) -> pd.DataFrame:
-    """Simulate the chunk's runs, score the estimators, return its rows (unsorted).
+    """Simulate the chunk's runs, score the estimators, return its rows (unsorted); with
+    ``chunk.extra``, the rows of every table, told apart by a ``tuning`` column ("" for the
+    chunk's own).
 
     Memory: the chunk's simulations and, per run, its estimates; nothing is kept per step
     once the chunk returns.
     """
+    sc = chunk.scenario
+    sims = [simulate(sc, s) for s in chunk.seeds]
+    parts = [_score(chunk, sims, chunk.estimators, sc.ekf)]
+    for name, estimators, cfg in chunk.extra:
+        parts.append(_score(chunk, sims, estimators, cfg).assign(tuning=name))
+    if not chunk.extra:
+        return parts[0]
+    parts[0] = parts[0].assign(tuning="")
+    return pd.concat(parts, ignore_index=True)
+
+
+def _score(chunk: Chunk, sims: list, estimators: tuple, ekf: EkfConfig) -> pd.DataFrame:
+    """The rows of ``estimators`` on the chunk's simulated runs, the EKF (and the
+    accelerometer baseline's low-pass) from ``ekf``."""
     from shipekf.filters.batch import ekf_batch_metrics
 
     sc = chunk.scenario
-    sims = [simulate(sc, s) for s in chunk.seeds]
     imus = [x.imu for x in sims]
     truth = np.stack([x.euler for x in sims])                                   # (B, N, 3)
     common = {"beaufort": int(chunk.beaufort), "u10": float(sc.sea.u10), "hs": float(sc.sea.Hs),
               "duration_s": float(sc.duration), "fs": float(sc.fs)}
     rmse = {}
     nees = {}
-    if "ekf" in chunk.estimators:
-        bm = ekf_batch_metrics(imus, truth, np.stack([x.gyro_bias for x in sims]), sc.ekf)
+    if "ekf" in estimators:
+        bm = ekf_batch_metrics(imus, truth, np.stack([x.gyro_bias for x in sims]), ekf)
         rmse["ekf"] = np.degrees(bm.rmse)
         nees = {"nees": bm.nees, "nees_att": bm.nees_att, "nis": bm.nis}
-    if "cf" in chunk.estimators:
+    if "cf" in estimators:
         rmse["cf"] = np.degrees([metrics.rmse(run_complementary(x.imu, sc.cf).euler, x.euler) for x in sims])
-    if "accel" in chunk.estimators:
-        lp = sc.ekf
+    if "accel" in estimators:
         rows = []
         for x in sims:
-            rows.append(metrics.rmse(angle_measurements(x.imu, lp.lowpass_hz, lp.lowpass_order), x.euler))
+            rows.append(metrics.rmse(angle_measurements(x.imu, ekf.lowpass_hz, ekf.lowpass_order), x.euler))
         rmse["accel"] = np.degrees(rows)
     out = []
-    for name in chunk.estimators:
+    for name in estimators:
         for i, seed in enumerate(chunk.seeds):
             row = dict(common, seed=int(seed), estimator=name,
                        rmse_roll_deg=float(rmse[name][i, 0]), rmse_pitch_deg=float(rmse[name][i, 1]),
@@ -124,21 +145,42 @@ def _beauforts(beauforts) -> list[int]:
 def make_chunks(base: Scenario, beauforts: Iterable[int], n_seeds: int = 20, first_seed: int = 0,
                 chunk_size: int = DEFAULT_CHUNK_SIZE, estimators: Sequence[str] = ESTIMATORS,
                 ekf_config: Callable[[Scenario], EkfConfig] | None = None,
-                per_sea_r: bool = False) -> list[Chunk]:
-    """The chunks of a sweep (arguments as in :func:`run_sweep`), in table order."""
+                per_sea_r: bool = False, extra: Sequence = ()) -> list[Chunk]:
+    """The chunks of a sweep (arguments as in :func:`run_sweep`), in table order; ``extra``:
+    ``(name, estimators, ekf_config, per_sea_r)`` of more tables on the same runs."""
     if not isinstance(base, Scenario):
         raise ValueError(f"base must be a shipekf.Scenario, got {type(base).__name__}")
     n_seeds = _int_arg("n_seeds", n_seeds, 1)
     first_seed = _int_arg("first_seed", first_seed, 0)
     chunk_size = _int_arg("chunk_size", chunk_size, 1)
+    est = _estimators(estimators)
+    configs = [(name, _estimators(e), _config_rule(base, fn, per)) for name, e, fn, per in extra]
+    seeds = list(range(first_seed, first_seed + n_seeds))
+    rule = _config_rule(base, ekf_config, per_sea_r)
+    chunks = []
+    for n in _beauforts(beauforts):
+        sc = base.at_beaufort(n)
+        sc = sc.replace(ekf=rule(sc))
+        more = tuple((name, e, r(base.at_beaufort(n))) for name, e, r in configs)
+        for i in range(0, n_seeds, chunk_size):
+            chunks.append(Chunk(n, sc, tuple(seeds[i:i + chunk_size]), est, more))
+    return chunks
+
+
+def _estimators(estimators) -> tuple:
     est = tuple(estimators)
     bad = [e for e in est if e not in ESTIMATORS]
     if bad or not est:
         raise ValueError(f"estimators = {list(est)!r}; allowed: a non-empty subset of {', '.join(ESTIMATORS)}")
-    est = tuple(e for e in ESTIMATORS if e in est)
+    return tuple(e for e in ESTIMATORS if e in est)
+
+
+def _config_rule(base: Scenario, ekf_config, per_sea_r) -> Callable[[Scenario], EkfConfig]:
+    """The EKF configuration of each sea's scenario: ``ekf_config(base)`` (or ``base.ekf``)
+    in every sea, or with ``per_sea_r`` ``ekf_config`` of that sea's scenario (its R derived
+    for that sea)."""
     if not isinstance(per_sea_r, (bool, np.bool_)):
         raise ValueError(f"per_sea_r = {per_sea_r!r} must be True or False")
-    seeds = list(range(first_seed, first_seed + n_seeds))
 
     def config_for(sc):
         cfg = sc.ekf if ekf_config is None else ekf_config(sc)
@@ -146,14 +188,10 @@ def make_chunks(base: Scenario, beauforts: Iterable[int], n_seeds: int = 20, fir
             raise ValueError(f"ekf_config must return an EkfConfig, got {type(cfg).__name__}")
         return cfg
 
-    design = None if per_sea_r else config_for(base)
-    chunks = []
-    for n in _beauforts(beauforts):
-        sc = base.at_beaufort(n)
-        sc = sc.replace(ekf=config_for(sc) if per_sea_r else design)
-        for i in range(0, n_seeds, chunk_size):
-            chunks.append(Chunk(n, sc, tuple(seeds[i:i + chunk_size]), est))
-    return chunks
+    if per_sea_r:
+        return config_for
+    design = config_for(base)
+    return lambda sc: design
 
 
 def _progress(total: int, enabled: bool):
@@ -283,6 +321,52 @@ def run_sweep(base: Scenario, beauforts, n_seeds: int = 20, first_seed: int = 0,
     """
     chunks = make_chunks(base, beauforts, n_seeds, first_seed, chunk_size, estimators, ekf_config,
                          per_sea_r)
+    return _sorted(pd.concat(_run_chunks(chunks, workers, dask_address, progress), ignore_index=True))
+
+
+def run_sweep_tunings(base: Scenario, beauforts, tunings: dict, n_seeds: int = 20, first_seed: int = 0,
+                      workers: int | None = None, dask_address: str | None = None, progress: bool = True,
+                      chunk_size: int = DEFAULT_CHUNK_SIZE) -> dict:
+    """Several :func:`run_sweep` tables on one set of simulated runs: each (sea, seed) is
+    simulated once and every tuning's estimators are scored on it.
+
+    Parameters
+    ----------
+    base, beauforts, n_seeds, first_seed, workers, dask_address, progress, chunk_size
+        As in :func:`run_sweep`.
+    tunings : mapping
+        Table name -> a dict of :func:`run_sweep`'s ``estimators``, ``ekf_config`` and
+        ``per_sea_r`` (each optional), in order; at least one.
+
+    Returns
+    -------
+    dict
+        Table name -> the table :func:`run_sweep` gives with those arguments, equal to it
+        value for value (``tests/test_sweep.py``).
+    """
+    if not isinstance(tunings, dict) or not tunings:
+        raise ValueError(f"tunings must be a non-empty dict of name -> run_sweep arguments, got {tunings!r}")
+    allowed = {"estimators", "ekf_config", "per_sea_r"}
+    specs = []
+    for name, spec in tunings.items():
+        if not isinstance(spec, dict) or set(spec) - allowed:
+            raise ValueError(f"tunings[{name!r}] = {spec!r}: a dict with keys among {sorted(allowed)}")
+        specs.append((str(name), spec.get("estimators", ESTIMATORS), spec.get("ekf_config"),
+                      spec.get("per_sea_r", False)))
+    if any(not name for name, *_ in specs):
+        raise ValueError(f"tunings: every name must be a non-empty string, got {list(tunings)!r}")
+    (first, est, fn, per), rest = specs[0], specs[1:]
+    chunks = make_chunks(base, beauforts, n_seeds, first_seed, chunk_size, est, fn, per, extra=rest)
+    table = pd.concat(_run_chunks(chunks, workers, dask_address, progress), ignore_index=True)
+    if "tuning" not in table:                     # one tuning: the chunks' own rows only
+        table = table.assign(tuning="")
+    out = {}
+    for key, name in [("", first)] + [(name, name) for name, *_ in rest]:
+        out[name] = _sorted(table[table["tuning"] == key].drop(columns="tuning"))
+    return out
+
+
+def _run_chunks(chunks, workers, dask_address, progress) -> list:
     if dask_address is not None:
         if not isinstance(dask_address, str) or not dask_address.strip():
             raise ValueError(f"dask_address = {dask_address!r} must be a scheduler address such as tcp://host:8786")
@@ -291,10 +375,12 @@ def run_sweep(base: Scenario, beauforts, n_seeds: int = 20, first_seed: int = 0,
         workers = min(workers, len(chunks))
     with _progress(len(chunks), progress) as bar:
         if dask_address is not None:
-            parts = _run_dask(chunks, dask_address.strip(), bar)
-        else:
-            parts = _run_local(chunks, workers, bar)
-    table = pd.concat(parts, ignore_index=True)
+            return _run_dask(chunks, dask_address.strip(), bar)
+        return _run_local(chunks, workers, bar)
+
+
+def _sorted(table: pd.DataFrame) -> pd.DataFrame:
+    """Rows by Beaufort number, seed and estimator (the order of :data:`ESTIMATORS`)."""
     order = {e: i for i, e in enumerate(ESTIMATORS)}
     table = table.assign(_o=table["estimator"].map(order)).sort_values(
         ["beaufort", "seed", "_o"], kind="mergesort").drop(columns="_o").reset_index(drop=True)
