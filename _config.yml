@@ -1,6 +1,6 @@
 # Jupyter Book 1.x configuration (jupyter-book>=1.0.4,<2; 2.x ignores this file).
 # The book root is the repository root: `make book` runs scripts/build_book.sh,
-# which executes every notebook (shipekf.book.execute) and calls
+# which executes every notebook (shipekf.book.execute) while it runs
 # `jupyter-book build . --config <its copy> --all -W -n --keep-going`; HTML lands in _build/html.
 title: "shipekf: an executable EKF ship-attitude paper"
 author: shipekf developers
@@ -63,6 +63,7 @@ sphinx:
     - sphinx.ext.autodoc       # book/api.md: the API reference, from the docstrings
     - sphinx.ext.napoleon      # ... which are numpydoc style
   local_extensions:
+    await_notebooks: book/_ext  # the build script executes notebooks while Sphinx reads: wait for each
     dedupe_scripts: book/_ext   # Sphinx 7.4 repeats inline scripts: a console error per page
     paper_equations: book/_ext  # labels paper-eq-N show the paper's equation numbers
     plain_marks: book/_ext      # the execution table says ok/failed, not emoji an old font shows as boxes

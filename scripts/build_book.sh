@@ -11,8 +11,9 @@
 #              BUILD_DIR is then relative to it (used by tests/test_book_failure.py)
 #   SHIPEKF_BOOK_JOBS  notebooks executed at once (default: the number of cores)
 # Every notebook is executed from scratch (shipekf.book.execute, in parallel, into the
-# build's emptied jupyter-cache, which the build then reads); any cell error or Sphinx
-# warning (-W, with -n nitpicky references) makes the build, and this script, fail.
+# build's emptied jupyter-cache, which Sphinx reads meanwhile, each notebook once it is
+# cached); any cell error or Sphinx warning (-W, with -n nitpicky references) makes the
+# build, and this script, fail.
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 
@@ -55,15 +56,32 @@ rm -rf "$BUILD_DIR/html" "$BUILD_DIR/.doctrees" "$BUILD_DIR/jupyter_execute"
 start=$(date +%s)
 status=0
 # Every notebook is executed from scratch, several at once, into this build's own (emptied)
-# jupyter-cache; the build then takes the outputs from there, with _config.yml's copy that
-# says execute_notebooks: cache (CONFIG); the cache is deleted when this script exits
+# jupyter-cache; the build takes the outputs from there, with _config.yml's copy that says
+# execute_notebooks: cache (CONFIG).  The executor and Sphinx run side by side: Sphinx reads
+# the pages, and each notebook once the executor has marked it in READY (the book's
+# await_notebooks extension; a failed notebook stops the build there).  The cache and the
+# marks are deleted when this script exits, and an executor still running is stopped.
 CACHE="$BUILD_DIR/.jupyter_cache"
 CONFIG="$BUILD_DIR/_config.cache.yml"
+READY="$BUILD_DIR/.notebooks_ready"
 mkdir -p "$BUILD_DIR"
-trap 'rm -rf "$CACHE" "$CONFIG"' EXIT
-"$PY" -m shipekf.book.execute "$CACHE" --config "$CONFIG" || status=$?
+EXEC_PID=""
+cleanup() {
+    if [[ -n "$EXEC_PID" ]]; then kill "$EXEC_PID" 2>/dev/null || true; wait "$EXEC_PID" 2>/dev/null || true; fi
+    rm -rf "$CACHE" "$CONFIG" "$READY"
+}
+trap cleanup EXIT
+rm -rf "$CACHE" "$READY"
+"$PY" -m shipekf.book.execute "$CACHE" --config "$CONFIG" --config-only || status=$?
 if [[ $status -eq 0 ]]; then
-    "$JB" build . --path-output "$PATH_OUTPUT" --config "$CONFIG" --all -W -n --keep-going || status=$?
+    "$PY" -m shipekf.book.execute "$CACHE" --ready "$READY" &
+    EXEC_PID=$!
+    SHIPEKF_BOOK_READY="$READY" SHIPEKF_BOOK_EXECUTOR_PID="$EXEC_PID" \
+        "$JB" build . --path-output "$PATH_OUTPUT" --config "$CONFIG" --all -W -n --keep-going || status=$?
+    exec_status=0
+    wait "$EXEC_PID" || exec_status=$?       # every failing notebook's traceback is printed by now
+    EXEC_PID=""
+    if [[ $status -eq 0 ]]; then status=$exec_status; fi
 fi
 elapsed=$(( $(date +%s) - start ))
 

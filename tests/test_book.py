@@ -98,6 +98,18 @@ def test_index_exists(book_html: Path):
 
 
 @pytest.mark.parametrize("name", NOTEBOOKS)
+def test_no_cell_of_a_chapter_shows_a_warning(book_html: Path, name: str):
+    """A warning raised by a cell's own code is shown with the kernel's temporary file
+    (``/tmp/ipykernel_<pid>/...``): a message to the reader about our code, and a path that
+    differs from build to build."""
+    import re
+
+    text = (book_html / "notebooks" / f"{name}.html").read_text(encoding="utf-8")
+    found = re.findall(r"ipykernel_\d+/\d+\.py:\d+: \w+", text)
+    assert not found, f"{name} shows a warning from its own cells: {found}"
+
+
+@pytest.mark.parametrize("name", NOTEBOOKS)
 def test_notebook_page_has_no_error_output(book_html: Path, name: str):
     page = book_html / "notebooks" / f"{name}.html"
     assert page.is_file(), f"{page} was not built"

@@ -7,7 +7,9 @@ notebook that runs cleanly must build: the non-zero exit is then the notebook's 
 """
 from __future__ import annotations
 
+import os
 import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -79,11 +81,15 @@ def test_real_config_raises_on_cell_errors(repo_root, tmp_path):
     config = yaml.safe_load((repo_root / "_config.yml").read_text(encoding="utf-8"))
     assert config["sphinx"]["config"]["nb_execution_raise_on_error"] is True
     script = (repo_root / "scripts" / "build_book.sh").read_text(encoding="utf-8")
-    assert '"$PY" -m shipekf.book.execute "$CACHE" --config "$CONFIG" || status=$?' in script
-    assert ('"$JB" build . --path-output "$PATH_OUTPUT" --config "$CONFIG" --all -W -n --keep-going'
+    assert '"$PY" -m shipekf.book.execute "$CACHE" --config "$CONFIG" --config-only || status=$?' in script
+    assert '"$PY" -m shipekf.book.execute "$CACHE" --ready "$READY" &' in script
+    assert ('SHIPEKF_BOOK_READY="$READY" SHIPEKF_BOOK_EXECUTOR_PID="$EXEC_PID" \\\n'
+            '        "$JB" build . --path-output "$PATH_OUTPUT" --config "$CONFIG" --all -W -n --keep-going'
             in script)
-    assert script.index("shipekf.book.execute") < script.index('"$JB" build')
-    assert "trap 'rm -rf \"$CACHE\" \"$CONFIG\"' EXIT" in script
+    assert script.index("--ready") < script.index('"$JB" build')
+    assert 'wait "$EXEC_PID" || exec_status=$?' in script
+    assert 'rm -rf "$CACHE" "$CONFIG" "$READY"' in script and "trap cleanup EXIT" in script
+    assert config["sphinx"]["local_extensions"]["await_notebooks"] == "book/_ext"
 
 
 def _helper_book(root: Path, repo_root: Path, value: str) -> Path:
@@ -148,3 +154,86 @@ def test_notebook_pools_step_aside_while_notebooks_run_side_by_side(monkeypatch)
     assert notebook.workers(2) == 1
     monkeypatch.setenv(notebook.PARALLEL_ENV, "1")
     assert notebook.workers(2) == min(2, os.cpu_count() or 1)
+
+
+def _await_module(repo_root: Path):
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("await_notebooks", repo_root / "book" / "_ext" / "await_notebooks.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_sphinx_waits_for_each_notebook_and_stops_at_a_failed_or_missing_one(tmp_path, repo_root):
+    """await_notebooks.wait_for: returns at the notebook's ok mark (written while it waits),
+    and raises, naming the notebook, at a failed mark, at DONE without a mark, and when the
+    executor's process is gone."""
+    import threading
+
+    from sphinx.errors import ExtensionError
+
+    mod = _await_module(repo_root)
+    ready = tmp_path / "ready"
+    (ready / "notebooks").mkdir(parents=True)
+    timer = threading.Timer(0.3, lambda: (ready / "notebooks" / "a.ipynb.ok").write_text(""))
+    timer.start()
+    mod.wait_for(ready, "notebooks/a.ipynb", os.getpid(), poll=0.01)
+    timer.join()
+    (ready / "notebooks" / "b.ipynb.failed").write_text("Traceback ...")
+    with pytest.raises(ExtensionError, match=r"notebooks/b\.ipynb failed to execute"):
+        mod.wait_for(ready, "notebooks/b.ipynb", os.getpid(), poll=0.01)
+    gone = subprocess.Popen([sys.executable, "-c", "pass"])
+    gone.wait()
+    with pytest.raises(ExtensionError, match=rf"pid {gone.pid}\) stopped before notebook notebooks/c\.ipynb"):
+        mod.wait_for(ready, "notebooks/c.ipynb", gone.pid, poll=0.01)
+    (ready / "DONE").write_text("")
+    with pytest.raises(ExtensionError, match=r"notebooks/c\.ipynb was not executed"):
+        mod.wait_for(ready, "notebooks/c.ipynb", os.getpid(), poll=0.01)
+    mod.wait_for(ready, "notebooks/a.ipynb", None)           # already there
+
+
+def test_execution_order_is_sphinx_order_with_the_slow_last_chapters_first(tmp_path):
+    from shipekf.book.execute import execution_order
+
+    names = ["notebooks/02.ipynb", "book/status.ipynb", "notebooks/01.ipynb", "notebooks/10.ipynb",
+             "notebooks/09.ipynb"]
+    paths = [tmp_path / n for n in names]
+
+    def order(jobs):
+        return [p.relative_to(tmp_path).as_posix() for p in execution_order(paths, tmp_path, jobs)]
+
+    assert order(2) == ["notebooks/10.ipynb", "notebooks/09.ipynb", "book/status.ipynb", "notebooks/01.ipynb",
+                        "notebooks/02.ipynb"]
+    assert order(1) == ["notebooks/10.ipynb", "book/status.ipynb", "notebooks/01.ipynb", "notebooks/02.ipynb",
+                        "notebooks/09.ipynb"]
+    assert sorted(order(9)) == sorted(names) and order(9)[0] == "notebooks/10.ipynb"
+    assert execution_order(paths[:1], tmp_path, 2) == paths[:1]
+
+
+def test_the_executor_marks_each_notebook_and_the_end(tmp_path, repo_root):
+    """--config-only writes the configuration and executes nothing; --ready marks the clean
+    notebook ok, the raising one failed (with its traceback) and the run DONE."""
+    import nbformat
+    import yaml
+
+    from shipekf.book.execute import main
+
+    book = minimal_book(tmp_path / "marks", repo_root, "good", [nbformat.v4.new_code_cell("print('fine')")])
+    (book / "sub").mkdir()
+    nbformat.write(nbformat.v4.new_notebook(cells=[nbformat.v4.new_code_cell(f"raise RuntimeError('{MARKER}')")]),
+                   book / "sub" / "bad.ipynb")
+    (book / "_toc.yml").write_text("format: jb-book\nroot: intro\nchapters:\n  - file: good\n  - file: sub/bad\n",
+                                   encoding="utf-8")
+    cache, config, ready = book / "_build" / ".jupyter_cache", book / "_build" / "c.yml", book / "_build" / "ready"
+    (book / "_build").mkdir()
+    assert main([str(cache), "--root", str(book), "--config-only"]) == 2          # needs --config
+    assert main([str(cache), "--root", str(book), "--config", str(config), "--config-only"]) == 0
+    assert yaml.safe_load(config.read_text(encoding="utf-8"))["execute"]["execute_notebooks"] == "cache"
+    assert not cache.exists() and not ready.exists()
+    assert main([str(cache), "--root", str(book), "--jobs", "2", "--ready", str(ready)]) == 1
+    assert (ready / "good.ipynb.ok").is_file() and not (ready / "good.ipynb.failed").exists()
+    assert MARKER in (ready / "sub" / "bad.ipynb.failed").read_text(encoding="utf-8")
+    assert not (ready / "sub" / "bad.ipynb.ok").exists()
+    assert (ready / "DONE").is_file()
+    assert not list(ready.rglob("*.tmp"))

@@ -89,6 +89,52 @@ def test_ifft_and_direct_sum_agree_with_derivatives():
     np.testing.assert_allclose(d_fd[5:-5], low[1, 0, 5:-5], atol=0.01 * np.abs(low[1, 0]).max())
 
 
+def _significant_by_full_sort(c, w, derivatives, drop):
+    """The rule of waves._significant, by sorting every component (the plain reference)."""
+    keep = np.zeros(w.size, dtype=bool)
+    for d in range(derivatives + 1):
+        for row in np.abs(c * (w ** d if d else 1.0)) ** 2:
+            if row.sum() == 0.0:
+                continue
+            order = np.argsort(row, kind="stable")
+            keep[order[~(np.cumsum(row[order]) <= drop * row.sum())]] = True
+    return keep
+
+
+@pytest.mark.parametrize("drop", [0.0, 1e-12, 1e-6, 0.1])
+def test_significant_components_are_those_of_the_full_sort(drop):
+    """The shortcut (values <= budget / K dropped unsorted) keeps exactly the components the
+    smallest-first rule keeps, on spectra spanning 300 orders of magnitude, with exact zeros,
+    an all-zero channel and ties."""
+    rng = np.random.default_rng(7)
+    k = 5000
+    w = np.linspace(0.01, 30.0, k)
+    c = (rng.normal(size=(4, k)) + 1j * rng.normal(size=(4, k))) * 10.0 ** rng.uniform(-150, 0, size=(4, k))
+    c[1, ::3] = 0.0
+    c[2] = 0.0
+    c[3, 100:200] = 1e-9
+    for derivatives in (0, 2):
+        got = waves._significant(c, w, derivatives, drop)
+        assert np.array_equal(got, _significant_by_full_sort(c, w, derivatives, drop))
+    e = np.abs(c[0]) ** 2
+    kept = waves._significant(c[:1], w, 0, drop)
+    assert e[~kept].sum() <= drop * e.sum()
+
+
+def test_direct_sum_is_the_same_in_blocks_of_any_length(monkeypatch):
+    """The block length of the direct sum (SUM_BLOCK) changes only the rounding."""
+    sea = SeaState()
+    fs, n = 10.0, 1000
+    comp = waves.wave_components(sea, n, fs, np.random.default_rng(2))
+    H = np.vstack([np.ones(comp.f.size), 0.3 - 0.2j * np.ones(comp.f.size)])
+    f_e = comp.f * 1.1
+    ref = waves.synthesize(comp, H, n, fs, freq_e=f_e, derivatives=2)
+    for block in (1, 7, 1000, 5000):
+        monkeypatch.setattr(waves, "SUM_BLOCK", block)
+        np.testing.assert_allclose(waves.synthesize(comp, H, n, fs, freq_e=f_e, derivatives=2), ref,
+                                   rtol=0, atol=1e-12 * np.abs(ref).max())
+
+
 @pytest.mark.parametrize("kw, field", [
     ({"u10": -1.0}, "sea.u10"), ({"u10": 0.0}, "sea.u10"), ({"u10": float("nan")}, "sea.u10"),
     ({"gamma": 0.5}, "sea.gamma"), ({"form": "pm"}, "sea.form"), ({"alpha": 0.0}, "sea.alpha"),

@@ -1,27 +1,32 @@
 """Execute every notebook of the book at once, on all cores, into the build's jupyter-cache.
 
-``scripts/build_book.sh`` runs ``python -m shipekf.book.execute CACHE --config CONFIG`` in the
-book's root before ``jupyter-book build``.  It empties ``CACHE`` (the build's own
-``<BUILD_DIR>/.jupyter_cache``), executes each notebook named in ``_toc.yml`` from scratch in
-its own kernel, several at a time (:func:`execute_all`), stores each executed notebook in the
-cache, and writes ``CONFIG``: ``_config.yml`` with ``execute_notebooks: cache`` and that
-cache (:func:`derived_config`).  The build script builds with ``--config CONFIG``, so myst-nb
-takes each notebook's outputs from the cache, and deletes the cache when it exits.  Every
-build still executes every notebook from scratch: the cache is emptied first and holds only
-this build's executions, so nothing stale is ever served and an edit to the package is
-always seen.  ``_config.yml`` itself keeps ``execute_notebooks: force``: a ``jupyter-book
-build`` run by hand executes every notebook itself and reads no cache.
+``scripts/build_book.sh`` first writes the build's configuration (``python -m
+shipekf.book.execute CACHE --config CONFIG --config-only``: ``_config.yml`` with
+``execute_notebooks: cache`` and that cache, :func:`derived_config`), then starts ``python -m
+shipekf.book.execute CACHE --ready READY`` and ``jupyter-book build --config CONFIG`` side by
+side.  The executor empties ``CACHE`` (the build's own ``<BUILD_DIR>/.jupyter_cache``),
+executes each notebook named in ``_toc.yml`` from scratch in its own kernel, several at a
+time (:func:`execute_all`), stores each executed notebook in the cache and marks it in
+``READY`` (``<path>.ok``, or ``<path>.failed`` when a cell raised; ``DONE`` at the end).
+Sphinx reads the pages meanwhile, and each notebook once it is marked (the book's
+``await_notebooks`` extension waits for the mark before myst-nb looks the notebook up), so
+its reading, one process, overlaps the executions instead of following them.  Every build
+still executes every notebook from scratch: the cache is emptied first and holds only this
+build's executions, so nothing stale is ever served and an edit to the package is always
+seen.  ``_config.yml`` itself keeps ``execute_notebooks: force``: a ``jupyter-book build``
+run by hand executes every notebook itself and reads no cache.
 
 Failure rules are those of the build: a cell that raises fails this step, which prints the
-notebook's traceback and exits 1 (and the build script then fails); a notebook that is not
-in the cache (for example one added to the toc while this ran) would be executed by myst-nb
-itself, which raises on a cell error too (``nb_execution_raise_on_error``).  The same
-executor as myst-nb's cache mode runs each notebook
+notebook's traceback and exits 1, and Sphinx stops at that notebook with an error naming it
+(and the build script then fails); a notebook the executor finished without caching, or an
+executor that died, stops Sphinx the same way, so myst-nb never executes a notebook itself.
+The same executor as myst-nb's cache mode runs each notebook
 (``jupyter_cache.executors.utils.single_nb_execution``: the notebook's folder as working
 directory, the configuration's timeout, errors not allowed).
 
 Jobs: ``--jobs``, else the ``SHIPEKF_BOOK_JOBS`` environment variable, else the number of
-cores.  The later chapters are the slow ones, so notebooks start in reverse toc order.
+cores.  Order: :func:`execution_order` (Sphinx reads in sorted order, and the later chapters
+are the slow ones).
 """
 from __future__ import annotations
 
@@ -33,7 +38,7 @@ import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
-__all__ = ["toc_notebooks", "execute_all", "derived_config", "main"]
+__all__ = ["toc_notebooks", "execution_order", "execute_all", "derived_config", "main"]
 
 
 def toc_notebooks(root: Path) -> list[Path]:
@@ -64,6 +69,30 @@ def toc_notebooks(root: Path) -> list[Path]:
         if path.is_file() and path not in out:
             out.append(path)
     return out
+
+
+def execution_order(notebooks: list[Path], root: Path, jobs: int) -> list[Path]:
+    """The order in which the notebooks start: Sphinx's reading order (sorted paths relative
+    to ``root``), except that the last ``jobs`` of them, the book's later and slowest chapters,
+    start first, last one first.  Sphinx then reads the early notebooks as soon as they are
+    done while the slow ones still run on the other cores, and the cores stay busy to the end;
+    the notebooks still to read when the last one finishes are those slow ones (two at 2 jobs)."""
+    ordered = sorted(notebooks, key=lambda p: Path(p).relative_to(root).as_posix())
+    jobs = max(1, min(int(jobs), len(ordered)))
+    if len(ordered) <= 1:
+        return ordered
+    return ordered[::-1][:jobs] + ordered[:len(ordered) - jobs]
+
+
+def _mark(ready: Path | None, rel: str, suffix: str, text: str = "") -> None:
+    """Mark one notebook (or the whole run, ``rel="DONE"``) for the book's ``await_notebooks``."""
+    if ready is None:
+        return
+    path = ready / (rel if not suffix else f"{rel}.{suffix}")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(text, encoding="utf-8")
+    os.replace(tmp, path)                      # appears whole
 
 
 def _execute(path: str, timeout: int, allow_errors: bool):
@@ -98,10 +127,19 @@ def worker_environment(at_once: int) -> dict:
 
 
 def execute_all(root: Path, cache_path: Path, jobs: int, timeout: int = 600, allow_errors: bool = False,
-                log=print) -> list[str]:
-    """Empty ``cache_path``, execute every toc notebook of ``root`` (``jobs`` at a time) and
-    cache the executed ones.  Returns the notebooks that failed (relative paths); each
-    failure's traceback is logged."""
+                log=print, ready: Path | None = None) -> list[str]:
+    """Empty ``cache_path``, execute every toc notebook of ``root`` (``jobs`` at a time, in
+    :func:`execution_order`) and cache the executed ones.  Returns the notebooks that failed
+    (relative paths); each failure's traceback is logged.  ``ready``: a folder in which each
+    notebook is marked once cached (``<path>.ok``) or failed (``<path>.failed``), and
+    ``DONE`` is written when the run ends, however it ends."""
+    try:
+        return _execute_all(root, cache_path, jobs, timeout, allow_errors, log, ready)
+    finally:
+        _mark(ready, "DONE", "")
+
+
+def _execute_all(root, cache_path, jobs, timeout, allow_errors, log, ready):
     from jupyter_cache import get_cache
     from jupyter_cache.base import CacheBundleIn
 
@@ -115,7 +153,8 @@ def execute_all(root: Path, cache_path: Path, jobs: int, timeout: int = 600, all
     at_once = min(jobs, len(notebooks))
     with ProcessPoolExecutor(max_workers=max(1, jobs), initializer=os.environ.update,
                              initargs=(worker_environment(at_once),)) as pool:
-        futures = {pool.submit(_execute, str(p), timeout, allow_errors): p for p in reversed(notebooks)}
+        futures = {pool.submit(_execute, str(p), timeout, allow_errors): p
+                   for p in execution_order(notebooks, root, at_once)}
         for future in as_completed(futures):
             try:
                 path, nb, seconds, error = future.result()
@@ -125,10 +164,12 @@ def execute_all(root: Path, cache_path: Path, jobs: int, timeout: int = 600, all
             if error is not None:
                 failed.append(rel)
                 log(f"notebook {rel} FAILED after {seconds:.1f} s:\n{error}")
+                _mark(ready, rel, "failed", error)
                 continue
             cache.cache_notebook_bundle(CacheBundleIn(nb, str(Path(path).resolve()),
                                                       data={"execution_seconds": seconds}),
                                         check_validity=False, overwrite=True)
+            _mark(ready, rel, "ok")
             log(f"executed {rel} in {seconds:.1f} s")
     log(f"{len(notebooks)} notebooks executed in {time.perf_counter() - start:.1f} s with {jobs} jobs"
         + (f"; {len(failed)} failed: {', '.join(sorted(failed))}" if failed else ""))
@@ -166,7 +207,18 @@ def main(argv=None) -> int:
     parser.add_argument("--jobs", type=int, default=None, help="notebooks at once (default: SHIPEKF_BOOK_JOBS or the cores)")
     parser.add_argument("--config", type=Path, default=None,
                         help="also write the build's configuration here (derived_config), after a success")
+    parser.add_argument("--config-only", action="store_true",
+                        help="only write --config, before any execution (the build then runs both side by side)")
+    parser.add_argument("--ready", type=Path, default=None,
+                        help="mark each notebook in this folder once cached (<path>.ok) or failed (<path>.failed), "
+                             "and DONE at the end, for the book's await_notebooks extension")
     args = parser.parse_args(argv)
+    if args.config_only:
+        if args.config is None:
+            print("error: --config-only needs --config", file=sys.stderr)
+            return 2
+        _write_config(args.root, args.cache, args.config)
+        return 0
     jobs = args.jobs
     if jobs is None:
         env = os.environ.get("SHIPEKF_BOOK_JOBS", "")
@@ -180,17 +232,22 @@ def main(argv=None) -> int:
         return 2
     execute = _config(args.root).get("execute") or {}
     failed = execute_all(args.root.resolve(), args.cache.resolve(), jobs, int(execute.get("timeout", 600)),
-                         bool(execute.get("allow_errors", False)), log=lambda s: print(s, flush=True))
+                         bool(execute.get("allow_errors", False)), log=lambda s: print(s, flush=True),
+                         ready=None if args.ready is None else args.ready.resolve())
     if failed:
         return 1
     if args.config is not None:
-        import yaml
-
-        from shipekf.core.files import atomic_path
-
-        with atomic_path(args.config) as tmp:
-            tmp.write_text(yaml.safe_dump(derived_config(args.root, args.cache), sort_keys=False), encoding="utf-8")
+        _write_config(args.root, args.cache, args.config)
     return 0
+
+
+def _write_config(root: Path, cache: Path, config: Path) -> None:
+    import yaml
+
+    from shipekf.core.files import atomic_path
+
+    with atomic_path(config) as tmp:
+        tmp.write_text(yaml.safe_dump(derived_config(root, cache), sort_keys=False), encoding="utf-8")
 
 
 if __name__ == "__main__":

@@ -81,8 +81,6 @@ class _Inputs:
     """
 
     def __init__(self, imus, n: int, cfg: EkfConfig, out_width: int = 0):
-        from scipy import signal
-
         self.imus, self.n, self.b = imus, n, len(imus)
         self.cfg = cfg
         self.m = 2 if cfg.yaw_source == "none" else 3
@@ -98,12 +96,12 @@ class _Inputs:
         rates, group = np.unique([i.fs for i in imus], return_inverse=True)
         self.group = group.astype(np.int64)
         if cfg.lowpass_hz > 0.0:
-            sos = [LowpassStream(float(r), cfg.lowpass_hz, cfg.lowpass_order).sos for r in rates]
+            streams = [LowpassStream(float(r), cfg.lowpass_hz, cfg.lowpass_order) for r in rates]
         else:
-            sos = []
-        if sos and sos[0] is not None:
-            self.sos = np.ascontiguousarray(np.stack(sos))                      # (G, S, 6)
-            zi_unit = np.stack([signal.sosfilt_zi(x) for x in sos])             # (G, S, 2)
+            streams = []
+        if streams and streams[0].sos is not None:
+            self.sos = np.ascontiguousarray(np.stack([x.sos for x in streams]))  # (G, S, 6)
+            zi_unit = np.stack([x.zi_unit for x in streams])                    # (G, S, 2): sosfilt_zi
         else:                                                                   # no low-pass
             self.sos, zi_unit = np.zeros((len(rates), 0, 6)), np.zeros((len(rates), 0, 2))
         # the low-pass state of every run and axis, a unit step's: the kernel scales it by

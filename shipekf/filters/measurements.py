@@ -31,6 +31,7 @@ It carries the full gyro bias: a constant :math:`b_r` makes it drift by :math:`b
 """
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -81,7 +82,19 @@ def butter_sos(fs: float, cutoff_hz: float, order: int) -> np.ndarray:
     fs, cutoff, n = _check_filter(fs, cutoff_hz, order)
     if cutoff == 0.0:
         raise ValueError("cutoff_hz = 0 has no filter; allowed: (0, fs/2)")
-    return signal.butter(n, cutoff, btype="low", output="sos", fs=fs)
+    return _designed(fs, cutoff, n)[0].copy()
+
+
+@functools.lru_cache(maxsize=64)
+def _designed(fs: float, cutoff: float, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """``(sos, sosfilt_zi(sos))`` of the Butterworth low-pass, read-only (callers copy them): designed once per
+    (fs, cut-off, order).  The design costs about 0.7 ms, as much as filtering a minute of
+    samples, and the studies filter thousands of short runs with a handful of designs."""
+    sos = signal.butter(n, cutoff, btype="low", output="sos", fs=fs)
+    zi = signal.sosfilt_zi(sos)
+    sos.flags.writeable = False
+    zi.flags.writeable = False
+    return sos, zi
 
 
 def lowpass(x, fs: float, cutoff_hz: float, order: int = 4) -> np.ndarray:
@@ -123,11 +136,20 @@ class LowpassStream:
     not checked for finite values (:func:`lowpass` checks its input).
 
     Parameters as in :func:`lowpass`.
+
+    Attributes
+    ----------
+    sos : ndarray, shape (n_sections, 6), or None
+        The filter's second-order sections (None: cut-off 0, no filter).
+    zi_unit : ndarray, shape (n_sections, 2), or None
+        ``scipy.signal.sosfilt_zi(sos)``: the state after a unit step.
     """
 
     def __init__(self, fs: float, cutoff_hz: float, order: int = 4):
         fs, cutoff, n = _check_filter(fs, cutoff_hz, order)
-        self.sos = None if cutoff == 0.0 else signal.butter(n, cutoff, btype="low", output="sos", fs=fs)
+        self.sos = self.zi_unit = None
+        if cutoff != 0.0:                     # copies: scipy's sosfilt wants a writeable sos
+            self.sos, self.zi_unit = (a.copy() for a in _designed(fs, cutoff, n))
         self.zi = None
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
@@ -136,7 +158,7 @@ class LowpassStream:
         if self.sos is None:
             return x.copy()
         if self.zi is None:
-            zi = signal.sosfilt_zi(self.sos)  # (n_sections, 2), for a unit step
+            zi = self.zi_unit                 # (n_sections, 2), sosfilt_zi: for a unit step
             self.zi = zi.reshape(zi.shape + (1,) * (x.ndim - 1)) * x[0]
         y, self.zi = signal.sosfilt(self.sos, x, axis=0, zi=self.zi)
         return y
