@@ -198,6 +198,17 @@ def cold_commands(log_seconds: float, sweep_seeds: int) -> dict:
     return out
 
 
+def notebook_times(log: str) -> dict:
+    """``{notebook: seconds}`` from a book build's log (:mod:`shipekf.book.execute`'s lines),
+    with ``"_jobs"``, the number of notebooks run at once (0 when the log does not say)."""
+    times = {m.group(1): float(m.group(2))
+             # Sphinx runs beside the executor: one of its unfinished lines may come first
+             for m in re.finditer(r"(?:^|\s)executed (\S+) in ([0-9.]+) s$", log, re.M)}
+    jobs = re.search(r"notebooks executed in [0-9.]+ s with (\d+) jobs", log)
+    times["_jobs"] = float(jobs.group(1)) if jobs else 0.0
+    return times
+
+
 def book_build_time(venv: str | None = None) -> tuple[float, int, dict]:
     """Seconds, exit status and ``{notebook: seconds}`` of ``scripts/build_book.sh`` into a
     temporary BUILD_DIR (the notebook times from :mod:`shipekf.book.execute`'s log; the key
@@ -210,10 +221,7 @@ def book_build_time(venv: str | None = None) -> tuple[float, int, dict]:
         proc = subprocess.run(["bash", str(REPO / "scripts" / "build_book.sh")], cwd=REPO, env=env,
                               stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         elapsed = time.perf_counter() - t
-    notebooks = {m.group(1): float(m.group(2))
-                 for m in re.finditer(r"^executed (\S+) in ([0-9.]+) s$", proc.stdout, re.M)}
-    jobs = re.search(r"notebooks executed in [0-9.]+ s with (\d+) jobs", proc.stdout)
-    notebooks["_jobs"] = float(jobs.group(1)) if jobs else 0.0
+    notebooks = notebook_times(proc.stdout)
     if proc.returncode != 0:
         tail = [ln for ln in proc.stdout.splitlines() if ln.strip()][-1:] or [""]
         print(f"  (book build failed, exit {proc.returncode}: {tail[0][:200]})")

@@ -175,3 +175,13 @@ def test_several_tunings_on_one_set_of_runs_equal_separate_sweeps():
         run_sweep_tunings(base, [3], {}, **args)
     with pytest.raises(ValueError, match="keys among"):
         run_sweep_tunings(base, [3], {"a": {"tau": 3.0}}, **args)
+
+
+def test_bench_reads_each_notebook_time_from_a_build_log_sphinx_wrote_into():
+    from shipekf.bench import notebook_times
+
+    log = ("Running Sphinx v7.4.7\nloading translations [en]... executed book/status.ipynb in 1.5 s\ndone\n"
+           "executed notebooks/10-heave.ipynb in 28.3 s\nreading sources... [ 50%] notebooks/01\n"
+           "11 notebooks executed in 73.0 s with 2 jobs\n")
+    assert notebook_times(log) == {"book/status.ipynb": 1.5, "notebooks/10-heave.ipynb": 28.3, "_jobs": 2.0}
+    assert notebook_times("") == {"_jobs": 0.0}
