@@ -1,5 +1,4 @@
 """The fair-comparison machinery of the chapter "A filter for real motion"."""
-import math
 
 import numpy as np
 import pytest

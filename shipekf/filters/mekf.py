@@ -184,7 +184,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 from numba import njit
 
-from shipekf.core.conventions import G, euler_from_quat, quat_from_euler
+from shipekf.core.conventions import G, quat_from_euler
 from shipekf.core.validate import check_range, check_vector
 from shipekf.filters.estimate import Estimate
 from shipekf.sensors.datasheet import DEG, si

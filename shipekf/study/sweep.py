@@ -250,7 +250,7 @@ def _run_dask(chunks, address: str, bar) -> list[pd.DataFrame]:
     with client:
         try:
             client.wait_for_workers(1, timeout=DASK_CONNECT_TIMEOUT_S)
-        except (OSError, TimeoutError) as exc:
+        except (OSError, TimeoutError):
             raise ValueError(f"the Dask scheduler at {address!r} has no workers "
                              f"(waited {DASK_CONNECT_TIMEOUT_S:g} s)") from None
         futures = client.map(run_chunk, chunks, pure=False)
