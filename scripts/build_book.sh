@@ -81,7 +81,7 @@ if [[ $status -eq 0 ]]; then
     exec_status=0
     wait "$EXEC_PID" || exec_status=$?       # every failing notebook's traceback is printed by now
     EXEC_PID=""
-    if [[ $status -eq 0 ]]; then status=$exec_status; fi
+    if [[ $exec_status -ne 0 ]]; then status=$exec_status; fi   # the executor's failure is the cause
 fi
 elapsed=$(( $(date +%s) - start ))
 

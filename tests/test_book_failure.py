@@ -37,6 +37,20 @@ def _build(root: Path, repo_root: Path) -> subprocess.CompletedProcess:
                           stdin=subprocess.DEVNULL, timeout=600)
 
 
+def test_bad_jobs_stop_the_build_before_anything_runs(tmp_path, repo_root):
+    """A bad SHIPEKF_BOOK_JOBS is bad input: exit 2 and its one-line message, before Sphinx starts."""
+    book = _make_book(tmp_path / "jobs", repo_root, 'print("fine")')
+    env = build_env(repo_root)
+    env.update(BOOK_ROOT=str(book), SHIPEKF_BOOK_JOBS="x")
+    env.pop("BUILD_DIR", None)
+    proc = subprocess.run(["bash", str(repo_root / "scripts" / "build_book.sh")], cwd=repo_root, env=env,
+                          stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                          stdin=subprocess.DEVNULL, timeout=600)
+    assert proc.returncode == 2, proc.stdout[-2000:]
+    assert "SHIPEKF_BOOK_JOBS = 'x' must be a whole number >= 1" in proc.stdout
+    assert "Traceback" not in proc.stdout and "Running Sphinx" not in proc.stdout
+
+
 def test_a_raising_cell_fails_the_build(tmp_path, repo_root):
     book = _make_book(tmp_path / "failing", repo_root, f'print("before")\nraise RuntimeError("{MARKER}")')
     proc = _build(book, repo_root)
@@ -228,6 +242,8 @@ def test_the_executor_marks_each_notebook_and_the_end(tmp_path, repo_root):
     cache, config, ready = book / "_build" / ".jupyter_cache", book / "_build" / "c.yml", book / "_build" / "ready"
     (book / "_build").mkdir()
     assert main([str(cache), "--root", str(book), "--config-only"]) == 2          # needs --config
+    assert main([str(cache), "--root", str(book), "--config", str(config), "--config-only", "--jobs", "0"]) == 2
+    assert not config.exists()
     assert main([str(cache), "--root", str(book), "--config", str(config), "--config-only"]) == 0
     assert yaml.safe_load(config.read_text(encoding="utf-8"))["execute"]["execute_notebooks"] == "cache"
     assert not cache.exists() and not ready.exists()

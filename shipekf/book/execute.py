@@ -213,13 +213,7 @@ def main(argv=None) -> int:
                         help="mark each notebook in this folder once cached (<path>.ok) or failed (<path>.failed), "
                              "and DONE at the end, for the book's await_notebooks extension")
     args = parser.parse_args(argv)
-    if args.config_only:
-        if args.config is None:
-            print("error: --config-only needs --config", file=sys.stderr)
-            return 2
-        _write_config(args.root, args.cache, args.config)
-        return 0
-    jobs = args.jobs
+    jobs = args.jobs                  # checked first, also by --config-only: bad input stops the build early
     if jobs is None:
         env = os.environ.get("SHIPEKF_BOOK_JOBS", "")
         try:
@@ -230,6 +224,12 @@ def main(argv=None) -> int:
     if jobs < 1:
         print(f"error: jobs = {jobs} must be at least 1", file=sys.stderr)
         return 2
+    if args.config_only:
+        if args.config is None:
+            print("error: --config-only needs --config", file=sys.stderr)
+            return 2
+        _write_config(args.root, args.cache, args.config)
+        return 0
     execute = _config(args.root).get("execute") or {}
     failed = execute_all(args.root.resolve(), args.cache.resolve(), jobs, int(execute.get("timeout", 600)),
                          bool(execute.get("allow_errors", False)), log=lambda s: print(s, flush=True),
