@@ -159,9 +159,9 @@ def make_chunks(base: Scenario, beauforts: Iterable[int], n_seeds: int = 20, fir
     rule = _config_rule(base, ekf_config, per_sea_r)
     chunks = []
     for n in _beauforts(beauforts):
-        sc = base.at_beaufort(n)
-        sc = sc.replace(ekf=rule(sc))
-        more = tuple((name, e, r(base.at_beaufort(n))) for name, e, r in configs)
+        sea = base.at_beaufort(n)                 # once per sea: it may derive R again
+        sc = sea.replace(ekf=rule(sea))
+        more = tuple((name, e, r(sea)) for name, e, r in configs)
         for i in range(0, n_seeds, chunk_size):
             chunks.append(Chunk(n, sc, tuple(seeds[i:i + chunk_size]), est, more))
     return chunks
