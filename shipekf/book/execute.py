@@ -22,7 +22,9 @@ notebook's traceback and exits 1, and Sphinx stops at that notebook with an erro
 executor that died, stops Sphinx the same way, so myst-nb never executes a notebook itself.
 The same executor as myst-nb's cache mode runs each notebook
 (``jupyter_cache.executors.utils.single_nb_execution``: the notebook's folder as working
-directory, the configuration's timeout, errors not allowed).
+directory, the configuration's timeout, errors not allowed), each in a new kernel; the
+workers fork those kernels from a process that has already imported the libraries
+(:mod:`shipekf.book.forked_kernels`; ``SHIPEKF_BOOK_FORK=0`` starts them as new programs).
 
 Jobs: ``--jobs``, else the ``SHIPEKF_BOOK_JOBS`` environment variable, else the number of
 cores.  Order: :func:`execution_order` (Sphinx reads in sorted order, and the later chapters
@@ -95,14 +97,52 @@ def _mark(ready: Path | None, rel: str, suffix: str, text: str = "") -> None:
     os.replace(tmp, path)                      # appears whole
 
 
+FORK_ENV = "SHIPEKF_BOOK_FORK"
+"""Set to ``0`` to start every kernel as a new program instead of forking it from a warm
+worker (:mod:`shipekf.book.forked_kernels`)."""
+
+_FORKING = False
+"""Whether this worker forks its kernels (set by :func:`_start_worker`)."""
+
+
+def forking_wanted() -> bool:
+    """Whether the workers fork their kernels: where ``os.fork`` exists, unless
+    :data:`FORK_ENV` is ``0``."""
+    from shipekf.book.forked_kernels import can_fork
+
+    return can_fork() and os.environ.get(FORK_ENV, "1").strip() != "0"
+
+
+def _start_worker(env: dict, fork: bool) -> None:
+    """A worker's start: its environment, then (with ``fork``) the modules its kernels are
+    forked with.  If they fail to import, this worker starts its kernels as new programs, so
+    that the notebook itself reports the error."""
+    global _FORKING
+    os.environ.update(env)
+    if fork:
+        try:
+            from shipekf.book.forked_kernels import preload
+
+            preload()
+            _FORKING = True
+        except Exception as exc:                 # noqa: BLE001 - the notebooks will show it
+            print(f"shipekf.book.execute: kernels start as new programs ({type(exc).__name__}: {exc})",
+                  file=sys.stderr, flush=True)
+
+
 def _execute(path: str, timeout: int, allow_errors: bool):
     """Execute one notebook (in a worker process): ``(path, notebook or None, seconds, error text)``."""
     import nbformat
     from jupyter_cache.executors.utils import single_nb_execution
 
+    extra = {}
+    if _FORKING:
+        from shipekf.book.forked_kernels import ForkingKernelManager
+
+        extra["kernel_manager_class"] = ForkingKernelManager
     nb = nbformat.read(path, as_version=4)
     result = single_nb_execution(nb, cwd=str(Path(path).parent), timeout=timeout, allow_errors=allow_errors,
-                                 meta_override=True)
+                                 meta_override=True, **extra)
     if result.err is not None:
         return path, None, result.time, result.exc_string or repr(result.err)
     return path, nb, result.time, None
@@ -151,8 +191,8 @@ def _execute_all(root, cache_path, jobs, timeout, allow_errors, log, ready):
     failed = []
     # the workers (and so the kernels they start) see how many notebooks run at once
     at_once = min(jobs, len(notebooks))
-    with ProcessPoolExecutor(max_workers=max(1, jobs), initializer=os.environ.update,
-                             initargs=(worker_environment(at_once),)) as pool:
+    with ProcessPoolExecutor(max_workers=max(1, jobs), initializer=_start_worker,
+                             initargs=(worker_environment(at_once), forking_wanted())) as pool:
         futures = {pool.submit(_execute, str(p), timeout, allow_errors): p
                    for p in execution_order(notebooks, root, at_once)}
         for future in as_completed(futures):
