@@ -1,4 +1,7 @@
 """The batched EKF (shipekf.filters.batch) against the filterpy loop (shipekf.run_ekf), run by run."""
+import math
+import subprocess
+import sys
 import warnings
 
 import numpy as np
@@ -139,10 +142,9 @@ def test_kernel_quadratic_forms():
     from shipekf.filters import batch_kernel as k
 
     rng = np.random.default_rng(3)
-    L, w = np.zeros((6, 6)), np.empty(6)
     for p in _spd(rng, 5):
         x = rng.normal(size=6)
-        full, lead = k.quad_forms(p, x, L, w, 2)
+        full, lead = k.quad_forms(p, x)
         np.testing.assert_allclose(full, x @ np.linalg.solve(p, x), rtol=1e-12)
         np.testing.assert_allclose(lead, x[:2] @ np.linalg.solve(p[:2, :2], x[:2]), rtol=1e-12)
 
@@ -157,8 +159,8 @@ def test_kernel_update_is_the_kalman_update(m):
     for P0 in _spd(rng, 4):
         x0, y, r2 = rng.normal(size=6), rng.normal(size=m), rng.uniform(0.1, 1.0, size=m)
         x, P = x0.copy(), P0.copy()
-        S, L, W, v = np.empty((m, m)), np.zeros((m, m)), np.empty((m, 6)), np.empty(m)
-        k.update(x, P, y, r2, m, S, L, W, v)
+        S, v = np.empty((m, m)), np.empty(m)
+        k.update(x, P, y, r2, m, S, v)
         S_ref = H @ P0 @ H.T + np.diag(r2)
         K = P0 @ H.T @ np.linalg.inv(S_ref)
         IKH = np.eye(6) - K @ H
@@ -236,8 +238,7 @@ def test_kernel_steps_like_the_filterpy_object():
     rng = np.random.default_rng(7)
     cfg = EkfConfig()
     q, r2_cfg = np.asarray(cfg.q_psd), np.square(cfg.r_std)
-    D, DP = np.zeros((3, 6)), np.empty((3, 6))
-    S, L, W, v = np.empty((3, 3)), np.zeros((3, 3)), np.empty((3, 6)), np.empty(3)
+    S, v = np.empty((3, 3)), np.empty(3)
     for x_start in ([0.1, -0.2, 0.3, 0, 0, 0], [0.2, 1.53, -0.4, 0.01, 0, 0], [0.1, -1.56, 3.1, 0, 0.01, 0]):
         ref = AttitudeEKF(cfg, x0=np.array(x_start, dtype=float))
         x, P = np.array(x_start, dtype=float), ref.P.copy()
@@ -245,14 +246,14 @@ def test_kernel_steps_like_the_filterpy_object():
             u, dt = rng.normal(scale=0.1, size=3), rng.uniform(0.01, 0.03)
             z = rng.normal(scale=0.2, size=3) + np.asarray(x_start[:3])
             r2 = rng.uniform(1e-3, 1e-2, size=3) if step % 3 else r2_cfg
-            sing = k.predict(x, P, u[0], u[1], u[2], dt, q, D, DP)
+            sing = k.predict(x, P, u[0], u[1], u[2], dt, q)
             ref.predict(u, dt)
             assert sing == ref.singular
             np.testing.assert_allclose(x, ref.x[:, 0], rtol=0, atol=1e-12)
             np.testing.assert_allclose(P, ref.P, rtol=0, atol=1e-12)
             y = z - x[:3]
             y[0], y[2] = k._wrap_large(y[0]), k._wrap_large(y[2])
-            k.update(x, P, y, r2, 3, S, L, W, v)
+            k.update(x, P, y, r2, 3, S, v)
             k.canonicalize(x, P)
             ref.update_angles(z, np.diag(r2))
             np.testing.assert_allclose(x, ref.x[:, 0], rtol=0, atol=1e-12)
@@ -289,3 +290,110 @@ def test_the_papers_printed_jacobian_compiled_equals_filterpy():
         np.testing.assert_allclose(est.gyro_bias[i], ref.gyro_bias, rtol=0, atol=1e-9)
         np.testing.assert_allclose(est.P[i], ref.P, rtol=0, atol=1e-12)
         assert np.abs(est.P[i] - right.P[i]).max() > 1e-9     # the printed matrix does change P
+
+
+# ---- the unrolled arithmetic (shipekf.filters.batch_step) is the loops', bit for bit
+def _loops_propagate(P, D, q, dt):
+    """P + DP + DP^T + D P D^T + diag(q) dt as the loops the unrolled code replaced (plain Python floats)."""
+    cols = (0, 1, 3, 4, 5)
+    DP = [[sum_seq(D[i][k] * P[k][j] for k in cols) for j in range(6)] for i in range(3)]
+    out = [[0.0] * 6 for _ in range(6)]
+    for i in range(6):
+        for j in range(i, 6):
+            v = P[i][j]
+            if i < 3:
+                v += DP[i][j]
+                if j < 3:
+                    v += DP[j][i] + sum_seq(DP[i][k] * D[j][k] for k in cols)
+            if i == j:
+                v += q[i] * dt
+            out[i][j] = out[j][i] = v
+    return out
+
+
+def sum_seq(terms):
+    """Left to right, starting from the first term (as ``a + b + c`` in the loops)."""
+    terms = list(terms)
+    s = terms[0]
+    for t in terms[1:]:
+        s = s + t
+    return s
+
+
+def _loops_cholesky(A, m):
+    L = [[0.0] * m for _ in range(m)]
+    for j in range(m):
+        d = A[j][j]
+        for k in range(j):
+            d -= L[j][k] * L[j][k]
+        L[j][j] = math.sqrt(d)
+        for i in range(j + 1, m):
+            s = A[i][j]
+            for k in range(j):
+                s -= L[i][k] * L[j][k]
+            L[i][j] = s / L[j][j]
+    return L
+
+
+def _loops_update(x, P, y, r2, m):
+    S = [[P[i][j] + (r2[i] if i == j else 0.0) for j in range(m)] for i in range(m)]
+    L = _loops_cholesky(S, m)
+    W, v = [[0.0] * 6 for _ in range(m)], [0.0] * m
+    for j in range(m):
+        inv = 1.0 / L[j][j]
+        for c in range(6):
+            s = P[j][c]
+            for k in range(j):
+                s -= L[j][k] * W[k][c]
+            W[j][c] = s * inv
+        s = y[j]
+        for k in range(j):
+            s -= L[j][k] * v[k]
+        v[j] = s * inv
+    x = [x[a] + sum_seq([0.0] + [W[j][a] * v[j] for j in range(m)]) for a in range(6)]
+    P = [[P[a][c] - sum_seq([0.0] + [W[j][min(a, c)] * W[j][max(a, c)] for j in range(m)]) for c in range(6)]
+         for a in range(6)]
+    return x, P, S, v
+
+
+def _loops_quad_forms(P, e):
+    L = _loops_cholesky(P, 6)
+    full, part, w = 0.0, 0.0, [0.0] * 6
+    for j in range(6):
+        s = e[j]
+        for k in range(j):
+            s -= L[j][k] * w[k]
+        w[j] = s / L[j][j]
+        full += w[j] * w[j]
+        if j == 1:
+            part = full
+    return full, part
+
+
+def test_the_unrolled_steps_are_the_loops_bit_for_bit():
+    from shipekf.filters import batch_step as st
+
+    rng = np.random.default_rng(11)
+    for P0 in _spd(rng, 6):
+        P0 = P0 * 1e-3
+        D = rng.normal(scale=0.02, size=(3, 6))
+        D[:, 2] = 0.0
+        q, dt = rng.uniform(1e-8, 1e-6, size=6), 0.02
+        P = P0.copy()
+        st.propagate(P, *[D[i, k] for i in range(3) for k in (0, 1, 3, 4, 5)], q, dt)
+        np.testing.assert_array_equal(P, np.array(_loops_propagate(P0.tolist(), D.tolist(), q.tolist(), dt)))
+        for m in (2, 3):
+            x0, y, r2 = rng.normal(size=6), rng.normal(size=m), rng.uniform(1e-4, 1e-2, size=m)
+            x, P, S, v = x0.copy(), P0.copy(), np.empty((m, m)), np.empty(m)
+            (st.update3 if m == 3 else st.update2)(x, P, *y, *r2, S, v)
+            xr, Pr, Sr, vr = _loops_update(x0.tolist(), P0.tolist(), y.tolist(), r2.tolist(), m)
+            for got, want in ((x, xr), (P, Pr), (S, Sr), (v, vr)):
+                np.testing.assert_array_equal(got, np.array(want))
+        e = rng.normal(size=6)
+        assert st.quad_forms(P0, *e) == _loops_quad_forms(P0.tolist(), e.tolist())
+
+
+def test_the_generated_step_module_is_what_its_script_writes(repo_root):
+    proc = subprocess.run([sys.executable, str(repo_root / "scripts" / "gen_ekf_step.py"), "--check"],
+                          capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr

@@ -48,6 +48,7 @@ import math
 import numpy as np
 from numba import njit   # error_model="numpy": a zero pivot gives inf/NaN (then reported), not an exception
 
+from shipekf.filters import batch_step
 from shipekf.filters.ekf_rules import SINGULAR_YAW_R_FACTOR
 from shipekf.filters.kinematics import SINGULAR_COS
 
@@ -71,14 +72,19 @@ def _wrap_large(a):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def predict(x, P, u0, u1, u2, dt, q, D, DP, paper_jacobian=False):
+def predict(x, P, u0, u1, u2, dt, q, paper_jacobian=False):
     """One prediction of one run over ``dt`` (s) with gyro reading ``(u0, u1, u2)`` (rad/s),
-    in place on ``x`` (6,) and ``P`` (6, 6); ``q`` (6,) the process-noise intensities, ``D``
-    (3, 6) and ``DP`` (3, 6) work arrays.  Returns whether the prediction started in the
-    singular band (:func:`shipekf.filters.ekf_rules.desingularize`: f and F evaluated at the band's
-    edge, the state itself not moved).  ``paper_jacobian``: F from the matrix as printed
+    in place on ``x`` (6,) and ``P`` (6, 6); ``q`` (6,) the process-noise intensities.
+    Returns whether the prediction started in the singular band
+    (:func:`shipekf.filters.ekf_rules.desingularize`: f and F evaluated at the band's edge,
+    the state itself not moved).  ``paper_jacobian``: F from the matrix as printed
     (:func:`shipekf.filters.kinematics.paper_jacobian`, errors included) instead of the
-    corrected one; the state is propagated by the correct f either way."""
+    corrected one; the state is propagated by the correct f either way.  The covariance
+    arithmetic is :func:`shipekf.filters.batch_step.propagate`, these loops unrolled::
+
+        DP = D P                                   (3, 6), D = dt J, column 2 zero
+        P <- P + DP + DP^T + D P D^T + diag(q) dt  (upper triangle, mirrored)
+    """
     s, c = math.sin(x[1]), math.cos(x[1])
     singular = abs(c) < SINGULAR_COS
     if singular:
@@ -91,88 +97,41 @@ def predict(x, P, u0, u1, u2, dt, q, D, DP, paper_jacobian=False):
     A = qq * cr - rr * sr                       # q cos(roll) - r sin(roll)
     B = qq * sr + rr * cr                       # q sin(roll) + r cos(roll)
     # D = dt J (kinematics.jacobian); column 2 is zero
-    D[0, 0] = A * tp * dt
-    D[0, 1] = B * ic * ic * dt
-    D[0, 3] = -dt
-    D[0, 4] = -sr * tp * dt
-    D[0, 5] = -cr * tp * dt
-    D[1, 0] = -B * dt
-    D[1, 1] = 0.0
-    D[1, 3] = 0.0
-    D[1, 4] = -cr * dt
-    D[1, 5] = sr * dt
-    D[2, 0] = A * ic * dt
-    D[2, 1] = B * tp * ic * dt
-    D[2, 3] = 0.0
-    D[2, 4] = -sr * ic * dt
-    D[2, 5] = -cr * ic * dt
+    d00, d01, d03, d04, d05 = A * tp * dt, B * ic * ic * dt, -dt, -sr * tp * dt, -cr * tp * dt
+    d10, d11, d13, d14, d15 = -B * dt, 0.0, 0.0, -cr * dt, sr * dt
+    d20, d21, d23, d24, d25 = A * ic * dt, B * tp * ic * dt, 0.0, -sr * ic * dt, -cr * ic * dt
     if paper_jacobian:                          # eqs. (9)-(20) as printed: q_c = p_m - b_q,
         Ap = (u0 - x[4]) * cr - rr * sr         # eq. (11) as 1 + tan^2, eq. (18) in column 4
         Bp = (u0 - x[4]) * sr + rr * cr
-        D[0, 0] = Ap * tp * dt
-        D[0, 1] = Bp * (1.0 + tp * tp) * dt
-        D[1, 0] = -Bp * dt
-        D[2, 0] = Ap * ic * dt
-        D[2, 1] = 0.0
-        D[2, 3] = Bp * tp * ic * dt
+        d00 = Ap * tp * dt
+        d01 = Bp * (1.0 + tp * tp) * dt
+        d10 = -Bp * dt
+        d20 = Ap * ic * dt
+        d21 = 0.0
+        d23 = Bp * tp * ic * dt
     x[0] += dt * (p + B * tp)                   # eqs. (26)-(28)
     x[1] += dt * A
     x[2] += dt * (B * ic)
-    for i in range(3):                          # DP = D P
-        for j in range(N_STATE):
-            DP[i, j] = (D[i, 0] * P[0, j] + D[i, 1] * P[1, j] + D[i, 3] * P[3, j]
-                        + D[i, 4] * P[4, j] + D[i, 5] * P[5, j])
-    for i in range(N_STATE):                    # upper triangle of P + DP + DP^T + D P D^T + Q
-        for j in range(i, N_STATE):
-            v = P[i, j]
-            if i < 3:
-                v += DP[i, j]
-                if j < 3:
-                    v += DP[j, i] + (DP[i, 0] * D[j, 0] + DP[i, 1] * D[j, 1] + DP[i, 3] * D[j, 3]
-                                     + DP[i, 4] * D[j, 4] + DP[i, 5] * D[j, 5])
-            elif j < 3:
-                v += DP[j, i]
-            if i == j:
-                v += q[i] * dt
-            P[i, j] = v
-            P[j, i] = v
+    batch_step.propagate(P, d00, d01, d03, d04, d05, d10, d11, d13, d14, d15, d20, d21, d23, d24, d25, q, dt)
     return singular
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def update(x, P, y, r2, m, S, L, W, v):
+def update(x, P, y, r2, m, S, v):
     """One update of one run with innovation ``y`` (m,) and measurement variances ``r2``
     (m,) (R diagonal), in place on ``x`` and ``P``; ``S`` (m, m) receives the innovation
-    covariance, ``v`` (m,) the whitened innovation :math:`L^{-1}\\mathbf y`; ``L`` (m, m) and
-    ``W`` (m, 6) are work arrays."""
-    for i in range(m):
-        for j in range(m):
-            S[i, j] = P[i, j]
-        S[i, i] += r2[i]
-    _cholesky(S, L, m)                          # S = L L^T
-    for j in range(m):                          # W^T = L^-1 G^T, v = L^-1 y
-        inv = 1.0 / L[j, j]
-        for c in range(N_STATE):
-            s = P[j, c]
-            for k in range(j):
-                s -= L[j, k] * W[k, c]
-            W[j, c] = s * inv
-        s = y[j]
-        for k in range(j):
-            s -= L[j, k] * v[k]
-        v[j] = s * inv
-    for a in range(N_STATE):                    # x += W v
-        s = 0.0
-        for j in range(m):
-            s += W[j, a] * v[j]
-        x[a] += s
-    for a in range(N_STATE):                    # P -= W W^T, upper triangle mirrored
-        for c in range(a, N_STATE):
-            s = 0.0
-            for j in range(m):
-                s += W[j, a] * W[j, c]
-            P[a, c] -= s
-            P[c, a] = P[a, c]
+    covariance, ``v`` (m,) the whitened innovation :math:`L^{-1}\\mathbf y`.  The arithmetic
+    is :func:`shipekf.filters.batch_step.update3` (``update2`` for m = 2), these loops
+    unrolled::
+
+        S = P[:m, :m] + diag(r2) = L L^T            (Cholesky, column by column)
+        W[j, c] = (P[j, c] - sum_k<j L[j, k] W[k, c]) / L[j, j],  v likewise from y
+        x += W^T v,  P -= W^T W                       (upper triangle, mirrored)
+    """
+    if m == 3:
+        batch_step.update3(x, P, y[0], y[1], y[2], r2[0], r2[1], r2[2], S, v)
+    else:
+        batch_step.update2(x, P, y[0], y[1], r2[0], r2[1], S, v)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -193,37 +152,12 @@ def canonicalize(x, P):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _cholesky(A, L, m):
-    """Lower Cholesky factor of the leading m x m block of SPD ``A``, into ``L``."""
-    for j in range(m):
-        d = A[j, j]
-        for k in range(j):
-            d -= L[j, k] * L[j, k]
-        L[j, j] = math.sqrt(d)
-        for i in range(j + 1, m):
-            s = A[i, j]
-            for k in range(j):
-                s -= L[i, k] * L[j, k]
-            L[i, j] = s / L[j, j]
-
-
-@njit(cache=True, error_model="numpy", inline="always")
-def quad_forms(P, e, L, w, lead):
+def quad_forms(P, e):
     """``(e^T P^-1 e, e_l^T P_l^-1 e_l)`` for SPD ``P`` (6, 6), ``e`` (6,) and the leading
-    ``lead`` x ``lead`` block, by one Cholesky factorisation (the factor of a leading block
-    is the leading block of the factor); ``L`` (6, 6) and ``w`` (6,) are work arrays."""
-    _cholesky(P, L, N_STATE)
-    full = 0.0
-    part = 0.0
-    for j in range(N_STATE):                    # w = L^-1 e
-        s = e[j]
-        for k in range(j):
-            s -= L[j, k] * w[k]
-        w[j] = s / L[j, j]
-        full += w[j] * w[j]
-        if j + 1 == lead:
-            part = full
-    return full, part
+    2 x 2 block, by one Cholesky factorisation (the factor of a leading block is the leading
+    block of the factor): :func:`shipekf.filters.batch_step.quad_forms`, which unrolls the
+    Cholesky factorisation of P, column by column, and the forward substitution ``w = L^-1 e``."""
+    return batch_step.quad_forms(P, e[0], e[1], e[2], e[3], e[4], e[5])
 
 
 @njit(cache=True, error_model="numpy")
@@ -267,17 +201,11 @@ def run_block(s0, n_total, gyro, dt, accel, mag, group, sos, zi, cos_lim, lim, m
     use_scale = scale.shape[0] > 0
     metrics = truth.shape[0] > 0
     per_run_dt = dt.shape[1] > 1
-    D = np.zeros((3, N_STATE))
-    DP = np.empty((3, N_STATE))
     S = np.empty((m, m))
-    L = np.zeros((m, m))
-    W = np.empty((m, N_STATE))
     v = np.empty(m)
     y = np.empty(m)
     z = np.empty(3)
     r2 = np.empty(m)
-    L6 = np.zeros((N_STATE, N_STATE))
-    w6 = np.empty(N_STATE)
     e = np.empty(N_STATE)
     for j in range(kb):
         k = s0 + j
@@ -321,8 +249,7 @@ def run_block(s0, n_total, gyro, dt, accel, mag, group, sos, zi, cos_lim, lim, m
                 sing = abs(math.cos(x[1])) < SINGULAR_COS
                 prev_sing[b] = sing
             else:
-                sing = predict(x, Pb, g_prev[b, 0], g_prev[b, 1], g_prev[b, 2], dt_prev[b], q, D, DP,
-                               paper_jacobian)
+                sing = predict(x, Pb, g_prev[b, 0], g_prev[b, 1], g_prev[b, 2], dt_prev[b], q, paper_jacobian)
                 if use_mag:
                     sr, cr = math.sin(x[0]), math.cos(x[0])
                     sp, cp = math.sin(x[1]), math.cos(x[1])
@@ -343,7 +270,7 @@ def run_block(s0, n_total, gyro, dt, accel, mag, group, sos, zi, cos_lim, lim, m
                     y[2] = _wrap_large(y[2])
                     if sing:
                         r2[2] *= SINGULAR_YAW_R_FACTOR
-                update(x, Pb, y, r2, m, S, L, W, v)
+                update(x, Pb, y, r2, m, S, v)
                 canonicalize(x, Pb)
                 sing = sing or abs(math.cos(x[1])) < SINGULAR_COS
                 prev_sing[b] = sing
@@ -373,7 +300,7 @@ def run_block(s0, n_total, gyro, dt, accel, mag, group, sos, zi, cos_lim, lim, m
                 e[2] = _wrap_large(e[2])
                 for i in range(N_STATE):
                     sq[b, i] += e[i] * e[i]
-                full, lead = quad_forms(Pb, e, L6, w6, 2)
+                full, lead = quad_forms(Pb, e)
                 nees[b] += full
                 att[b] += lead
                 nees_t[k] += full
