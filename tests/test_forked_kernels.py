@@ -19,12 +19,14 @@ pytestmark = pytest.mark.skipif(not fk.can_fork(), reason="needs os.fork")
 PROBE = """
 import json, os, sys
 import ipykernel.kernelapp as ka
+import matplotlib
 app = ka.IPKernelApp.instance()
 print(json.dumps({"path": sys.path, "cwd": os.getcwd(), "pid": os.getpid(), "ppid": os.getppid(),
                   "pgid": os.getpgid(0), "env": {k: os.environ.get(k) for k in ("JPY_PARENT_PID", "FK_PROBE")},
                   "poller": type(app.poller).__name__, "parent_handle": app.parent_handle,
                   "stdin": os.path.realpath("/proc/self/fd/0") if os.path.exists("/proc/self/fd/0") else None,
                   "argv": sys.argv[1:], "warm": "shipekf.study.realmotion" in sys.modules,
+                  "backend": str(dict.__getitem__(matplotlib.rcParams, "backend")),
                   "mark": getattr(sys.modules.get("shipekf"), "_forked_kernel_mark", None)}))
 import shipekf
 shipekf._forked_kernel_mark = "set by the first notebook"
@@ -51,7 +53,7 @@ def _probe(tmp_path, manager, name):
 
 @pytest.fixture(scope="module")
 def warm():
-    fk.preload(("shipekf.study.realmotion", "ipykernel.kernelapp"))
+    fk.preload(("shipekf.study.realmotion", "ipykernel.kernelapp", "matplotlib.pyplot"))
 
 
 def test_a_forked_kernel_is_the_kernel_jupyter_client_starts(tmp_path, monkeypatch, warm):
@@ -60,6 +62,7 @@ def test_a_forked_kernel_is_the_kernel_jupyter_client_starts(tmp_path, monkeypat
     forked, folder_forked = _probe(tmp_path, fk.ForkingKernelManager, "forked")
     assert forked["warm"] and not new["warm"], "the forked kernel did not start with the worker's modules"
     assert forked["path"] == new["path"]
+    assert forked["backend"] == new["backend"], "matplotlib's backend is the worker's, not the kernel's"
     assert (new["cwd"], forked["cwd"]) == (str(folder_new), str(folder_forked))
     for k in (new, forked):
         assert k["ppid"] == os.getpid() and k["pgid"] == k["pid"], "not this process's child in its own group"

@@ -154,6 +154,7 @@ def _run_kernel(arguments: list[str], env: dict, cwd: str | None, path: list[str
         os.environ.update(env)
         if cwd:
             os.chdir(cwd)
+        _matplotlib_backend_from_environment()
         asyncio.events._set_running_loop(None)  # the worker's loop is running in this frame's caller
         asyncio.set_event_loop(asyncio.new_event_loop())
         import ipykernel_launcher
@@ -177,6 +178,17 @@ def _run_kernel(arguments: list[str], env: dict, cwd: str | None, path: list[str
             except Exception:                    # noqa: BLE001 - a closed stream: nothing to flush
                 pass
         os._exit(code)
+
+
+def _matplotlib_backend_from_environment() -> None:
+    """What importing matplotlib in the kernel would have set: the backend its environment's
+    ``MPLBACKEND`` names (the kernel spec's inline backend, say), else the one of matplotlibrc;
+    matplotlib read the worker's environment instead when the worker imported it."""
+    mpl = sys.modules.get("matplotlib")
+    if mpl is None:
+        return
+    name = os.environ.get("MPLBACKEND")
+    mpl.rcParams["backend"] = name if name else dict.__getitem__(mpl.rcParamsOrig, "backend")
 
 
 class ForkProvisioner(LocalProvisioner):
