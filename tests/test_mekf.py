@@ -325,13 +325,13 @@ def test_F_of_the_displacement_states_is_the_derivative_of_their_dynamics(trial)
     np.testing.assert_array_equal(F[:9, :9], F9)
 
 
-@pytest.mark.parametrize("n", [9, 12])
+@pytest.mark.parametrize("n", [9, 12, 16])
 def test_the_general_sparse_covariance_prediction_equals_the_dense_product(n):
     from shipekf.filters.mekf import _propagate_general
 
     q = quat_from_euler(RNG.uniform(-1.0, 1.0, 3))
     F, _ = mekf_jacobians(q, RNG.normal(0, 0.3, 3), RNG.normal(0, 2.0, 3) + [0, 0, G], (1.0, 2.0, 3.0), 45.0,
-                          displacement_leak=20.0 if n == 12 else None)
+                          displacement_leak=20.0 if n >= 12 else None, wave=(0.7, 0.3) if n == 16 else None)
     M = RNG.normal(size=(n, n))
     P = M @ M.T + np.eye(n)
     qw, h = RNG.uniform(1e-8, 1e-4, n), 0.01
@@ -376,3 +376,83 @@ def test_a_knee_alone_runs_the_general_kernel_with_nine_states_and_the_same_resu
     assert b.displacement is None
     np.testing.assert_allclose(b.quat, a.quat, atol=1e-12)
     np.testing.assert_allclose(b.P, a.P, rtol=1e-9, atol=1e-18)
+
+
+# ------------------------------------------------------------------------------ the wave states
+@pytest.mark.parametrize("trial", range(3))
+def test_F_of_the_wave_states_is_the_derivative_of_the_resonator(trial):
+    """The four wave states follow x' = u, u' = -w0^2 x - 2 zeta w0 u per horizontal axis, apart
+    from the rest of the state; the first twelve rows do not change with them."""
+    q = quat_from_euler(RNG.uniform(-1.0, 1.0, 3))
+    w, force, r = RNG.normal(0, 0.5, 3), RNG.normal(0, 3.0, 3) + [0, 0, G], RNG.uniform(-20, 20, 3)
+    w0, zeta = RNG.uniform(0.3, 2.0), RNG.uniform(0.05, 1.0)
+    F, _ = mekf_jacobians(q, w, force, r, 30.0, displacement_leak=20.0, wave=(w0, zeta))
+    assert F.shape == (16, 16)
+
+    def rate(s):
+        x, u = s[0::2], s[1::2]
+        out = np.empty(4)
+        out[0::2], out[1::2] = u, -w0**2 * x - 2 * zeta * w0 * u
+        return out
+
+    s0, eps = RNG.normal(0, 1.0, 4), 1e-6
+    num = np.column_stack([(rate(s0 + eps * e) - rate(s0 - eps * e)) / (2 * eps) for e in np.eye(4)])
+    np.testing.assert_allclose(F[12:, 12:], num, atol=1e-8)
+    np.testing.assert_array_equal(F[12:, :12], 0.0)
+    np.testing.assert_array_equal(F[:12, 12:], 0.0)
+    F12, _ = mekf_jacobians(q, w, force, r, 30.0, displacement_leak=20.0)
+    np.testing.assert_array_equal(F[:12, :12], F12)
+
+
+def test_the_wave_variant_runs_on_a_hull_and_its_settings_are_checked():
+    lever = (5.0, 2.0, -10.0)
+    sim = _hull(6, lever, seed=9106, duration=120.0)
+    est = run_mekf(sim.imu, MekfConfig.wave_model(lever_arm=lever))
+    assert est.displacement.shape == (sim.t.size, 3) and np.isfinite(est.P).all()
+    assert (np.linalg.eigvalsh(est.P[::500]) > 0).all()
+    for field, value, message in [("displacement_spectrum", "pink", "must be one of white, wave"),
+                                  ("wave_damping", 0.0, r"mekf\.wave_damping = 0"),
+                                  ("wave_residual_gain", -1.0, r"mekf\.wave_residual_gain"),
+                                  ("stat_highpass", -1.0, r"mekf\.stat_highpass"),
+                                  ("level_floor", 2.0, r"mekf\.level_floor"),
+                                  ("bias_attitude_tau", -1.0, r"mekf\.bias_attitude_tau"),
+                                  ("bias_vertical_reset", 4.0, r"mekf\.bias_vertical_reset"),
+                                  ("bias_wave_report", 1, "must be True or False")]:
+        with pytest.raises(ValueError, match=message):
+            MekfConfig(**{field: value})
+
+
+def test_bias_columns_at_the_mean_attitude_remove_the_false_vertical_bias_on_a_sensor_free_hull():
+    """Oblique seas, no sensor error at all: with the bias columns at the instantaneous attitude
+    the displacement variant learns a vertical bias from the wave-band motion and keeps a
+    tilt offset; at the mean attitude it does not (module docstring, *Bias at the mean attitude*)."""
+    lever = (5.0, 2.0, -10.0)
+    sc = se.Scenario.paper().at_beaufort(6).replace(
+        fs=100.0, duration=400.0, **{"ship.model": "rao", "ship.heading_deg": 135.0, "sensor.accel_model": "rigid-body",
+                                     "sensor.lever_arm": lever, "sensor.gyro_noise_density": 0.0,
+                                     "sensor.gyro_bias_stability": 0.0, "sensor.gyro_turn_on_bias": 0.0,
+                                     "sensor.accel_noise_density": 0.0, "sensor.accel_bias": 0.0})
+    sim = se.simulate(sc, 9206)
+    late = sim.t >= 200.0
+
+    def tilt_rms(cfg):
+        est = run_mekf(sim.imu, cfg)
+        e = wrap_angle(est.euler[late, :2] - sim.euler[late, :2])
+        return math.degrees(np.sqrt((e**2).mean()))
+
+    plain = tilt_rms(MekfConfig.displacement_model(lever_arm=lever))
+    mean_att = tilt_rms(MekfConfig.displacement_model(lever_arm=lever, bias_attitude_tau=30.0))
+    assert mean_att < 0.6 * plain, (mean_att, plain)
+
+
+def test_the_reported_covariance_with_the_bias_wave_term_is_symmetric_and_not_smaller():
+    lever = (5.0, 2.0, -10.0)
+    sim = _hull(6, lever, seed=9107, duration=120.0)
+    on = run_mekf(sim.imu, MekfConfig.wave_model(lever_arm=lever))
+    off = run_mekf(sim.imu, MekfConfig.wave_model(lever_arm=lever, bias_wave_report=False))
+    np.testing.assert_array_equal(on.quat, off.quat)          # the report changes no estimate
+    np.testing.assert_allclose(on.P, np.swapaxes(on.P, 1, 2), atol=1e-18)
+    assert (np.linalg.eigvalsh(on.P[::200]) > 0).all()
+    tr_on = np.trace(on.P[6000:, :2, :2], axis1=1, axis2=2)
+    tr_off = np.trace(off.P[6000:, :2, :2], axis1=1, axis2=2)
+    assert tr_on.mean() >= tr_off.mean()

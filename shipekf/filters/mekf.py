@@ -118,6 +118,58 @@ is then needed only above a knee (``gyro_scale_knee``, 0.2 rad/s in
 little accuracy at the price of a covariance several times the error, and this variant gives
 that up.
 
+Bias at the mean attitude
+-------------------------
+A gyro-bias error :math:`\delta\mathbf b` tilts the estimate at the rate :math:`-R\,\delta\mathbf b`:
+the horizontal part of :math:`R` is the body axes' tilt, which on a hull oscillates with the
+roll and pitch.  The body-vertical bias, which nothing else observes without a heading sensor,
+thus seems to show as a tilt drift modulated by the roll, and the wave-band displacement,
+coherent with the roll (sway and roll are responses to the same waves), correlates with that
+regressor: the update rectifies the product into a false vertical bias.  On a hull without any
+sensor error (zero noise and biases), at Beaufort 6 and 7 in oblique seas, the displacement
+variant's vertical bias wandered to 60-130 deg/h and its tilt kept a 0.035 deg offset (RMS
+0.045 deg, against 0.013 deg with the bias states frozen).  With ``bias_attitude_tau`` > 0 the
+bias columns of :math:`F` (the attitude rows' :math:`-R` and the displacement rows' lever-arm
+term :math:`-R[\mathbf r]_\times`) use :math:`\bar R = R_z(\hat\psi)\,\overline{R_z(-\hat\psi)R}`,
+the current heading with the running mean (time constant ``bias_attitude_tau``; a cumulative
+mean until it has passed) of the heading-free attitude, in place of :math:`R`: the information a mean heel or
+trim carries on the vertical bias is kept, the wave-band one, which is false, is not; an
+observability constraint in the same spirit as *Heading*.  On the same sensor-free hulls the
+tilt RMS falls to 0.014-0.015 deg.  The part of the true :math:`-R\,\delta\mathbf b` left out,
+a wave-band tilt of amplitude :math:`|\delta b_z|\,\phi_0/\omega_0` (0.01 deg for a 0.1 deg/s
+bias and 4 deg of roll at a 10 s period), is left out of the filter's P; with
+``bias_wave_report`` it is put into the reported one: with :math:`D` the wave-band part (the
+integral of :math:`R-\bar R` less its running mean) the true tilt error is
+:math:`\delta\boldsymbol\theta - D\,\delta\mathbf b`, and ``MekfEstimate.P`` is
+:math:`[I, -D]\,P\,[I, -D]^T` on the attitude and bias block.
+
+The vertical bias remains the weak point: on the development hulls the runs whose tilt NEES
+was far above its degrees of freedom (3-4 times) were those with a large turn-on bias about
+the vertical (0.2-0.3 deg/s), which the filter estimated with the wrong sign and a confidence
+it did not have.  ``bias_vertical_reset`` (a reset of that component to its prior once the
+tilt has converged) did not cure it: the false confidence came back within 100 s.
+
+A wave-motion model of the displacement
+---------------------------------------
+With ``displacement_spectrum="wave"`` (:meth:`shipekf.MekfConfig.wave_model`) the horizontal
+displacement is no longer a white error but the state of a resonator per earth axis
+(Fossen's wave filter of dynamic positioning), four more error states
+:math:`(x_a, u_a)`:
+
+.. math:: \dot x_a = u_a, \qquad \dot u_a = -\omega_0^2 x_a - 2\zeta\omega_0 u_a + w_a,
+          \qquad E[\mathbf w\mathbf w^T] = 4\zeta\omega_0^3\,\Sigma_h\,\delta(t),
+
+whose stationary covariance is :math:`\Sigma_h`, and the horizontal pseudo-measurement becomes
+:math:`0 = p_a - x_a + e_a`, with a white residual :math:`e_a` of level
+:math:`c_e\,\overline{x_h^2}\,T_p` (``wave_residual_gain``); the vertical keeps the white
+error.  :math:`\omega_0 = 2\pi/T_p`, and :math:`\Sigma_h` is the running 2 x 2 covariance of the
+displacement.  Those statistics are taken after two first-order high-passes
+(``stat_highpass``, 5 s): the integrated displacement also carries the filter's own slow drift,
+which on a Beaufort 4 hull was most of it (RMS 0.22 m against a true 0.06 m, a zero-crossing
+period of up to 60 s against a true 4 s); after the high-pass the period is
+:math:`2\pi\sqrt{\overline{x_h^2}/\overline{v_h^2}}` of the high-passed displacement and
+velocity.
+
 Heading
 -------
 With magnetometer samples (``ImuData.mag``) the tilt-compensated yaw
@@ -197,6 +249,8 @@ N_ERR = 9
 """Error-state dimension: attitude (3), gyro bias (3), velocity (3)."""
 ZERO_MEAN = ("velocity", "displacement")
 """The choices of ``MekfConfig.zero_mean``."""
+DISPLACEMENT_SPECTRA = ("white", "wave")
+"""The choices of ``MekfConfig.displacement_spectrum``."""
 MAG_GATE = 16.0
 """Chi-square gate (1 dof) on the magnetometer yaw innovation after the first
 ``MekfConfig.mag_reference_s`` seconds."""
@@ -292,6 +346,41 @@ class MekfConfig:
     gyro_scale_knee : float
         Rate (rad/s), in [0, 10], below which the rate-proportional gyro error is zero; above
         it the density is s_g times the excess.
+    displacement_spectrum : {"white", "wave"}
+        With ``zero_mean="displacement"``: the horizontal displacement is a white error of level
+        c <x_h^2> T_p (``"white"``, the default), or the state of a second-order wave resonator
+        at the data's period and level, with four more error states (``"wave"``; module
+        docstring, *A wave-motion model of the displacement*; :meth:`wave_model`).
+    wave_damping : float
+        zeta, the resonator's damping ratio, in (0, 2].
+    wave_residual_gain : float
+        c_e of the white residual between the integrated displacement and the resonator,
+        level c_e <x_h^2> T_p (m^2 s), in (0, 1e3].
+    stat_highpass : float
+        With ``zero_mean="displacement"``: time constant (s) of the two first-order high-passes
+        through which the displacement and the centre velocity go before their running
+        statistics are taken (then <x_h^2> is their mean square and T_p = 2 pi
+        sqrt(<x_h^2>/<v_h^2>)), in [0, 1e3]; 0 takes them from the raw displacement and its
+        zero crossings.
+    level_floor : float
+        With ``stat_highpass > 0`` and the white displacement error: 0 gives the isotropic level
+        c <x_h^2> T_p; a value f in (0, 1] the anisotropic 2 x 2 level c T_p (Sigma_h + f
+        tr(Sigma_h)/2 I), Sigma_h the running covariance of the high-passed horizontal
+        displacement (m^2): the motion's direction is the error's.
+    bias_attitude_tau : float
+        Time constant (s), in [0, 1e4], of the running mean of the attitude matrix that the gyro
+        bias columns of F use (attitude rows, and the displacement rows' lever-arm term) in place
+        of the current one; 0 uses the current one.  Module docstring, *Bias at the mean
+        attitude*.
+    bias_wave_report : bool
+        With ``bias_attitude_tau`` > 0: the reported covariance (``MekfEstimate.P``) includes
+        the wave-band tilt that the bias error causes and the filter's model leaves out (module
+        docstring, *Bias at the mean attitude*); the filter's own P is unchanged.
+    bias_vertical_reset : float
+        Tilt standard deviation (rad), in [0, pi]: the first time both roll and pitch standard
+        deviations are below it, the bias component along the earth vertical goes back to its
+        prior (estimate 0, variance ``gyro_bias_std``^2, no correlations); module docstring,
+        *Bias at the mean attitude*.  0: never.
     """
 
     lever_arm: tuple = (0.0, 0.0, 0.0)
@@ -326,6 +415,14 @@ class MekfConfig:
     displacement_leak: float = 20.0
     displacement_std: float = 3.0
     gyro_scale_knee: float = 0.0
+    displacement_spectrum: str = "white"
+    wave_damping: float = 0.1
+    wave_residual_gain: float = 1.0
+    stat_highpass: float = 0.0
+    level_floor: float = 0.0
+    bias_attitude_tau: float = 0.0
+    bias_wave_report: bool = True
+    bias_vertical_reset: float = 0.0
 
     def __post_init__(self):
         object.__setattr__(self, "lever_arm", check_vector("mekf.lever_arm", self.lever_arm, 3, -200.0, 200.0))
@@ -342,10 +439,17 @@ class MekfConfig:
                   "rest_time": (0.0, 100.0, True), "zupt_std": (0.0, 10.0, True),
                   "adapt_prior_s": (0.0, 1e5, True), "displacement_gain": (0.0, 1e3, True),
                   "displacement_leak": (0.0, 1e6, True), "displacement_std": (0.0, 1e3, True),
-                  "gyro_scale_knee": (0.0, 10.0, False)}
+                  "gyro_scale_knee": (0.0, 10.0, False), "wave_damping": (0.0, 2.0, True),
+                  "wave_residual_gain": (0.0, 1e3, True), "stat_highpass": (0.0, 1e3, False),
+                  "level_floor": (0.0, 1.0, False),
+                  "bias_attitude_tau": (0.0, 1e4, False),
+                  "bias_vertical_reset": (0.0, math.pi, False)}
         if self.zero_mean not in ZERO_MEAN:
             raise ValueError(f"mekf.zero_mean = {self.zero_mean!r} must be one of {', '.join(ZERO_MEAN)}")
-        for flag in ("velocity_adapt", "rest_detect"):
+        if self.displacement_spectrum not in DISPLACEMENT_SPECTRA:
+            raise ValueError(f"mekf.displacement_spectrum = {self.displacement_spectrum!r} must be one of "
+                             f"{', '.join(DISPLACEMENT_SPECTRA)}")
+        for flag in ("velocity_adapt", "rest_detect", "bias_wave_report"):
             if not isinstance(getattr(self, flag), (bool, np.bool_)):
                 raise ValueError(f"mekf.{flag} = {getattr(self, flag)!r} must be True or False")
         for name, (lo, hi, lo_open) in ranges.items():
@@ -365,6 +469,20 @@ class MekfConfig:
         real motion*, *Consistency*): a zero-mean displacement, a 30 s velocity leak and no
         rate-proportional gyro error below 0.2 rad/s, plus ``changes``."""
         return cls(**{"zero_mean": "displacement", "velocity_leak": 30.0, "gyro_scale_knee": 0.2, **changes})
+
+    @classmethod
+    def wave_model(cls, **changes) -> "MekfConfig":
+        """:meth:`displacement_model` with the wave resonator for the horizontal displacement
+        (``displacement_spectrum="wave"``, damping 0.1, residual gain 1), its statistics taken
+        after a 5 s high-pass, the bias columns at the mean attitude (30 s), and velocity and
+        displacement leaks of 60 s and 40 s, plus ``changes`` (module docstring, *A wave-motion
+        model of the displacement* and *Bias at the mean attitude*).  The residual gain was
+        chosen on the training runs (``shipekf.study.realmotion.training_runs``), the rest on
+        development seeds."""
+        return cls.displacement_model(**{"displacement_spectrum": "wave", "wave_damping": 0.1,
+                                         "wave_residual_gain": 1.0, "stat_highpass": 5.0,
+                                         "bias_attitude_tau": 30.0, "velocity_leak": 60.0,
+                                         "displacement_leak": 40.0, **changes})
 
     def replace(self, **changes) -> "MekfConfig":
         return replace(self, **changes)
@@ -540,6 +658,18 @@ def _jac_F_displacement(R, force, leak, F, omega_hat, r, leak_p):
 
 
 @njit(cache=True)
+def _jac_F_wave(F, omega0, zeta):
+    r"""The rows of the wave-motion states (16 x 16 F): per horizontal axis a, the displacement
+    :math:`x_a` and its rate :math:`u_a` of the resonator :math:`\ddot x + 2\zeta\omega_0\dot x
+    + \omega_0^2 x = w` (module docstring, *A wave-motion model of the displacement*)."""
+    for a in range(2):
+        i = 12 + 2 * a
+        F[i, i + 1] = 1.0
+        F[i + 1, i] = -omega0 * omega0
+        F[i + 1, i + 1] = -2.0 * zeta * omega0
+
+
+@njit(cache=True)
 def _jac_H(R, omega_hat, r, H):
     r"""Jacobian (3, 9) of the centre-of-rotation velocity into ``H`` (module docstring):
     attitude columns :math:`[R(\hat{\boldsymbol\omega}\times\mathbf r)]_\times` without the
@@ -606,9 +736,12 @@ def _propagate_general(P, F, h, q_white, A):
             A[i, j] = P[i, j]
         for i in range(6, 9):
             A[i, j] = P[i, j] + h * (F[i, 0] * P[0, j] + F[i, 1] * P[1, j] + F[i, i] * P[i, j])
-        for i in range(9, n):                     # displacement rows: roll/pitch, bias, velocity, own
+        for i in range(9, min(n, 12)):            # displacement rows: roll/pitch, bias, velocity, own
             A[i, j] = P[i, j] + h * (F[i, 0] * P[0, j] + F[i, 1] * P[1, j] + F[i, 3] * P[3, j]
                                      + F[i, 4] * P[4, j] + F[i, 5] * P[5, j] + P[i - 3, j] + F[i, i] * P[i, j])
+        for i in range(12, n, 2):                 # wave-motion rows: x' = u, u' = -w0^2 x - 2 z w0 u
+            A[i, j] = P[i, j] + h * P[i + 1, j]
+            A[i + 1, j] = P[i + 1, j] + h * (F[i + 1, i] * P[i, j] + F[i + 1, i + 1] * P[i + 1, j])
     for i in range(n):                            # P = A (I + h F)^T, symmetric
         for j in range(i, n):
             if j < 3:
@@ -617,9 +750,13 @@ def _propagate_general(P, F, h, q_white, A):
                 s = 0.0
             elif j < 9:
                 s = A[i, 0] * F[j, 0] + A[i, 1] * F[j, 1] + A[i, j] * F[j, j]
-            else:
+            elif j < 12:
                 s = (A[i, 0] * F[j, 0] + A[i, 1] * F[j, 1] + A[i, 3] * F[j, 3] + A[i, 4] * F[j, 4]
                      + A[i, 5] * F[j, 5] + A[i, j - 3] + A[i, j] * F[j, j])
+            elif j % 2 == 0:
+                s = A[i, j + 1]
+            else:
+                s = F[j, j - 1] * A[i, j - 1] + F[j, j] * A[i, j]
             v = A[i, j] + h * s
             P[i, j] = v
             P[j, i] = v
@@ -890,8 +1027,32 @@ def _kernel_general(t, gyro, accel, mag, use_mag, r, q0, P0, q_white, leak, rv, 
     """:func:`_kernel` with, in addition, the displacement states (``zero_mean="displacement"``,
     when P0 is 12 x 12) and the knee of the rate-proportional gyro error; kept apart so that
     the default's loop stays as lean as it was (the extra branches cost it 15 %)."""
-    ne = P0.shape[0]                              # 9, or 12 with the displacement states
-    disp, leak_p, knee = ne > N_ERR, disp_par[0], disp_par[1]
+    ne = P0.shape[0]                              # 9, 12 with the displacement states, 16 with the wave states
+    disp, wave, leak_p, knee = ne > N_ERR, ne > N_ERR + 3, disp_par[0], disp_par[1]
+    zeta, res_gain, tau_hp = disp_par[2], disp_par[3], disp_par[4]
+    aniso, floor_f = disp_par[5] > 0.0, disp_par[5]   # anisotropic level, its isotropic floor (fraction)
+    tau_rb = disp_par[6]                          # the bias columns' attitude: running mean (0: none)
+    Rbar = np.empty((3, 3))
+    Rtb = np.zeros((3, 3))                        # running mean of the yaw-free attitude Rz(-psi) R
+    Rt = np.empty((3, 3))
+    n_rb = 0
+    arb = 0.0
+    report = tau_rb > 0.0 and disp_par[7] > 0.0   # P reported with the bias's wave-band tilt
+    Dint = np.zeros((3, 3))                       # integral of R - Rbar (s)
+    Dlp = np.zeros((3, 3))                        # its running mean; Dint - Dlp is its wave-band part
+    Pout = np.empty((6, 6))
+    vreset_th, vreset_done = disp_par[8], disp_par[8] <= 0.0   # start-up reset of the vertical bias
+    b_var0 = P0[3, 3]
+    Tm = np.zeros((ne, ne))
+    uvec = np.empty(3)
+    hp_on = disp and tau_hp > 0.0                 # statistics of the high-passed displacement
+    hp_a = tau_hp / (tau_hp + vel_dt)
+    hz = np.zeros((4, 4))                         # rows: x in, 1st stage out, 2nd stage out; cols: p_x, p_y, v_x, v_y
+    zin = np.empty(4)
+    vcu = np.empty(3)
+    sxx, syy, sxy = ms0, ms0, 0.0                 # running covariance of the high-passed displacement (m^2)
+    svv = 2.0 * ms0 * (2.0 * math.pi / 5.0) ** 2  # running mean square of the high-passed velocity (m^2/s^2)
+    qw = q_white.copy()                           # the wave states' driving noise is adapted
     rest_on, rest_tau, rest_thg, rest_tha, rest_min = rest_par[0] > 0.0, rest_par[1], rest_par[2], rest_par[3], rest_par[4]
     Rz = np.eye(3) * rest_par[5]
     Rb = np.eye(3) * rest_par[6]
@@ -903,6 +1064,9 @@ def _kernel_general(t, gyro, accel, mag, use_mag, r, q0, P0, q_white, leak, rv, 
         Hb[i, 3 + i] = 1.0
         if disp:
             Hp[i, 9 + i] = 1.0
+    if wave:                                      # 0 = p_a - x_a + e (module docstring)
+        Hp[0, 12] = -1.0
+        Hp[1, 14] = -1.0
     lpg = gyro[0].copy()
     lpa = accel[0].copy()
     ang = lpg.copy()
@@ -912,7 +1076,7 @@ def _kernel_general(t, gyro, accel, mag, use_mag, r, q0, P0, q_white, leak, rv, 
     qs = np.empty((n, 4))
     bs = np.zeros((n, 3))
     vs = np.zeros((n, 3))
-    ps = np.zeros((n, 3))
+    ps = np.zeros((n, max(3, ne - N_ERR)))
     Ps = np.empty((n, 6, 6))
     ys = np.full((n, 3), np.nan)
     Ss = np.full((n, 3, 3), np.nan)
@@ -920,9 +1084,10 @@ def _kernel_general(t, gyro, accel, mag, use_mag, r, q0, P0, q_white, leak, rv, 
     q = q0.copy()
     b = np.zeros(3)
     v = np.zeros(3)
-    p = np.zeros(3)                               # centre displacement (with the displacement states)
+    p = np.zeros(max(3, ne - N_ERR))              # centre displacement (and the wave states x, u per axis)
     P = P0.copy()
     dx = np.zeros(ne)
+    zs = np.empty(2)
     W = _workspace(ne)
     R = np.empty((3, 3))
     F = np.zeros((ne, ne))
@@ -946,6 +1111,8 @@ def _kernel_general(t, gyro, accel, mag, use_mag, r, q0, P0, q_white, leak, rv, 
     t_vel = t[0]
     ms = ms0                                      # running mean square of the horizontal v_c
     tp = 5.0                                      # running period estimate (s)
+    w0 = 2.0 * math.pi / tp                       # the wave states' natural frequency (rad/s)
+    q_xy = 0.0
     last_sign = np.zeros(2)
     last_cross = np.full(2, np.nan)
     rv_k = rv
@@ -960,9 +1127,42 @@ def _kernel_general(t, gyro, accel, mag, use_mag, r, q0, P0, q_white, leak, rv, 
                 wk[i] = gyro[k, i] - b[i]
             if disp:
                 _jac_F_displacement(R, f, leak, F, wk, r, leak_p)
+                if wave:
+                    _jac_F_wave(F, w0, zeta)
             else:
                 _jac_F(R, f, leak, F)
-            _propagate_general(P, F, h, q_white, A)
+            if tau_rb > 0.0:                      # bias columns at the mean attitude (module docstring)
+                if arb == 0.0:
+                    arb = 1.0 - math.exp(-h / tau_rb)
+                n_rb += 1                         # cumulative mean until tau_rb has passed
+                a_rb = max(arb, 1.0 / n_rb)
+                ps_ = math.atan2(R[1, 0], R[0, 0])            # the current yaw, kept as it is
+                cy, sy = math.cos(ps_), math.sin(ps_)
+                for j in range(3):
+                    Rt[0, j] = cy * R[0, j] + sy * R[1, j]
+                    Rt[1, j] = -sy * R[0, j] + cy * R[1, j]
+                    Rt[2, j] = R[2, j]
+                for i in range(3):
+                    for j in range(3):
+                        Rtb[i, j] += a_rb * (Rt[i, j] - Rtb[i, j])
+                for j in range(3):                # Rbar = Rz(psi) mean(Rz(-psi) R)
+                    Rbar[0, j] = cy * Rtb[0, j] - sy * Rtb[1, j]
+                    Rbar[1, j] = sy * Rtb[0, j] + cy * Rtb[1, j]
+                    Rbar[2, j] = Rtb[2, j]
+                for i in range(3):
+                    for j in range(3):
+                        Dint[i, j] += h * (R[i, j] - Rbar[i, j])
+                        Dlp[i, j] += arb * (Dint[i, j] - Dlp[i, j])
+                for i in range(3):
+                    for j in range(3):
+                        F[i, 3 + j] = -Rbar[i, j]
+                        if disp:
+                            F[9 + i, 3 + j] = (Rbar[i, (j + 2) % 3] * r[(j + 1) % 3]
+                                               - Rbar[i, (j + 1) % 3] * r[(j + 2) % 3])
+            _propagate_general(P, F, h, qw, A)
+            if wave:                              # the driving noise's cross term (x, y)
+                P[13, 15] += q_xy * h
+                P[15, 13] += q_xy * h
             if scale_q > 0.0:                     # rate-proportional gyro error ("Gyro errors")
                 w2 = 0.0
                 for i in range(3):
@@ -987,6 +1187,11 @@ def _kernel_general(t, gyro, accel, mag, use_mag, r, q0, P0, q_white, leak, rv, 
                 _centre(R, v, wk, r, vc)
                 for i in range(3):
                     p[i] = dp * p[i] + h * 0.5 * (vc[i] + vc0[i])
+                if wave:                          # the resonator's mean, as Phi = I + h F
+                    for i in range(3, 7, 2):
+                        xa, ua = p[i], p[i + 1]
+                        p[i] = xa + h * ua
+                        p[i + 1] = ua - h * (w0 * w0 * xa + 2.0 * zeta * w0 * ua)
             moved = False
             for i in range(3):
                 lpg[i] += al * (gyro[k, i] - lpg[i])
@@ -1007,6 +1212,10 @@ def _kernel_general(t, gyro, accel, mag, use_mag, r, q0, P0, q_white, leak, rv, 
             if disp:
                 for i in range(3):
                     y[i] = -p[i]
+                zs[0], zs[1] = -p[0], -p[1]               # the displacement's statistics
+                if wave:
+                    y[0] += p[3]
+                    y[1] += p[5]
             else:
                 _centre(R, v, w_now, r, y)
                 for i in range(3):
@@ -1014,9 +1223,27 @@ def _kernel_general(t, gyro, accel, mag, use_mag, r, q0, P0, q_white, leak, rv, 
             if adapt:
                 n_upd += 1                        # cumulative mean until adapt_time has passed
                 a = max(min(1.0, vel_dt / adapt_time), 1.0 / (n_upd + prior_n))
-                ms += a * (0.5 * (y[0] * y[0] + y[1] * y[1]) - ms)
-                for i in range(2):
-                    s = 1.0 if y[i] >= 0.0 else -1.0
+                if not disp:
+                    zs[0], zs[1] = y[0], y[1]
+                if hp_on:                         # two first-order high-passes of p_h and v_c,h
+                    _centre(R, v, w_now, r, vcu)
+                    zin[0], zin[1], zin[2], zin[3] = p[0], p[1], vcu[0], vcu[1]
+                    for i in range(4):
+                        if n_upd == 1:
+                            hz[0, i] = zin[i]
+                        y1 = hp_a * (hz[1, i] + zin[i] - hz[0, i])
+                        hz[3, i] = hp_a * (hz[3, i] + y1 - hz[1, i])
+                        hz[0, i], hz[1, i] = zin[i], y1
+                    sxx += a * (hz[3, 0] * hz[3, 0] - sxx)
+                    syy += a * (hz[3, 1] * hz[3, 1] - syy)
+                    sxy += a * (hz[3, 0] * hz[3, 1] - sxy)
+                    svv += a * (hz[3, 2] * hz[3, 2] + hz[3, 3] * hz[3, 3] - svv)
+                    ms = 0.5 * (sxx + syy)
+                    tp = min(60.0, max(0.2, 2.0 * math.pi * math.sqrt((sxx + syy) / max(svv, 1e-12))))
+                else:
+                    ms += a * (0.5 * (zs[0] * zs[0] + zs[1] * zs[1]) - ms)
+                for i in range(2 if not hp_on else 0):
+                    s = 1.0 if zs[i] >= 0.0 else -1.0
                     if last_sign[i] != 0.0 and s != last_sign[i]:
                         if not math.isnan(last_cross[i]):
                             tp += a * (min(60.0, max(0.2, 2.0 * (t[k] - last_cross[i]))) - tp)
@@ -1028,6 +1255,18 @@ def _kernel_general(t, gyro, accel, mag, use_mag, r, q0, P0, q_white, leak, rv, 
                     rv_k = max(gain * ms * tp * tp, 1e-6) / vel_dt
                 for i in range(3):
                     Rv[i, i] = rv_k
+                if hp_on and aniso and not wave:  # L = c T_p (Sigma_h + floor I), Sigma_h the 2x2 covariance
+                    fl = 0.5 * floor_f * (sxx + syy)
+                    Rv[0, 0] = max(gain * tp * (sxx + fl), 1e-8) / vel_dt
+                    Rv[1, 1] = max(gain * tp * (syy + fl), 1e-8) / vel_dt
+                    Rv[0, 1] = Rv[1, 0] = gain * tp * sxy / vel_dt
+                if wave:                          # resonator at the data's period and level
+                    w0 = 2.0 * math.pi / tp
+                    if hp_on:
+                        qw[13], qw[15], q_xy = 4.0 * zeta * w0 ** 3 * sxx, 4.0 * zeta * w0 ** 3 * syy, 4.0 * zeta * w0 ** 3 * sxy
+                    else:
+                        qw[13] = qw[15] = 4.0 * zeta * w0 ** 3 * ms
+                    Rv[0, 0] = Rv[1, 1] = max(res_gain * ms * tp, 1e-10) / vel_dt
             if at_rest:
                 _update(P, dx, Hz, Rz, -v, W)
                 q = _reset(q, b, v, p, dx)
@@ -1059,12 +1298,54 @@ def _kernel_general(t, gyro, accel, mag, use_mag, r, q0, P0, q_white, leak, rv, 
         qs[k] = q
         bs[k] = b
         vs[k] = v
+        if not vreset_done and max(P[0, 0], P[1, 1]) <= vreset_th * vreset_th:
+            # the vertical bias learnt while the tilt was degrees off: back to its prior
+            vreset_done = True
+            _rot(q, R)
+            for i in range(3):
+                uvec[i] = R[2, i]                 # earth vertical in body axes
+            s = uvec[0] * b[0] + uvec[1] * b[1] + uvec[2] * b[2]
+            for i in range(3):
+                b[i] -= s * uvec[i]
+            for i in range(ne):                   # T = I - e_u e_u^T on the bias rows
+                for j in range(ne):
+                    Tm[i, j] = 1.0 if i == j else 0.0
+            for i in range(3):
+                for j in range(3):
+                    Tm[3 + i, 3 + j] -= uvec[i] * uvec[j]
+            A2 = Tm @ P @ Tm.T
+            for i in range(3):
+                for j in range(3):
+                    A2[3 + i, 3 + j] += b_var0 * uvec[i] * uvec[j]
+            P[:, :] = 0.5 * (A2 + A2.T)
         ps[k] = p
-        Ps[k] = P[:6, :6]
+        if report:                                # [I, -D; 0, I] P [I, -D; 0, I]^T, D = Dint - Dlp
+            for i in range(6):
+                for j in range(6):
+                    Pout[i, j] = P[i, j]
+            for i in range(3):                    # rows: theta - D b
+                for j in range(6):
+                    s = P[i, j]
+                    for l in range(3):
+                        s -= (Dint[i, l] - Dlp[i, l]) * P[3 + l, j]
+                    Pout[i, j] = s
+            for i in range(6):                    # columns: theta - D b
+                for j in range(3):
+                    s = Pout[i, j]
+                    for l in range(3):
+                        s -= Pout[i, 3 + l] * (Dint[j, l] - Dlp[j, l])
+                    Pout[i, j] = s
+            for i in range(3):                    # the bias rows of the first pass left as they were
+                for j in range(3, 6):
+                    Pout[j, i] = Pout[i, j]
+            Ps[k] = Pout
+        else:
+            Ps[k] = P[:6, :6]
     return qs, bs, vs, ps, Ps, ys, Ss, used, rests
 
 
-def mekf_jacobians(q, omega_hat, force, lever_arm, leak: float, displacement_leak: float | None = None):
+def mekf_jacobians(q, omega_hat, force, lever_arm, leak: float, displacement_leak: float | None = None,
+                   wave: tuple | None = None):
     """The error-state matrices of one step (module docstring), as the filter computes them.
 
     Parameters
@@ -1081,18 +1362,21 @@ def mekf_jacobians(q, omega_hat, force, lever_arm, leak: float, displacement_lea
         tau_v (s).
     displacement_leak : float, optional
         tau_p (s): given, the error state has the three displacement states too.
+    wave : (float, float), optional
+        (omega_0 in rad/s, zeta): given with ``displacement_leak``, the error state has the four
+        wave-resonator states too (x, u per horizontal axis), 16 in all.
 
     Returns
     -------
-    F : ndarray, shape (9, 9), or (12, 12) with the displacement states
+    F : ndarray, shape (9, 9), (12, 12) with the displacement states, (16, 16) with the wave states
         Continuous-time error dynamics (1/s).
-    H : ndarray, shape (3, 9) or (3, 12)
+    H : ndarray, shape (3, 9), (3, 12) or (3, 16)
         Jacobian of the centre-of-rotation velocity :func:`centre_velocity` with respect to
         the error state.
     """
     R = np.empty((3, 3))
     _rot(np.asarray(q, dtype=float), R)
-    ne = N_ERR if displacement_leak is None else N_ERR + 3
+    ne = N_ERR if displacement_leak is None else N_ERR + (7 if wave is not None else 3)
     F = np.zeros((ne, ne))
     H = np.empty((3, ne))
     w, r = np.asarray(omega_hat, dtype=float), np.asarray(lever_arm, dtype=float)
@@ -1100,6 +1384,8 @@ def mekf_jacobians(q, omega_hat, force, lever_arm, leak: float, displacement_lea
         _jac_F(R, np.asarray(force, dtype=float), float(leak), F)
     else:
         _jac_F_displacement(R, np.asarray(force, dtype=float), float(leak), F, w, r, float(displacement_leak))
+        if wave is not None:
+            _jac_F_wave(F, float(wave[0]), float(wave[1]))
     _jac_H(R, w, r, H)
     return F, H
 
@@ -1170,7 +1456,10 @@ def run_mekf(imu: ImuData, config: MekfConfig | None = None, name: str = "mekf")
     use_mag = imu.mag is not None
     yaw_std = cfg.mag_std if use_mag else cfg.yaw_std
     disp = cfg.zero_mean == "displacement"
+    wave = disp and cfg.displacement_spectrum == "wave"
     extra_p0 = np.full(3, cfg.displacement_std**2) if disp else np.zeros(0)
+    if wave:                                      # x, u per horizontal axis, at a 5 s period
+        extra_p0 = np.r_[extra_p0, np.tile([1.0, (2.0 * math.pi / 5.0) ** 2], 2) * cfg.displacement_std**2]
     P0 = np.diag(np.r_[cfg.tilt_std**2, cfg.tilt_std**2, yaw_std**2,
                        np.full(3, cfg.gyro_bias_std**2), np.full(3, cfg.initial_velocity_std**2), extra_p0])
     q_white = np.r_[np.full(3, cfg.gyro_noise_density**2), np.full(3, cfg.gyro_bias_walk**2),
@@ -1187,9 +1476,12 @@ def run_mekf(imu: ImuData, config: MekfConfig | None = None, name: str = "mekf")
             cfg.adapt_prior_s * rate, cfg.gyro_scale_noise**2,
             np.array([float(cfg.rest_detect), cfg.rest_filter_tau, cfg.rest_gyro_th, cfg.rest_accel_th,
                       cfg.rest_time, cfg.zupt_std**2, cfg.gyro_noise_density**2 * rate]))
-    if disp or cfg.gyro_scale_knee > 0.0:
+    if disp or cfg.gyro_scale_knee > 0.0 or cfg.bias_attitude_tau > 0.0 or cfg.bias_vertical_reset > 0.0:
         qs, bs, vs, ps, Ps, ys, Ss, used, rests = _kernel_general(
-            *args, np.array([cfg.displacement_leak, cfg.gyro_scale_knee]))
+            *args, np.array([cfg.displacement_leak, cfg.gyro_scale_knee, cfg.wave_damping, cfg.wave_residual_gain,
+                                              cfg.stat_highpass, cfg.level_floor,
+                                              cfg.bias_attitude_tau, float(cfg.bias_wave_report),
+                                              cfg.bias_vertical_reset]))
     else:
         qs, bs, vs, Ps, ys, Ss, used, rests = _kernel(*args)
     # a NaN never leaves the state again (every step multiplies it in), so the last sample
@@ -1199,5 +1491,5 @@ def run_mekf(imu: ImuData, config: MekfConfig | None = None, name: str = "mekf")
         raise ValueError(f"run_mekf: the filter state became non-finite at sample {int(np.flatnonzero(bad)[0])}")
     return MekfEstimate(t=imu.t, euler=_euler_rows(qs), gyro_bias=bs, P=Ps, innovation=ys,
                         innovation_cov=Ss, name=name, quat=qs, velocity=vs,
-                        displacement=ps if disp else None,
+                        displacement=ps[:, :3] if disp else None,
                         mag_used=used if use_mag else None, rest=rests)
