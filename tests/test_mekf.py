@@ -456,3 +456,16 @@ def test_the_reported_covariance_with_the_bias_wave_term_is_symmetric_and_not_sm
     tr_on = np.trace(on.P[6000:, :2, :2], axis1=1, axis2=2)
     tr_off = np.trace(off.P[6000:, :2, :2], axis1=1, axis2=2)
     assert tr_on.mean() >= tr_off.mean()
+
+
+def test_with_the_hull_upright_the_vertical_bias_keeps_its_prior():
+    """bias_upright: the tilt gives no information on the bias about the vertical (module
+    docstring, *Bias at the mean attitude*), so its standard deviation stays at the prior."""
+    lever = (5.0, 2.0, -10.0)
+    sim = _hull(6, lever, seed=9108, duration=200.0)
+    est = run_mekf(sim.imu, MekfConfig.wave_model(lever_arm=lever))
+    prior = MekfConfig().gyro_bias_std
+    assert est.std[-1, 5] > 0.95 * prior
+    assert est.std[-1, 3:5].max() < 0.5 * prior           # the horizontal ones are learnt
+    mean = run_mekf(sim.imu, MekfConfig.wave_model(lever_arm=lever, bias_upright=False))
+    assert mean.std[-1, 5] < est.std[-1, 5]

@@ -143,11 +143,19 @@ integral of :math:`R-\bar R` less its running mean) the true tilt error is
 :math:`\delta\boldsymbol\theta - D\,\delta\mathbf b`, and ``MekfEstimate.P`` is
 :math:`[I, -D]\,P\,[I, -D]^T` on the attitude and bias block.
 
-The vertical bias remains the weak point: on the development hulls the runs whose tilt NEES
-was far above its degrees of freedom (3-4 times) were those with a large turn-on bias about
-the vertical (0.2-0.3 deg/s), which the filter estimated with the wrong sign and a confidence
-it did not have.  ``bias_vertical_reset`` (a reset of that component to its prior once the
-tilt has converged) did not cure it: the false confidence came back within 100 s.
+The mean attitude is not enough on a hull that floats upright: its mean heel and trim are
+hundredths of a degree, smaller than the filter's own tilt error, so the coupling of the
+vertical bias into the tilt that the filter computes is mostly that error, a second-order
+product the linearisation takes for information.  On the development hulls the runs whose tilt
+NEES was 3-4 times its degrees of freedom were those with a large turn-on bias about the
+vertical (0.2-0.3 deg/s), which the filter estimated with the wrong sign and a standard
+deviation a quarter of its error; ``bias_vertical_reset`` (that component back to its prior once
+the tilt has converged) did not cure it, the false confidence came back within 100 s.  With
+``bias_upright`` the bias columns use the current heading alone, :math:`\bar R =
+R_z(\hat\psi)`: the vertical bias then drives the yaw only and keeps its prior, and a drift
+of the tilt, whatever its cause, is taken up by the horizontal biases (which reach every
+horizontal direction).  The price is a mis-modelled mapping of the vertical bias on a hull
+with a standing list (a fraction sin(list) of it), which the horizontal biases absorb.
 
 A wave-motion model of the displacement
 ---------------------------------------
@@ -381,6 +389,10 @@ class MekfConfig:
         deviations are below it, the bias component along the earth vertical goes back to its
         prior (estimate 0, variance ``gyro_bias_std``^2, no correlations); module docstring,
         *Bias at the mean attitude*.  0: never.
+    bias_upright : bool
+        With ``bias_attitude_tau`` > 0: the mean attitude of the bias columns is the current
+        heading alone (the hull upright on average), so that no tilt information goes to the
+        bias about the vertical (module docstring, *Bias at the mean attitude*).
     """
 
     lever_arm: tuple = (0.0, 0.0, 0.0)
@@ -423,6 +435,7 @@ class MekfConfig:
     bias_attitude_tau: float = 0.0
     bias_wave_report: bool = True
     bias_vertical_reset: float = 0.0
+    bias_upright: bool = False
 
     def __post_init__(self):
         object.__setattr__(self, "lever_arm", check_vector("mekf.lever_arm", self.lever_arm, 3, -200.0, 200.0))
@@ -449,7 +462,7 @@ class MekfConfig:
         if self.displacement_spectrum not in DISPLACEMENT_SPECTRA:
             raise ValueError(f"mekf.displacement_spectrum = {self.displacement_spectrum!r} must be one of "
                              f"{', '.join(DISPLACEMENT_SPECTRA)}")
-        for flag in ("velocity_adapt", "rest_detect", "bias_wave_report"):
+        for flag in ("velocity_adapt", "rest_detect", "bias_wave_report", "bias_upright"):
             if not isinstance(getattr(self, flag), (bool, np.bool_)):
                 raise ValueError(f"mekf.{flag} = {getattr(self, flag)!r} must be True or False")
         for name, (lo, hi, lo_open) in ranges.items():
@@ -473,15 +486,19 @@ class MekfConfig:
     @classmethod
     def wave_model(cls, **changes) -> "MekfConfig":
         """:meth:`displacement_model` with the wave resonator for the horizontal displacement
-        (``displacement_spectrum="wave"``, damping 0.1, residual gain 1), its statistics taken
-        after a 5 s high-pass, the bias columns at the mean attitude (30 s), and velocity and
-        displacement leaks of 60 s and 40 s, plus ``changes`` (module docstring, *A wave-motion
-        model of the displacement* and *Bias at the mean attitude*).  The residual gain was
-        chosen on the training runs (``shipekf.study.realmotion.training_runs``), the rest on
-        development seeds."""
+        (``displacement_spectrum="wave"``, damping 0.1, residual gain 0.5), its statistics
+        taken after a 5 s high-pass, the bias columns at the current heading with the hull
+        upright (``bias_upright``), and velocity and displacement leaks of 60 s and 40 s, plus
+        ``changes`` (module docstring, *A wave-motion model of the displacement* and *Bias at
+        the mean attitude*).  The residual gain is the largest of the training grid (0.1-2,
+        ``shipekf.study.realmotion.training_runs``) within 10 % of its best mean score: below
+        0.2 the development runs at Beaufort 4 went over-confident (tilt NEES 2-4 per degree of
+        freedom), which six training runs did not show.  The rest was chosen on development
+        seeds."""
         return cls.displacement_model(**{"displacement_spectrum": "wave", "wave_damping": 0.1,
-                                         "wave_residual_gain": 1.0, "stat_highpass": 5.0,
-                                         "bias_attitude_tau": 30.0, "velocity_leak": 60.0,
+                                         "wave_residual_gain": 0.5, "stat_highpass": 5.0,
+                                         "bias_attitude_tau": 30.0, "bias_upright": True,
+                                         "bias_wave_report": False, "velocity_leak": 60.0,
                                          "displacement_leak": 40.0, **changes})
 
     def replace(self, **changes) -> "MekfConfig":
@@ -1032,6 +1049,7 @@ def _kernel_general(t, gyro, accel, mag, use_mag, r, q0, P0, q_white, leak, rv, 
     zeta, res_gain, tau_hp = disp_par[2], disp_par[3], disp_par[4]
     aniso, floor_f = disp_par[5] > 0.0, disp_par[5]   # anisotropic level, its isotropic floor (fraction)
     tau_rb = disp_par[6]                          # the bias columns' attitude: running mean (0: none)
+    upright = disp_par[9] > 0.0
     Rbar = np.empty((3, 3))
     Rtb = np.zeros((3, 3))                        # running mean of the yaw-free attitude Rz(-psi) R
     Rt = np.empty((3, 3))
@@ -1144,7 +1162,10 @@ def _kernel_general(t, gyro, accel, mag, use_mag, r, q0, P0, q_white, leak, rv, 
                     Rt[2, j] = R[2, j]
                 for i in range(3):
                     for j in range(3):
-                        Rtb[i, j] += a_rb * (Rt[i, j] - Rtb[i, j])
+                        if upright:               # the hull upright on average: Rbar = Rz(psi)
+                            Rtb[i, j] = 1.0 if i == j else 0.0
+                        else:
+                            Rtb[i, j] += a_rb * (Rt[i, j] - Rtb[i, j])
                 for j in range(3):                # Rbar = Rz(psi) mean(Rz(-psi) R)
                     Rbar[0, j] = cy * Rtb[0, j] - sy * Rtb[1, j]
                     Rbar[1, j] = sy * Rtb[0, j] + cy * Rtb[1, j]
@@ -1481,7 +1502,7 @@ def run_mekf(imu: ImuData, config: MekfConfig | None = None, name: str = "mekf")
             *args, np.array([cfg.displacement_leak, cfg.gyro_scale_knee, cfg.wave_damping, cfg.wave_residual_gain,
                                               cfg.stat_highpass, cfg.level_floor,
                                               cfg.bias_attitude_tau, float(cfg.bias_wave_report),
-                                              cfg.bias_vertical_reset]))
+                                              cfg.bias_vertical_reset, float(cfg.bias_upright)]))
     else:
         qs, bs, vs, Ps, ys, Ss, used, rests = _kernel(*args)
     # a NaN never leaves the state again (every step multiplies it in), so the last sample
