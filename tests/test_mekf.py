@@ -414,10 +414,8 @@ def test_the_wave_variant_runs_on_a_hull_and_its_settings_are_checked():
                                   ("wave_damping", 0.0, r"mekf\.wave_damping = 0"),
                                   ("wave_residual_gain", -1.0, r"mekf\.wave_residual_gain"),
                                   ("stat_highpass", -1.0, r"mekf\.stat_highpass"),
-                                  ("level_floor", 2.0, r"mekf\.level_floor"),
                                   ("bias_attitude_tau", -1.0, r"mekf\.bias_attitude_tau"),
-                                  ("bias_vertical_reset", 4.0, r"mekf\.bias_vertical_reset"),
-                                  ("bias_wave_report", 1, "must be True or False")]:
+                                  ("bias_upright", 1, "must be True or False")]:
         with pytest.raises(ValueError, match=message):
             MekfConfig(**{field: value})
 
@@ -443,19 +441,6 @@ def test_bias_columns_at_the_mean_attitude_remove_the_false_vertical_bias_on_a_s
     plain = tilt_rms(MekfConfig.displacement_model(lever_arm=lever))
     mean_att = tilt_rms(MekfConfig.displacement_model(lever_arm=lever, bias_attitude_tau=30.0))
     assert mean_att < 0.6 * plain, (mean_att, plain)
-
-
-def test_the_reported_covariance_with_the_bias_wave_term_is_symmetric_and_not_smaller():
-    lever = (5.0, 2.0, -10.0)
-    sim = _hull(6, lever, seed=9107, duration=120.0)
-    on = run_mekf(sim.imu, MekfConfig.wave_model(lever_arm=lever))
-    off = run_mekf(sim.imu, MekfConfig.wave_model(lever_arm=lever, bias_wave_report=False))
-    np.testing.assert_array_equal(on.quat, off.quat)          # the report changes no estimate
-    np.testing.assert_allclose(on.P, np.swapaxes(on.P, 1, 2), atol=1e-18)
-    assert (np.linalg.eigvalsh(on.P[::200]) > 0).all()
-    tr_on = np.trace(on.P[6000:, :2, :2], axis1=1, axis2=2)
-    tr_off = np.trace(off.P[6000:, :2, :2], axis1=1, axis2=2)
-    assert tr_on.mean() >= tr_off.mean()
 
 
 def test_with_the_hull_upright_the_vertical_bias_keeps_its_prior():

@@ -137,11 +137,10 @@ trim carries on the vertical bias is kept, the wave-band one, which is false, is
 observability constraint in the same spirit as *Heading*.  On the same sensor-free hulls the
 tilt RMS falls to 0.014-0.015 deg.  The part of the true :math:`-R\,\delta\mathbf b` left out,
 a wave-band tilt of amplitude :math:`|\delta b_z|\,\phi_0/\omega_0` (0.01 deg for a 0.1 deg/s
-bias and 4 deg of roll at a 10 s period), is left out of the filter's P; with
-``bias_wave_report`` it is put into the reported one: with :math:`D` the wave-band part (the
-integral of :math:`R-\bar R` less its running mean) the true tilt error is
-:math:`\delta\boldsymbol\theta - D\,\delta\mathbf b`, and ``MekfEstimate.P`` is
-:math:`[I, -D]\,P\,[I, -D]^T` on the attitude and bias block.
+bias and 4 deg of roll at a 10 s period), is left out of P too (adding it to the reported P,
+:math:`[I, -D]\,P\,[I, -D]^T` with :math:`D` the wave-band integral of :math:`R-\bar R`, was
+tried and removed: :meth:`MekfConfig.wave_model` leaves it out, and its tilt NEES is close to
+its degrees of freedom without it).
 
 The mean attitude is not enough on a hull that floats upright: its mean heel and trim are
 hundredths of a degree, smaller than the filter's own tilt error, so the coupling of the
@@ -149,8 +148,8 @@ vertical bias into the tilt that the filter computes is mostly that error, a sec
 product the linearisation takes for information.  On the development hulls the runs whose tilt
 NEES was 3-4 times its degrees of freedom were those with a large turn-on bias about the
 vertical (0.2-0.3 deg/s), which the filter estimated with the wrong sign and a standard
-deviation a quarter of its error; ``bias_vertical_reset`` (that component back to its prior once
-the tilt has converged) did not cure it, the false confidence came back within 100 s.  With
+deviation a quarter of its error; putting that component back to its prior once the tilt had
+converged (tried, removed) did not cure it, the false confidence came back within 100 s.  With
 ``bias_upright`` the bias columns use the current heading alone, :math:`\bar R =
 R_z(\hat\psi)`: the vertical bias then drives the yaw only and keeps its prior, and a drift
 of the tilt, whatever its cause, is taken up by the horizontal biases (which reach every
@@ -370,25 +369,11 @@ class MekfConfig:
         statistics are taken (then <x_h^2> is their mean square and T_p = 2 pi
         sqrt(<x_h^2>/<v_h^2>)), in [0, 1e3]; 0 takes them from the raw displacement and its
         zero crossings.
-    level_floor : float
-        With ``stat_highpass > 0`` and the white displacement error: 0 gives the isotropic level
-        c <x_h^2> T_p; a value f in (0, 1] the anisotropic 2 x 2 level c T_p (Sigma_h + f
-        tr(Sigma_h)/2 I), Sigma_h the running covariance of the high-passed horizontal
-        displacement (m^2): the motion's direction is the error's.
     bias_attitude_tau : float
         Time constant (s), in [0, 1e4], of the running mean of the attitude matrix that the gyro
         bias columns of F use (attitude rows, and the displacement rows' lever-arm term) in place
         of the current one; 0 uses the current one.  Module docstring, *Bias at the mean
         attitude*.
-    bias_wave_report : bool
-        With ``bias_attitude_tau`` > 0: the reported covariance (``MekfEstimate.P``) includes
-        the wave-band tilt that the bias error causes and the filter's model leaves out (module
-        docstring, *Bias at the mean attitude*); the filter's own P is unchanged.
-    bias_vertical_reset : float
-        Tilt standard deviation (rad), in [0, pi]: the first time both roll and pitch standard
-        deviations are below it, the bias component along the earth vertical goes back to its
-        prior (estimate 0, variance ``gyro_bias_std``^2, no correlations); module docstring,
-        *Bias at the mean attitude*.  0: never.
     bias_upright : bool
         With ``bias_attitude_tau`` > 0: the mean attitude of the bias columns is the current
         heading alone (the hull upright on average), so that no tilt information goes to the
@@ -431,10 +416,7 @@ class MekfConfig:
     wave_damping: float = 0.1
     wave_residual_gain: float = 1.0
     stat_highpass: float = 0.0
-    level_floor: float = 0.0
     bias_attitude_tau: float = 0.0
-    bias_wave_report: bool = True
-    bias_vertical_reset: float = 0.0
     bias_upright: bool = False
 
     def __post_init__(self):
@@ -454,15 +436,13 @@ class MekfConfig:
                   "displacement_leak": (0.0, 1e6, True), "displacement_std": (0.0, 1e3, True),
                   "gyro_scale_knee": (0.0, 10.0, False), "wave_damping": (0.0, 2.0, True),
                   "wave_residual_gain": (0.0, 1e3, True), "stat_highpass": (0.0, 1e3, False),
-                  "level_floor": (0.0, 1.0, False),
-                  "bias_attitude_tau": (0.0, 1e4, False),
-                  "bias_vertical_reset": (0.0, math.pi, False)}
+                  "bias_attitude_tau": (0.0, 1e4, False)}
         if self.zero_mean not in ZERO_MEAN:
             raise ValueError(f"mekf.zero_mean = {self.zero_mean!r} must be one of {', '.join(ZERO_MEAN)}")
         if self.displacement_spectrum not in DISPLACEMENT_SPECTRA:
             raise ValueError(f"mekf.displacement_spectrum = {self.displacement_spectrum!r} must be one of "
                              f"{', '.join(DISPLACEMENT_SPECTRA)}")
-        for flag in ("velocity_adapt", "rest_detect", "bias_wave_report", "bias_upright"):
+        for flag in ("velocity_adapt", "rest_detect", "bias_upright"):
             if not isinstance(getattr(self, flag), (bool, np.bool_)):
                 raise ValueError(f"mekf.{flag} = {getattr(self, flag)!r} must be True or False")
         for name, (lo, hi, lo_open) in ranges.items():
@@ -498,7 +478,7 @@ class MekfConfig:
         return cls.displacement_model(**{"displacement_spectrum": "wave", "wave_damping": 0.1,
                                          "wave_residual_gain": 0.5, "stat_highpass": 5.0,
                                          "bias_attitude_tau": 30.0, "bias_upright": True,
-                                         "bias_wave_report": False, "velocity_leak": 60.0,
+                                         "velocity_leak": 60.0,
                                          "displacement_leak": 40.0, **changes})
 
     def replace(self, **changes) -> "MekfConfig":
@@ -1047,22 +1027,13 @@ def _kernel_general(t, gyro, accel, mag, use_mag, r, q0, P0, q_white, leak, rv, 
     ne = P0.shape[0]                              # 9, 12 with the displacement states, 16 with the wave states
     disp, wave, leak_p, knee = ne > N_ERR, ne > N_ERR + 3, disp_par[0], disp_par[1]
     zeta, res_gain, tau_hp = disp_par[2], disp_par[3], disp_par[4]
-    aniso, floor_f = disp_par[5] > 0.0, disp_par[5]   # anisotropic level, its isotropic floor (fraction)
-    tau_rb = disp_par[6]                          # the bias columns' attitude: running mean (0: none)
-    upright = disp_par[9] > 0.0
+    tau_rb = disp_par[5]                          # the bias columns' attitude: running mean (0: none)
+    upright = disp_par[6] > 0.0
     Rbar = np.empty((3, 3))
     Rtb = np.zeros((3, 3))                        # running mean of the yaw-free attitude Rz(-psi) R
     Rt = np.empty((3, 3))
     n_rb = 0
     arb = 0.0
-    report = tau_rb > 0.0 and disp_par[7] > 0.0   # P reported with the bias's wave-band tilt
-    Dint = np.zeros((3, 3))                       # integral of R - Rbar (s)
-    Dlp = np.zeros((3, 3))                        # its running mean; Dint - Dlp is its wave-band part
-    Pout = np.empty((6, 6))
-    vreset_th, vreset_done = disp_par[8], disp_par[8] <= 0.0   # start-up reset of the vertical bias
-    b_var0 = P0[3, 3]
-    Tm = np.zeros((ne, ne))
-    uvec = np.empty(3)
     hp_on = disp and tau_hp > 0.0                 # statistics of the high-passed displacement
     hp_a = tau_hp / (tau_hp + vel_dt)
     hz = np.zeros((4, 4))                         # rows: x in, 1st stage out, 2nd stage out; cols: p_x, p_y, v_x, v_y
@@ -1172,10 +1143,6 @@ def _kernel_general(t, gyro, accel, mag, use_mag, r, q0, P0, q_white, leak, rv, 
                     Rbar[2, j] = Rtb[2, j]
                 for i in range(3):
                     for j in range(3):
-                        Dint[i, j] += h * (R[i, j] - Rbar[i, j])
-                        Dlp[i, j] += arb * (Dint[i, j] - Dlp[i, j])
-                for i in range(3):
-                    for j in range(3):
                         F[i, 3 + j] = -Rbar[i, j]
                         if disp:
                             F[9 + i, 3 + j] = (Rbar[i, (j + 2) % 3] * r[(j + 1) % 3]
@@ -1276,11 +1243,6 @@ def _kernel_general(t, gyro, accel, mag, use_mag, r, q0, P0, q_white, leak, rv, 
                     rv_k = max(gain * ms * tp * tp, 1e-6) / vel_dt
                 for i in range(3):
                     Rv[i, i] = rv_k
-                if hp_on and aniso and not wave:  # L = c T_p (Sigma_h + floor I), Sigma_h the 2x2 covariance
-                    fl = 0.5 * floor_f * (sxx + syy)
-                    Rv[0, 0] = max(gain * tp * (sxx + fl), 1e-8) / vel_dt
-                    Rv[1, 1] = max(gain * tp * (syy + fl), 1e-8) / vel_dt
-                    Rv[0, 1] = Rv[1, 0] = gain * tp * sxy / vel_dt
                 if wave:                          # resonator at the data's period and level
                     w0 = 2.0 * math.pi / tp
                     if hp_on:
@@ -1319,49 +1281,8 @@ def _kernel_general(t, gyro, accel, mag, use_mag, r, q0, P0, q_white, leak, rv, 
         qs[k] = q
         bs[k] = b
         vs[k] = v
-        if not vreset_done and max(P[0, 0], P[1, 1]) <= vreset_th * vreset_th:
-            # the vertical bias learnt while the tilt was degrees off: back to its prior
-            vreset_done = True
-            _rot(q, R)
-            for i in range(3):
-                uvec[i] = R[2, i]                 # earth vertical in body axes
-            s = uvec[0] * b[0] + uvec[1] * b[1] + uvec[2] * b[2]
-            for i in range(3):
-                b[i] -= s * uvec[i]
-            for i in range(ne):                   # T = I - e_u e_u^T on the bias rows
-                for j in range(ne):
-                    Tm[i, j] = 1.0 if i == j else 0.0
-            for i in range(3):
-                for j in range(3):
-                    Tm[3 + i, 3 + j] -= uvec[i] * uvec[j]
-            A2 = Tm @ P @ Tm.T
-            for i in range(3):
-                for j in range(3):
-                    A2[3 + i, 3 + j] += b_var0 * uvec[i] * uvec[j]
-            P[:, :] = 0.5 * (A2 + A2.T)
         ps[k] = p
-        if report:                                # [I, -D; 0, I] P [I, -D; 0, I]^T, D = Dint - Dlp
-            for i in range(6):
-                for j in range(6):
-                    Pout[i, j] = P[i, j]
-            for i in range(3):                    # rows: theta - D b
-                for j in range(6):
-                    s = P[i, j]
-                    for l in range(3):
-                        s -= (Dint[i, l] - Dlp[i, l]) * P[3 + l, j]
-                    Pout[i, j] = s
-            for i in range(6):                    # columns: theta - D b
-                for j in range(3):
-                    s = Pout[i, j]
-                    for l in range(3):
-                        s -= Pout[i, 3 + l] * (Dint[j, l] - Dlp[j, l])
-                    Pout[i, j] = s
-            for i in range(3):                    # the bias rows of the first pass left as they were
-                for j in range(3, 6):
-                    Pout[j, i] = Pout[i, j]
-            Ps[k] = Pout
-        else:
-            Ps[k] = P[:6, :6]
+        Ps[k] = P[:6, :6]
     return qs, bs, vs, ps, Ps, ys, Ss, used, rests
 
 
@@ -1497,12 +1418,10 @@ def run_mekf(imu: ImuData, config: MekfConfig | None = None, name: str = "mekf")
             cfg.adapt_prior_s * rate, cfg.gyro_scale_noise**2,
             np.array([float(cfg.rest_detect), cfg.rest_filter_tau, cfg.rest_gyro_th, cfg.rest_accel_th,
                       cfg.rest_time, cfg.zupt_std**2, cfg.gyro_noise_density**2 * rate]))
-    if disp or cfg.gyro_scale_knee > 0.0 or cfg.bias_attitude_tau > 0.0 or cfg.bias_vertical_reset > 0.0:
+    if disp or cfg.gyro_scale_knee > 0.0 or cfg.bias_attitude_tau > 0.0:
         qs, bs, vs, ps, Ps, ys, Ss, used, rests = _kernel_general(
             *args, np.array([cfg.displacement_leak, cfg.gyro_scale_knee, cfg.wave_damping, cfg.wave_residual_gain,
-                                              cfg.stat_highpass, cfg.level_floor,
-                                              cfg.bias_attitude_tau, float(cfg.bias_wave_report),
-                                              cfg.bias_vertical_reset, float(cfg.bias_upright)]))
+                             cfg.stat_highpass, cfg.bias_attitude_tau, float(cfg.bias_upright)]))
     else:
         qs, bs, vs, Ps, ys, Ss, used, rests = _kernel(*args)
     # a NaN never leaves the state again (every step multiplies it in), so the last sample
