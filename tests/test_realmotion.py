@@ -93,3 +93,14 @@ def test_the_tanker_cases_run_on_the_table_hull_with_their_own_seeds():
     (run,) = rm.hull_runs([case], (701,), duration=30.0, after=5.0, ship=tanker)
     rao_run = rm.hull_runs([case], (701,), duration=30.0, after=5.0)[0]
     assert run.euler.shape == rao_run.euler.shape and not np.allclose(run.euler, rao_run.euler)
+
+
+def test_the_wave_model_entry_runs_the_wave_model_with_its_gain_and_the_lever_arm():
+    from shipekf.filters.mekf import MekfConfig, run_mekf
+
+    spec = rm.FILTERS["mekf-wave"]
+    assert spec.default in spec.grid and min(spec.grid) == 0.5
+    run = rm.hull_runs(rm.HULL_CASES[1:2], (5,), duration=60.0, fs=50.0, after=10.0)[0]
+    want = run_mekf(run.imu, MekfConfig.wave_model(lever_arm=run.case.lever_arm, wave_residual_gain=2.0)).euler
+    np.testing.assert_array_equal(spec.run(run.imu, 2.0, run.case.lever_arm), want)
+    assert not np.array_equal(spec.run(run.imu, 0.5, run.case.lever_arm), want)

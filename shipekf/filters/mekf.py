@@ -139,7 +139,7 @@ tilt RMS falls to 0.014-0.015 deg.  The part of the true :math:`-R\,\delta\mathb
 a wave-band tilt of amplitude :math:`|\delta b_z|\,\phi_0/\omega_0` (0.01 deg for a 0.1 deg/s
 bias and 4 deg of roll at a 10 s period), is left out of P too (adding it to the reported P,
 :math:`[I, -D]\,P\,[I, -D]^T` with :math:`D` the wave-band integral of :math:`R-\bar R`, was
-tried and removed: :meth:`MekfConfig.wave_model` leaves it out, and its tilt NEES is close to
+tried and removed: :meth:`shipekf.MekfConfig.wave_model` leaves it out, and its tilt NEES is close to
 its degrees of freedom without it).
 
 The mean attitude is not enough on a hull that floats upright: its mean heel and trim are

@@ -181,8 +181,8 @@ def _mekf(lever: bool):
     return run
 
 
-def _mekf_displacement(imu, value, lever_arm):
-    return run_mekf(imu, MekfConfig.displacement_model(lever_arm=lever_arm, displacement_gain=value)).euler
+def _mekf_wave(imu, value, lever_arm):
+    return run_mekf(imu, MekfConfig.wave_model(lever_arm=lever_arm, wave_residual_gain=value)).euler
 
 
 def _vqf(imu, value, lever_arm):
@@ -236,10 +236,11 @@ FILTERS = {
                                (0.1, 0.3, 1.0, 3.0, 10.0), run=_mekf(False)),
     "mekf": FilterSpec("MEKF, lever arm given", "velocity_gain", 1.0, (0.1, 0.3, 1.0, 3.0, 10.0),
                        run=_mekf(True)),
-    "mekf-displacement": FilterSpec("MEKF, zero-mean displacement", "displacement_gain", 3.0,
-                                    (1.0, 3.0, 10.0), run=_mekf_displacement),
+    "mekf-wave": FilterSpec("MEKF, wave model", "wave_residual_gain", 0.5, (0.5, 1.0, 2.0), run=_mekf_wave),
 }
-"""The compared filters, by key."""
+"""The compared filters, by key.  The wave model's grid (:meth:`shipekf.MekfConfig.wave_model`)
+starts at 0.5: below it, on the development seeds its design was chosen on (3301-3312), the
+Beaufort 4 runs became over-confident, which one training run per case does not show."""
 
 
 def _spec(key) -> FilterSpec:
