@@ -9,7 +9,7 @@ the repeats), the rest by the wall clock.  Nothing is asserted.
   ``--quick``), in microseconds per sample and as a ratio to VQF's C++ on those samples: the
   filterpy loop (:func:`shipekf.run_ekf`, on the first tenth of them), its compiled twin
   (``engine="compiled"``), the batched engine with B = 1, the complementary filter, the
-  MEKF, Madgwick (compiled) and VQF.
+  MEKF (and its wave model), Madgwick (compiled) and VQF.
 * Batched throughput: :func:`shipekf.filters.batch.ekf_batch_metrics` and
   :func:`shipekf.run_ekf_batch` on B runs at once, in microseconds per filter-step (one
   predict + update of one run), against VQF per sample; and the whole machine, two
@@ -60,18 +60,19 @@ def per_sample(duration: float, repeat: int = 3) -> tuple[dict, int, float]:
     from shipekf.filters.batch import run_ekf_batch
     from shipekf.filters.complementary import run_complementary
     from shipekf.filters.ekf import run_ekf
-    from shipekf.filters.mekf import run_mekf
+    from shipekf.filters.mekf import MekfConfig, run_mekf
     from shipekf.filters.peers import run_madgwick, run_vqf
     from shipekf.study.scenario import Scenario
     from shipekf.study.simulation import simulate
 
+    wave = MekfConfig.wave_model()
     sc = Scenario.paper().replace(duration=duration)
     imu = simulate(sc, 0).imu
     n = len(imu)
     short = imu.slice(0, max(10, n // 10))
     warm = imu.slice(0, 50)
     for fn in (lambda i: run_ekf(i, sc.ekf, engine="compiled"), lambda i: run_complementary(i, sc.cf),
-               run_mekf, lambda i: run_madgwick(i, engine="numba")):
+               run_mekf, lambda i: run_mekf(i, wave), lambda i: run_madgwick(i, engine="numba")):
         fn(warm)     # load the compiled kernels (or compile them) outside the timing
     engines = {
         "EKF, filterpy loop (run_ekf)": (lambda: run_ekf(short, sc.ekf), len(short)),
@@ -79,6 +80,7 @@ def per_sample(duration: float, repeat: int = 3) -> tuple[dict, int, float]:
         "EKF, batched engine, B = 1": (lambda: run_ekf_batch([imu], sc.ekf, store="full"), n),
         "complementary filter (compiled)": (lambda: run_complementary(imu, sc.cf), n),
         "MEKF (compiled)": (lambda: run_mekf(imu), n),
+        "MEKF, wave model (compiled)": (lambda: run_mekf(imu, wave), n),
         "Madgwick (compiled)": (lambda: run_madgwick(imu, engine="numba"), n),
         "VQF (C++)": (lambda: run_vqf(imu), n),
     }
