@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 import shipekf as se
-from shipekf.core.conventions import G, quat_conj, quat_from_euler, quat_mult, rotation_matrix, wrap_angle
+from shipekf.core.conventions import (G, euler_from_quat, quat_conj, quat_from_euler, quat_mult, rotation_matrix,
+                                     wrap_angle)
 from shipekf.filters.mekf import MekfConfig, centre_velocity, mekf_jacobians, quat_exp, run_mekf
 
 RNG = np.random.default_rng(20261215)
@@ -219,7 +220,8 @@ def test_a_magnetometer_gives_the_heading():
     sc = se.Scenario.paper().replace(duration=120.0, **{"sensor.mag_model": "earth", "ship.mean_yaw_deg": 40.0})
     sim = se.simulate(sc, 5)
     est = run_mekf(sim.imu)
-    assert est.mag_used.mean() > 0.95
+    first = sim.t[np.argmax(est.mag_used)]        # heading updates wait for the tilt (1 deg)
+    assert first < 30.0 and est.mag_used[2000:].mean() > 0.95, first
     err = np.degrees(wrap_angle(est.euler[2000:, 2] - sim.euler[2000:, 2]))
     assert np.sqrt((err**2).mean()) < 0.5
     assert est.std[-1, 2] < math.radians(1.0)
@@ -232,6 +234,55 @@ def test_a_disturbed_magnetometer_sample_is_skipped():
     mag[1000:1100] *= 1.5                             # a steel hull passing: |m| 50 % too large
     est = run_mekf(se.ImuData(imu.t, imu.gyro, imu.accel, mag))
     assert not est.mag_used[1000:1100].any() and est.mag_used[1100:].mean() > 0.95
+
+
+@pytest.mark.parametrize("trial", range(4))
+def test_the_heading_jacobian_is_the_derivative_of_the_tilt_compensated_yaw(trial):
+    """d(psi_mag - psi_hat)/d(delta theta) at the estimate: the tilt columns are the field's
+    -m_x m_z / m_h^2, -m_y m_z / m_h^2 (tan of the inclination in size), the yaw column 1."""
+    from shipekf.filters.mekf import _mag_yaw
+    from shipekf.sensors.magnetometer import earth_field, tilt_compensated_yaw
+
+    decl = RNG.uniform(-0.3, 0.3)
+    m_n = earth_field(50.0, decl, RNG.uniform(0.3, 1.3))
+    q_hat = quat_from_euler(RNG.uniform(-0.4, 0.4, 3))
+
+    def innovation(dth):                          # the reading of the attitude Exp(dth) R_hat
+        m_b = rotation_matrix(euler_from_quat(quat_mult(quat_exp(dth), q_hat))).T @ m_n
+        e = euler_from_quat(q_hat)
+        return float(wrap_angle(tilt_compensated_yaw(m_b, e[0], e[1], decl) - e[2]))
+
+    H, y = np.zeros((1, 3)), np.zeros(1)
+    m_b0 = rotation_matrix(euler_from_quat(q_hat)).T @ m_n
+    assert _mag_yaw(q_hat, m_b0, decl, np.empty((3, 3)), H, y)
+    assert abs(y[0]) < 1e-9
+    eps = 1e-6
+    num = [(innovation(eps * e) - innovation(-eps * e)) / (2 * eps) for e in np.eye(3)]
+    np.testing.assert_allclose(H[0], num, atol=1e-6)
+
+
+def test_a_magnetometer_on_a_hull_in_waves_waits_for_the_tilt_and_does_not_diverge():
+    """Beaufort 7 in head seas with the sensor 40 m forward: the first tilt is tens of degrees
+    off, and so (times tan 60 deg) is the tilt-compensated heading.  Heading updates wait until
+    the tilt has converged and never correct it (module docstring, *Heading*); before, the
+    ungated updates of the first seconds and then the gate let the vertical bias run away
+    (several deg/s) and took the tilt 5-13 deg off."""
+    lever = (40.0, 0.0, -12.0)
+    sc = se.Scenario.paper().at_beaufort(7).replace(
+        fs=50.0, duration=120.0, **{"ship.model": "rao", "ship.heading_deg": 165.0, "ship.speed": 6.0,
+                                    "sensor.accel_model": "rigid-body", "sensor.lever_arm": lever,
+                                    "sensor.mag_model": "earth"})
+    sim = se.simulate(sc, 9301)
+    late = sim.t >= 90.0
+    for cfg in (MekfConfig(lever_arm=lever), MekfConfig.wave_model(lever_arm=lever)):
+        est = run_mekf(sim.imu, cfg)
+        err = np.degrees(wrap_angle(est.euler[late] - sim.euler[late]))
+        rms = np.sqrt((err**2).mean(axis=0))
+        assert rms[:2].max() < 0.3 and rms[2] < 1.5, rms
+        first = sim.t[np.argmax(est.mag_used)]
+        assert 5.0 < first < 80.0 and est.mag_used[late].mean() > 0.9, (first, est.mag_used[late].mean())
+        assert np.degrees(np.abs(est.gyro_bias).max()) < 0.6
+        assert np.degrees(est.std[-1, 2]) < 1.0
 
 
 @pytest.mark.parametrize("make, message", [

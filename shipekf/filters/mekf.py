@@ -181,12 +181,38 @@ Heading
 -------
 With magnetometer samples (``ImuData.mag``) the tilt-compensated yaw
 (:func:`shipekf.sensors.magnetometer.tilt_compensated_yaw` at the filter's roll and pitch)
-updates :math:`\delta\theta_z` with :math:`H = [0, 0, 1, 0, ...]`.  Disturbed samples are
-skipped: a field whose magnitude differs from the reference (the median of the first
-``mag_reference_s`` seconds of :class:`shipekf.MekfConfig`) by more than ``mag_norm_tol``, or whose
-innovation fails a chi-square gate.  Without a magnetometer there is no yaw measurement at
-all: the yaw variance grows with the gyro's angle random walk and the bias uncertainty, and
-the estimate is honest about it.
+measures the yaw, but through the filter's tilt: with :math:`\hat{\mathbf m} = \hat R\tilde{\mathbf m}`
+the field in the estimated earth frame and :math:`m_h^2 = \hat m_x^2 + \hat m_y^2`, its
+innovation is, to first order, :math:`H\,\delta\boldsymbol\theta` with
+
+.. math:: H = \big[-\hat m_x\hat m_z/m_h^2,\ -\hat m_y\hat m_z/m_h^2,\ 1\big],
+
+tilt columns of size :math:`\tan I` (1.7 at an inclination of 60 deg): a tilt error of
+10 deg is a heading error of 17 deg.  Three rules follow.
+
+* No heading update until the tilt has converged: both roll and pitch standard deviations
+  below ``mag_tilt_std`` (1 deg).  Until then the yaw starts from the first sample's heading
+  with the uninformative ``yaw_std``, so the first update sets it.  On a hull the first tilt can
+  be 20 deg off (a sensor far from the centre of rotation); the earlier filter updated the yaw
+  without a gate for its first ``mag_reference_s`` seconds from such a tilt, then its gate
+  (with :math:`P_{zz}` alone) rejected almost every sample, and the vertical gyro bias ran away
+  (Beaufort 7, sensor 40 m forward: tilt 23 deg off, bias 20000 deg/h).
+* The innovation variance holds the tilt's share, :math:`S = HPH^T + \sigma_m^2`, for the
+  chi-square gate (``MAG_GATE``) and the update.
+* The heading never corrects the tilt: the update is that of :math:`\delta\theta_z` alone
+  (:math:`\mathbf e_z^T`), with the tilt's share counted as measurement noise,
+  :math:`r_e = \max(\sigma_m^2, S - P_{zz})`.  With the full :math:`H` in the update the
+  magnetometer became a tilt sensor: on BROAD's real magnetometer, whose errors are
+  correlated in time and not the 2 deg white noise the filter assumes, the inclination error
+  went from 0.3-1.1 deg to 44-76 deg (zeroing only the tilt rows of the gain still gave 1.1-3.1 deg,
+  through the biases); evaluated at a moving estimate while the truth stays put, the full
+  :math:`H` also gave false tilt information on a hull whose tilt was still 20 deg off.
+
+Disturbed samples are skipped: a field whose magnitude differs from the reference (the median of
+the first ``mag_reference_s`` seconds of :class:`shipekf.MekfConfig`) by more than
+``mag_norm_tol``, or whose innovation fails the gate.  Without a magnetometer there is no yaw
+measurement at all: the yaw variance grows with the gyro's angle random walk and the bias
+uncertainty, and the estimate is honest about it.
 
 The velocity model would otherwise leak heading information: a yaw error turns the
 horizontal acceleration (and the lever-arm velocity) into a velocity error, so the linearised
@@ -259,8 +285,8 @@ ZERO_MEAN = ("velocity", "displacement")
 DISPLACEMENT_SPECTRA = ("white", "wave")
 """The choices of ``MekfConfig.displacement_spectrum``."""
 MAG_GATE = 16.0
-"""Chi-square gate (1 dof) on the magnetometer yaw innovation after the first
-``MekfConfig.mag_reference_s`` seconds."""
+"""Chi-square gate (1 dof) on the magnetometer yaw innovation, against its variance with the
+tilt's share (module docstring, *Heading*)."""
 
 
 @dataclass(frozen=True)
@@ -283,8 +309,8 @@ class MekfConfig:
         Initial bias standard deviation (rad/s), in (0, 0.2]; default 0.2 deg/s.
     tilt_std, yaw_std : float
         Initial attitude standard deviations (rad): roll/pitch about the first accelerometer
-        tilt, in (0, pi], default 20 deg; yaw, in (0, pi] (without a magnetometer yaw starts
-        at 0).  The first sample's tilt is off by the platform's acceleration: on a hull at
+        tilt, in (0, pi], default 20 deg; yaw, in (0, pi], about 0, or with a magnetometer about
+        the first sample's heading until the first heading update.  The first sample's tilt is off by the platform's acceleration: on a hull at
         Beaufort 8 with the sensor 30 m from the centre of rotation it was off by 17-20 deg,
         and a start at 5 deg left the filter over-confident and 0.5 deg off after 200 s.
     velocity_std : float
@@ -300,7 +326,8 @@ class MekfConfig:
     velocity_leak : float
         tau_v, time constant of the leak on the integrated velocity (s), in (0, 1e6].
     mag_std : float
-        Standard deviation of the tilt-compensated magnetometer yaw (rad), in (0, pi].
+        Standard deviation of the tilt-compensated magnetometer yaw (rad), in (0, pi], its tilt
+        share apart (that follows from P: module docstring, *Heading*).
     mag_declination : float
         Local declination (rad), in [-pi, pi].
     mag_norm_tol : float
@@ -308,6 +335,10 @@ class MekfConfig:
         (0, 10].
     mag_reference_s : float
         Seconds at the start whose median field magnitude is the reference, in (0, 1e4].
+    mag_tilt_std : float
+        Roll and pitch standard deviation (rad), in (0, pi], below which the heading updates
+        begin (module docstring, *Heading*); default 1 deg, a heading error of 1.7 deg from
+        the tilt at an inclination of 60 deg, less than ``mag_std``.
     velocity_rate : float
         Rate of the zero-mean-velocity update (Hz), in (0, 1e4]; it is applied at the first
         sample and then whenever 1/velocity_rate s have passed, with the equivalent-white
@@ -395,6 +426,7 @@ class MekfConfig:
     mag_declination: float = 0.0
     mag_norm_tol: float = 0.1
     mag_reference_s: float = 5.0
+    mag_tilt_std: float = 1.0 * DEG
     velocity_rate: float = 10.0
     velocity_adapt: bool = True
     velocity_gain: float = 1.0
@@ -427,7 +459,7 @@ class MekfConfig:
                   "velocity_std": (0.0, 100.0, True), "initial_velocity_std": (0.0, 100.0, True), "velocity_time": (0.0, 1e4, True),
                   "velocity_leak": (0.0, 1e6, True), "mag_std": (0.0, math.pi, True),
                   "mag_declination": (-math.pi, math.pi, False), "mag_norm_tol": (0.0, 10.0, True),
-                  "mag_reference_s": (0.0, 1e4, True), "velocity_rate": (0.0, 1e4, True),
+                  "mag_reference_s": (0.0, 1e4, True), "mag_tilt_std": (0.0, math.pi, True), "velocity_rate": (0.0, 1e4, True),
                   "velocity_gain": (0.0, 1e3, True), "adapt_time": (0.0, 1e5, True),
                   "gyro_scale_noise": (0.0, 1.0, False), "rest_filter_tau": (0.0, 100.0, True),
                   "rest_gyro_th": (0.0, 1.0, True), "rest_accel_th": (0.0, 10.0, True),
@@ -877,8 +909,62 @@ def _centre(R, v, w, r, out):
 
 
 @njit(cache=True)
+def _mag_yaw(q, mk, decl, R, Hm, yy):
+    r"""The tilt-compensated magnetometer yaw's innovation into ``yy[0]`` (rad, wrapped) and its
+    Jacobian with respect to the attitude error into ``Hm[0, :3]`` (module docstring,
+    *Heading*): :math:`[-m_x m_z, -m_y m_z, m_x^2 + m_y^2] / (m_x^2 + m_y^2)` of the field
+    :math:`\hat R\tilde{\mathbf m}` in the estimated earth frame.  False (nothing written to
+    ``yy``) when the field is too close to the vertical for a heading; ``R`` is work space."""
+    _rot(q, R)
+    e0 = R[0, 0] * mk[0] + R[0, 1] * mk[1] + R[0, 2] * mk[2]
+    e1 = R[1, 0] * mk[0] + R[1, 1] * mk[1] + R[1, 2] * mk[2]
+    e2 = R[2, 0] * mk[0] + R[2, 1] * mk[1] + R[2, 2] * mk[2]
+    sh = e0 * e0 + e1 * e1
+    if sh <= 1e-6 * (sh + e2 * e2):               # within 0.06 deg of the vertical
+        return False
+    Hm[0, 0] = -e0 * e2 / sh
+    Hm[0, 1] = -e1 * e2 / sh
+    Hm[0, 2] = 1.0
+    roll, pitch, yaw = _euler(q)
+    sr, cr, sp, cp = math.sin(roll), math.cos(roll), math.sin(pitch), math.cos(pitch)
+    hx = cp * mk[0] + sp * (sr * mk[1] + cr * mk[2])
+    hy = cr * mk[1] - sr * mk[2]
+    z = math.atan2(hx, hy) - decl
+    yy[0] = (z - yaw + math.pi) % (2 * math.pi) - math.pi
+    return True
+
+
+@njit(cache=True)
+def _update_heading(P, dx, H, r, y, gate, U, K):
+    r"""The magnetometer's heading update (module docstring, *Heading*): the yaw error
+    :math:`\delta\theta_z` is measured, with the tilt's share of the tilt-compensated
+    heading's error counted as measurement noise.  With the full Jacobian :math:`H` of
+    :func:`_mag_yaw`, the innovation variance is :math:`S = H P H^T + r`, and the update is that
+    of :math:`\mathbf e_z^T` with the variance :math:`r_e = \max(r, S - P_{zz})`: the gain
+    :math:`K = P\mathbf e_z / (P_{zz} + r_e)`, :math:`P \leftarrow P - K\,\mathbf e_z^T P`.  The
+    heading thus never takes the tilt for information.  Nothing is done, and False returned,
+    when :math:`y^2 / (P_{zz} + r_e)` exceeds ``gate``; ``U`` and ``K`` are work space (n,)."""
+    n = dx.shape[0]
+    s = r + (H[0, 0] * (P[0, 0] * H[0, 0] + 2.0 * P[0, 1] * H[0, 1] + 2.0 * P[0, 2] * H[0, 2])
+             + H[0, 1] * (P[1, 1] * H[0, 1] + 2.0 * P[1, 2] * H[0, 2]) + H[0, 2] * P[2, 2] * H[0, 2])
+    s = max(s, P[2, 2] + r)
+    if y * y / s > gate:
+        return False
+    for i in range(n):
+        U[i] = P[i, 2]
+        K[i] = U[i] / s
+        dx[i] += K[i] * y
+    for i in range(n):                            # P - K U^T, symmetric
+        for j in range(i, n):
+            v = P[i, j] - K[i] * U[j]
+            P[i, j] = v
+            P[j, i] = v
+    return True
+
+
+@njit(cache=True)
 def _kernel(t, gyro, accel, mag, use_mag, r, q0, P0, q_white, leak, rv, vel_dt, mag_var, decl, mag_tol,
-            m_ref, mag_ref_s, mag_gate, adapt, gain, adapt_time, ms0, prior_n, scale_q, rest_par):
+            m_ref, mag_tilt_var, mag_gate, adapt, gain, adapt_time, ms0, prior_n, scale_q, rest_par):
     n = t.shape[0]
     rest_on, rest_tau, rest_thg, rest_tha, rest_min = rest_par[0] > 0.0, rest_par[1], rest_par[2], rest_par[3], rest_par[4]
     Rz = np.eye(3) * rest_par[5]
@@ -918,8 +1004,8 @@ def _kernel(t, gyro, accel, mag, use_mag, r, q0, P0, q_white, leak, rv, vel_dt, 
     Hm = np.zeros((1, N_ERR))
     Hm[0, 2] = 1.0
     Rv = np.eye(3) * rv
-    Rmag = np.full((1, 1), mag_var)
     yy = np.empty(1)
+    mag_on = False
     gz = np.array([0.0, 0.0, -G])
     qs[0] = q
     Ps[0] = P[:6, :6]
@@ -999,15 +1085,10 @@ def _kernel(t, gyro, accel, mag, use_mag, r, q0, P0, q_white, leak, rv, vel_dt, 
         if use_mag:
             mk = mag[k]
             norm = math.sqrt(mk[0] * mk[0] + mk[1] * mk[1] + mk[2] * mk[2])
-            if abs(norm / m_ref - 1.0) <= mag_tol:
-                roll, pitch, yaw = _euler(q)
-                sr, cr, sp, cp = math.sin(roll), math.cos(roll), math.sin(pitch), math.cos(pitch)
-                hx = cp * mk[0] + sp * (sr * mk[1] + cr * mk[2])
-                hy = cr * mk[1] - sr * mk[2]
-                z = math.atan2(hx, hy) - decl
-                yy[0] = (z - yaw + math.pi) % (2 * math.pi) - math.pi
-                if t[k] - t[0] <= mag_ref_s or yy[0] * yy[0] / (P[2, 2] + mag_var) <= mag_gate:
-                    _update(P, dx, Hm, Rmag, yy, W)
+            if not mag_on:                        # heading updates once the tilt has converged
+                mag_on = max(P[0, 0], P[1, 1]) <= mag_tilt_var
+            if mag_on and abs(norm / m_ref - 1.0) <= mag_tol and _mag_yaw(q, mk, decl, R, Hm, yy):
+                if _update_heading(P, dx, Hm, mag_var, yy[0], mag_gate, W[0][:, 0], W[1][:, 0]):
                     q = _reset(q, b, v, p, dx)
                     used[k] = True
         qs[k] = q
@@ -1019,7 +1100,7 @@ def _kernel(t, gyro, accel, mag, use_mag, r, q0, P0, q_white, leak, rv, vel_dt, 
 
 @njit(cache=True)
 def _kernel_general(t, gyro, accel, mag, use_mag, r, q0, P0, q_white, leak, rv, vel_dt, mag_var, decl, mag_tol,
-            m_ref, mag_ref_s, mag_gate, adapt, gain, adapt_time, ms0, prior_n, scale_q, rest_par, disp_par):
+            m_ref, mag_tilt_var, mag_gate, adapt, gain, adapt_time, ms0, prior_n, scale_q, rest_par, disp_par):
     n = t.shape[0]
     """:func:`_kernel` with, in addition, the displacement states (``zero_mean="displacement"``,
     when P0 is 12 x 12) and the knee of the rate-proportional gyro error; kept apart so that
@@ -1092,8 +1173,8 @@ def _kernel_general(t, gyro, accel, mag, use_mag, r, q0, P0, q_white, leak, rv, 
     Hm = np.zeros((1, ne))
     Hm[0, 2] = 1.0
     Rv = np.eye(3) * rv
-    Rmag = np.full((1, 1), mag_var)
     yy = np.empty(1)
+    mag_on = False
     gz = np.array([0.0, 0.0, -G])
     qs[0] = q
     Ps[0] = P[:6, :6]
@@ -1267,15 +1348,10 @@ def _kernel_general(t, gyro, accel, mag, use_mag, r, q0, P0, q_white, leak, rv, 
         if use_mag:
             mk = mag[k]
             norm = math.sqrt(mk[0] * mk[0] + mk[1] * mk[1] + mk[2] * mk[2])
-            if abs(norm / m_ref - 1.0) <= mag_tol:
-                roll, pitch, yaw = _euler(q)
-                sr, cr, sp, cp = math.sin(roll), math.cos(roll), math.sin(pitch), math.cos(pitch)
-                hx = cp * mk[0] + sp * (sr * mk[1] + cr * mk[2])
-                hy = cr * mk[1] - sr * mk[2]
-                z = math.atan2(hx, hy) - decl
-                yy[0] = (z - yaw + math.pi) % (2 * math.pi) - math.pi
-                if t[k] - t[0] <= mag_ref_s or yy[0] * yy[0] / (P[2, 2] + mag_var) <= mag_gate:
-                    _update(P, dx, Hm, Rmag, yy, W)
+            if not mag_on:                        # heading updates once the tilt has converged
+                mag_on = max(P[0, 0], P[1, 1]) <= mag_tilt_var
+            if mag_on and abs(norm / m_ref - 1.0) <= mag_tol and _mag_yaw(q, mk, decl, R, Hm, yy):
+                if _update_heading(P, dx, Hm, mag_var, yy[0], mag_gate, W[0][:, 0], W[1][:, 0]):
                     q = _reset(q, b, v, p, dx)
                     used[k] = True
         qs[k] = q
@@ -1396,13 +1472,12 @@ def run_mekf(imu: ImuData, config: MekfConfig | None = None, name: str = "mekf")
         raise ValueError(f"config must be a MekfConfig, got {type(cfg).__name__}")
     q0, m_ref = _initial_attitude(imu, cfg)
     use_mag = imu.mag is not None
-    yaw_std = cfg.mag_std if use_mag else cfg.yaw_std
     disp = cfg.zero_mean == "displacement"
     wave = disp and cfg.displacement_spectrum == "wave"
     extra_p0 = np.full(3, cfg.displacement_std**2) if disp else np.zeros(0)
     if wave:                                      # x, u per horizontal axis, at a 5 s period
         extra_p0 = np.r_[extra_p0, np.tile([1.0, (2.0 * math.pi / 5.0) ** 2], 2) * cfg.displacement_std**2]
-    P0 = np.diag(np.r_[cfg.tilt_std**2, cfg.tilt_std**2, yaw_std**2,
+    P0 = np.diag(np.r_[cfg.tilt_std**2, cfg.tilt_std**2, cfg.yaw_std**2,
                        np.full(3, cfg.gyro_bias_std**2), np.full(3, cfg.initial_velocity_std**2), extra_p0])
     q_white = np.r_[np.full(3, cfg.gyro_noise_density**2), np.full(3, cfg.gyro_bias_walk**2),
                     np.full(3, cfg.accel_noise_density**2), np.zeros(extra_p0.size)]
@@ -1413,7 +1488,7 @@ def run_mekf(imu: ImuData, config: MekfConfig | None = None, name: str = "mekf")
     c = np.ascontiguousarray
     args = (c(imu.t), c(imu.gyro), c(imu.accel), c(mag), use_mag, np.asarray(cfg.lever_arm, dtype=float), q0, P0,
             q_white, cfg.velocity_leak, rv, 1.0 / rate, cfg.mag_std**2, cfg.mag_declination, cfg.mag_norm_tol, m_ref,
-            cfg.mag_reference_s, MAG_GATE, bool(cfg.velocity_adapt),
+            cfg.mag_tilt_std**2, MAG_GATE, bool(cfg.velocity_adapt),
             cfg.displacement_gain if disp else cfg.velocity_gain, cfg.adapt_time, level_std**2,
             cfg.adapt_prior_s * rate, cfg.gyro_scale_noise**2,
             np.array([float(cfg.rest_detect), cfg.rest_filter_tau, cfg.rest_gyro_th, cfg.rest_accel_th,
