@@ -17,9 +17,10 @@ from shipekf.book import forked_kernels as fk
 pytestmark = pytest.mark.skipif(not fk.can_fork(), reason="needs os.fork")
 
 PROBE = """
-import json, os, sys
+import json, os, signal, sys
 import ipykernel.kernelapp as ka
 import matplotlib
+import threadpoolctl
 app = ka.IPKernelApp.instance()
 print(json.dumps({"path": sys.path, "cwd": os.getcwd(), "pid": os.getpid(), "ppid": os.getppid(),
                   "pgid": os.getpgid(0), "env": {k: os.environ.get(k) for k in ("JPY_PARENT_PID", "FK_PROBE")},
@@ -27,6 +28,8 @@ print(json.dumps({"path": sys.path, "cwd": os.getcwd(), "pid": os.getpid(), "ppi
                   "stdin": os.path.realpath("/proc/self/fd/0") if os.path.exists("/proc/self/fd/0") else None,
                   "argv": sys.argv[1:], "warm": "shipekf.study.realmotion" in sys.modules,
                   "backend": str(dict.__getitem__(matplotlib.rcParams, "backend")),
+                  "blas": sorted(p["num_threads"] for p in threadpoolctl.threadpool_info() if p["user_api"] == "blas"),
+                  "sigint": signal.getsignal(signal.SIGINT) is signal.default_int_handler,
                   "mark": getattr(sys.modules.get("shipekf"), "_forked_kernel_mark", None)}))
 import shipekf
 shipekf._forked_kernel_mark = "set by the first notebook"
@@ -58,11 +61,14 @@ def warm():
 
 def test_a_forked_kernel_is_the_kernel_jupyter_client_starts(tmp_path, monkeypatch, warm):
     monkeypatch.setenv("FK_PROBE", "seen")
+    monkeypatch.setenv("OPENBLAS_NUM_THREADS", "1")    # this process loaded its BLAS with another count
     new, folder_new = _probe(tmp_path, None, "new")
     forked, folder_forked = _probe(tmp_path, fk.ForkingKernelManager, "forked")
     assert forked["warm"] and not new["warm"], "the forked kernel did not start with the worker's modules"
     assert forked["path"] == new["path"]
     assert forked["backend"] == new["backend"], "matplotlib's backend is the worker's, not the kernel's"
+    assert set(forked["blas"]) == set(new["blas"]) == {1}, "BLAS threads are the worker's"
+    assert forked["sigint"] == new["sigint"]
     assert (new["cwd"], forked["cwd"]) == (str(folder_new), str(folder_forked))
     for k in (new, forked):
         assert k["ppid"] == os.getpid() and k["pgid"] == k["pid"], "not this process's child in its own group"

@@ -12,8 +12,10 @@ with those modules in memory.
 Otherwise it is the kernel jupyter_client would have started: the same command-line
 arguments (``-f CONNECTION_FILE``), environment and working directory, its own session and
 process group, ``sys.path`` as ``ipykernel_launcher`` leaves it, stdin on ``/dev/null``, a
-parent poller on the worker (so it ends if the worker dies) and a fresh event loop; it ends
-with ``os._exit``, so none of the worker's state is torn down twice.  Every notebook gets a
+parent poller on the worker (so it ends if the worker dies), the BLAS thread counts and
+matplotlib backend its environment names, its own exit handlers and a fresh event loop; it
+ends with ``os._exit``, so none of the worker's state is torn down twice.  It does inherit the
+worker's other open file descriptors, which it never uses.  Every notebook gets a
 new kernel whose modules are as imported, never one that ran another notebook: what a
 notebook changes dies with its kernel (``tests/test_forked_kernels.py``).  A launch command
 other than ``ipykernel_launcher``'s, or another interpreter's, is started the usual way, and
@@ -22,6 +24,7 @@ so is every kernel where there is no ``os.fork``.
 from __future__ import annotations
 
 import asyncio
+import atexit
 import importlib
 import json
 import os
@@ -147,14 +150,18 @@ def _run_kernel(arguments: list[str], env: dict, cwd: str | None, path: list[str
         null = os.open(os.devnull, os.O_RDONLY)
         os.dup2(null, 0)
         os.close(null)
-        for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGCHLD, signal.SIGPIPE):
-            signal.signal(sig, signal.SIG_DFL if sig != signal.SIGPIPE else signal.SIG_IGN)
+        atexit._clear()                          # the worker's exit handlers are not the kernel's
+        signal.signal(signal.SIGINT, signal.default_int_handler)    # a new interpreter's handlers
+        for sig in (signal.SIGTERM, signal.SIGCHLD):
+            signal.signal(sig, signal.SIG_DFL)
+        signal.signal(signal.SIGPIPE, signal.SIG_IGN)
         sys.path[:] = path                       # IPython adds "" back (InteractiveShellApp.init_path)
         os.environ.clear()
         os.environ.update(env)
         if cwd:
             os.chdir(cwd)
         _matplotlib_backend_from_environment()
+        _blas_threads_from_environment()
         asyncio.events._set_running_loop(None)  # the worker's loop is running in this frame's caller
         asyncio.set_event_loop(asyncio.new_event_loop())
         import ipykernel_launcher
@@ -165,6 +172,7 @@ def _run_kernel(arguments: list[str], env: dict, cwd: str | None, path: list[str
             arguments = [*arguments, f"--IPKernelApp.parent_handle={int(env['JPY_PARENT_PID'])}"]
         IPKernelApp.launch_instance(argv=arguments)
         code = 0
+        atexit._run_exitfuncs()                  # the kernel's own (IPython's history, temporary files)
     except SystemExit as exc:
         code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
     except BaseException:                        # noqa: BLE001 - report, then end the child whatever happened
@@ -189,6 +197,23 @@ def _matplotlib_backend_from_environment() -> None:
         return
     name = os.environ.get("MPLBACKEND")
     mpl.rcParams["backend"] = name if name else dict.__getitem__(mpl.rcParamsOrig, "backend")
+
+
+BLAS_THREAD_VARIABLES = {"OPENBLAS_NUM_THREADS": "blas", "MKL_NUM_THREADS": "blas", "OMP_NUM_THREADS": "openmp"}
+"""The thread-count variables a BLAS or OpenMP library reads when it is loaded, and the
+threadpoolctl API each one sets."""
+
+
+def _blas_threads_from_environment() -> None:
+    """What loading numpy's BLAS in the kernel would have set: the thread counts its
+    environment gives (the executor's one thread per kernel when notebooks run side by side);
+    the library was loaded in a process whose environment may have said otherwise."""
+    from threadpoolctl import threadpool_limits
+
+    for name, api in BLAS_THREAD_VARIABLES.items():
+        value = os.environ.get(name, "").strip()
+        if value.isdigit() and int(value) > 0:
+            threadpool_limits(limits=int(value), user_api=api)
 
 
 class ForkProvisioner(LocalProvisioner):
