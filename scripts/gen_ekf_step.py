@@ -6,7 +6,9 @@
 The loops are those of shipekf.filters.batch_kernel's docstring (the prediction's
 P + DP + (DP)^T + D P D^T + Q dt, the update through the Cholesky factor of S, the NEES
 through that of P), unrolled into straight-line code on local numbers, with the operations
-in the same order as the loops, so that the results are those of the loops bit for bit.
+in the same order as the loops, so that the results are those of the loops bit for bit for a
+symmetric P (the unrolled code reads the upper triangle only; the filter keeps P exactly
+symmetric: its start is diagonal and every step mirrors what it writes).
 Unrolled, the compiler keeps the matrix in registers instead of re-reading memory that might
 have changed, and a filter-step costs about two thirds of the loops' (make bench).
 tests/test_batch.py runs ``--check``.

@@ -469,6 +469,11 @@ def test_the_wave_variant_runs_on_a_hull_and_its_settings_are_checked():
                                   ("bias_upright", 1, "must be True or False")]:
         with pytest.raises(ValueError, match=message):
             MekfConfig(**{field: value})
+    for changes, message in [({"velocity_adapt": False}, "needs zero_mean = 'displacement' and velocity_adapt"),
+                             ({"zero_mean": "velocity"}, "needs zero_mean = 'displacement'"),
+                             ({"bias_attitude_tau": 0.0}, r"bias_upright = True needs bias_attitude_tau > 0")]:
+        with pytest.raises(ValueError, match=message):
+            MekfConfig.wave_model(**changes)
 
 
 def test_bias_columns_at_the_mean_attitude_remove_the_false_vertical_bias_on_a_sensor_free_hull():

@@ -104,3 +104,7 @@ def test_the_wave_model_entry_runs_the_wave_model_with_its_gain_and_the_lever_ar
     want = run_mekf(run.imu, MekfConfig.wave_model(lever_arm=run.case.lever_arm, wave_residual_gain=2.0)).euler
     np.testing.assert_array_equal(spec.run(run.imu, 2.0, run.case.lever_arm), want)
     assert not np.array_equal(spec.run(run.imu, 0.5, run.case.lever_arm), want)
+
+
+def test_development_training_and_test_seeds_are_disjoint():
+    assert not set(rm.DEV_SEEDS) & (set(rm.TRAIN_SEEDS) | set(rm.TEST_SEEDS) | set(rm.TANKER_SEEDS))

@@ -130,8 +130,10 @@ def update(x, P, y, r2, m, S, v):
     """
     if m == 3:
         batch_step.update3(x, P, y[0], y[1], y[2], r2[0], r2[1], r2[2], S, v)
-    else:
+    elif m == 2:
         batch_step.update2(x, P, y[0], y[1], r2[0], r2[1], S, v)
+    else:
+        raise ValueError("update: m must be 2 or 3")
 
 
 @njit(cache=True, error_model="numpy", inline="always")

@@ -151,7 +151,8 @@ vertical (0.2-0.3 deg/s), which the filter estimated with the wrong sign and a s
 deviation a quarter of its error; putting that component back to its prior once the tilt had
 converged (tried, removed) did not cure it, the false confidence came back within 100 s.  With
 ``bias_upright`` the bias columns use the current heading alone, :math:`\bar R =
-R_z(\hat\psi)`: the vertical bias then drives the yaw only and keeps its prior, and a drift
+R_z(\hat\psi)`: the vertical bias then drives the yaw (and, through a horizontal lever arm,
+the displacement) but not the tilt, and keeps nearly its prior, and a drift
 of the tilt, whatever its cause, is taken up by the horizontal biases (which reach every
 horizontal direction).  The price is a mis-modelled mapping of the vertical bias on a hull
 with a standing list (a fraction sin(list) of it), which the horizontal biases absorb.
@@ -166,7 +167,10 @@ displacement is no longer a white error but the state of a resonator per earth a
 .. math:: \dot x_a = u_a, \qquad \dot u_a = -\omega_0^2 x_a - 2\zeta\omega_0 u_a + w_a,
           \qquad E[\mathbf w\mathbf w^T] = 4\zeta\omega_0^3\,\Sigma_h\,\delta(t),
 
-whose stationary covariance is :math:`\Sigma_h`, and the horizontal pseudo-measurement becomes
+whose stationary covariance is :math:`\Sigma_h` in continuous time (the filter's first-order
+step, :math:`\Phi = I + Fh`, adds about :math:`h\omega_0/2\zeta` to it: 4 % at an 8 s period and
+100 Hz; :math:`\omega_0` is kept at or below :math:`\zeta/h`, half the rate at which that step
+would be unstable), and the horizontal pseudo-measurement becomes
 :math:`0 = p_a - x_a + e_a`, with a white residual :math:`e_a` of level
 :math:`c_e\,\overline{x_h^2}\,T_p` (``wave_residual_gain``); the vertical keeps the white
 error.  :math:`\omega_0 = 2\pi/T_p`, and :math:`\Sigma_h` is the running 2 x 2 covariance of the
@@ -480,6 +484,12 @@ class MekfConfig:
         for name, (lo, hi, lo_open) in ranges.items():
             object.__setattr__(self, name, check_range(f"mekf.{name}", getattr(self, name), lo, hi,
                                                        lo_open=lo_open))
+        if self.displacement_spectrum == "wave" and (self.zero_mean != "displacement" or not self.velocity_adapt):
+            raise ValueError(f"mekf.displacement_spectrum = 'wave' needs zero_mean = 'displacement' and "
+                             f"velocity_adapt = True (the resonator's period and level come from the data); "
+                             f"got zero_mean = {self.zero_mean!r}, velocity_adapt = {self.velocity_adapt!r}")
+        if self.bias_upright and not self.bias_attitude_tau > 0.0:
+            raise ValueError(f"mekf.bias_upright = True needs bias_attitude_tau > 0, got {self.bias_attitude_tau!r}")
 
     @classmethod
     def from_spec(cls, spec, **changes) -> "MekfConfig":
@@ -502,11 +512,14 @@ class MekfConfig:
         taken after a 5 s high-pass, the bias columns at the current heading with the hull
         upright (``bias_upright``), and velocity and displacement leaks of 60 s and 40 s, plus
         ``changes`` (module docstring, *A wave-motion model of the displacement* and *Bias at
-        the mean attitude*).  The residual gain is the largest of the training grid (0.1-2,
-        ``shipekf.study.realmotion.training_runs``) within 10 % of its best mean score: below
-        0.2 the development runs at Beaufort 4 went over-confident (tilt NEES 2-4 per degree of
-        freedom), which six training runs did not show.  The rest was chosen on development
-        seeds."""
+        the mean attitude*).  The residual gain is the floor of the grid the book tunes it on
+        (``shipekf.study.realmotion.FILTERS``, 0.5-2, the lowest mean score on the training
+        runs, which picks the floor): below it, on the development seeds
+        (``shipekf.study.realmotion.DEV_SEEDS``), the Beaufort 4 runs went over-confident (tilt
+        NEES 2-4 per degree of freedom), which one training run per case does not show.  The
+        rest was chosen on those development seeds.  With a magnetometer its yaw is
+        over-confident in rough seas (on development hulls a yaw NEES of 2.4 on average against
+        the default's 0.7): use the default where the heading's covariance matters."""
         return cls.displacement_model(**{"displacement_spectrum": "wave", "wave_damping": 0.1,
                                          "wave_residual_gain": 0.5, "stat_highpass": 5.0,
                                          "bias_attitude_tau": 30.0, "bias_upright": True,
@@ -750,7 +763,7 @@ def _propagate(P, F, h, q_white, A):
 
 @njit(cache=True)
 def _propagate_general(P, F, h, q_white, A):
-    """:func:`_propagate` for 9 or 12 error states (the displacement rows too), for
+    """:func:`_propagate` for 9, 12 or 16 error states (the displacement and wave rows too), for
     :func:`_kernel_general`.
 
     Written out for the sparsity of :func:`_jac_F` (attitude rows: bias columns only; velocity
@@ -1101,10 +1114,12 @@ def _kernel(t, gyro, accel, mag, use_mag, r, q0, P0, q_white, leak, rv, vel_dt, 
 @njit(cache=True)
 def _kernel_general(t, gyro, accel, mag, use_mag, r, q0, P0, q_white, leak, rv, vel_dt, mag_var, decl, mag_tol,
             m_ref, mag_tilt_var, mag_gate, adapt, gain, adapt_time, ms0, prior_n, scale_q, rest_par, disp_par):
-    n = t.shape[0]
     """:func:`_kernel` with, in addition, the displacement states (``zero_mean="displacement"``,
-    when P0 is 12 x 12) and the knee of the rate-proportional gyro error; kept apart so that
-    the default's loop stays as lean as it was (the extra branches cost it 15 %)."""
+    when P0 is 12 x 12), the wave states (``displacement_spectrum="wave"``, 16 x 16), the bias
+    columns at a mean or upright attitude and the knee of the rate-proportional gyro error;
+    kept apart so that the default's loop stays as lean as it was (the extra branches cost it
+    15 %)."""
+    n = t.shape[0]
     ne = P0.shape[0]                              # 9, 12 with the displacement states, 16 with the wave states
     disp, wave, leak_p, knee = ne > N_ERR, ne > N_ERR + 3, disp_par[0], disp_par[1]
     zeta, res_gain, tau_hp = disp_par[2], disp_par[3], disp_par[4]
@@ -1182,6 +1197,7 @@ def _kernel_general(t, gyro, accel, mag, use_mag, r, q0, P0, q_white, leak, rv, 
     ms = ms0                                      # running mean square of the horizontal v_c
     tp = 5.0                                      # running period estimate (s)
     w0 = 2.0 * math.pi / tp                       # the wave states' natural frequency (rad/s)
+    h_nom = (t[n - 1] - t[0]) / max(n - 1, 1)     # the nominal sample interval (s)
     q_xy = 0.0
     last_sign = np.zeros(2)
     last_cross = np.full(2, np.nan)
@@ -1325,7 +1341,7 @@ def _kernel_general(t, gyro, accel, mag, use_mag, r, q0, P0, q_white, leak, rv, 
                 for i in range(3):
                     Rv[i, i] = rv_k
                 if wave:                          # resonator at the data's period and level
-                    w0 = 2.0 * math.pi / tp
+                    w0 = min(2.0 * math.pi / tp, zeta / h_nom)   # Phi = I + F h stays stable
                     if hp_on:
                         qw[13], qw[15], q_xy = 4.0 * zeta * w0 ** 3 * sxx, 4.0 * zeta * w0 ** 3 * syy, 4.0 * zeta * w0 ** 3 * sxy
                     else:

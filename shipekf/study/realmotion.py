@@ -41,7 +41,7 @@ from shipekf.study.scenario import Scenario
 from shipekf.study.scores import broad_scores
 from shipekf.study.simulation import simulate
 
-__all__ = ["HullCase", "HullRun", "FilterSpec", "HULL_CASES", "TRAIN_SEEDS", "TEST_SEEDS", "PAPER_SEEDS", "SCORE_AFTER", "FILTERS",
+__all__ = ["HullCase", "HullRun", "FilterSpec", "HULL_CASES", "TRAIN_SEEDS", "TEST_SEEDS", "DEV_SEEDS", "PAPER_SEEDS", "SCORE_AFTER", "FILTERS",
            "TANKER_CASES", "TANKER_SEEDS", "tanker_runs",
            "hull_scenario", "case_seed", "hull_runs", "training_runs", "test_runs", "evaluate", "pick", "worst_axis_rmse",
            "run_filter", "tune", "score", "summary", "broad_loo", "tilt_nees", "tilt_nees_runs", "ablation",
@@ -54,6 +54,10 @@ SCORE_AFTER = 200.0
 """Seconds at the start of each hull run left out of its score (the filters' start-up)."""
 TRAIN_SEEDS = (11,)
 """Seeds of the training runs (one per case, 600 s each, like the test runs)."""
+DEV_SEEDS = tuple(range(3301, 3313))
+"""Development seeds the wave model's design (:meth:`shipekf.MekfConfig.wave_model`) was chosen
+on, looking at accuracy and NEES; neither training nor test seeds (seeds 3401-3406 then
+confirmed it once, blind).  3101-3108 were used the same way before."""
 TEST_SEEDS = (501, 502)
 """Seeds of the test runs (600 s each); no tuning sees them.  Seeds 201-204 and 401-402 were
 looked at while the MEKF's start values (``tilt_std``, ``initial_velocity_std``) were chosen,
@@ -239,8 +243,8 @@ FILTERS = {
     "mekf-wave": FilterSpec("MEKF, wave model", "wave_residual_gain", 0.5, (0.5, 1.0, 2.0), run=_mekf_wave),
 }
 """The compared filters, by key.  The wave model's grid (:meth:`shipekf.MekfConfig.wave_model`)
-starts at 0.5: below it, on the development seeds its design was chosen on (3301-3312), the
-Beaufort 4 runs became over-confident, which one training run per case does not show."""
+starts at 0.5: below it, on the development seeds its design was chosen on (:data:`DEV_SEEDS`),
+the Beaufort 4 runs became over-confident, which one training run per case does not show."""
 
 
 def _spec(key) -> FilterSpec:
