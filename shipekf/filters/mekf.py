@@ -412,7 +412,11 @@ class MekfConfig:
     bias_upright : bool
         With ``bias_attitude_tau`` > 0: the mean attitude of the bias columns is the current
         heading alone (the hull upright on average), so that no tilt information goes to the
-        bias about the vertical (module docstring, *Bias at the mean attitude*).
+        bias about the vertical (module docstring, *Bias at the mean attitude*); the running
+        mean is then not used, and ``bias_attitude_tau`` only switches the columns on.  The
+        heading is the ZYX yaw of the estimate, which is undefined at pitch +-90 deg: this
+        variant, unlike the default, is for a hull, not for a sensor that may point straight
+        up.
     """
 
     lever_arm: tuple = (0.0, 0.0, 0.0)
