@@ -199,21 +199,19 @@ def _matplotlib_backend_from_environment() -> None:
     mpl.rcParams["backend"] = name if name else dict.__getitem__(mpl.rcParamsOrig, "backend")
 
 
-BLAS_THREAD_VARIABLES = {"OPENBLAS_NUM_THREADS": "blas", "MKL_NUM_THREADS": "blas", "OMP_NUM_THREADS": "openmp"}
-"""The thread-count variables a BLAS or OpenMP library reads when it is loaded, and the
-threadpoolctl API each one sets."""
-
-
 def _blas_threads_from_environment() -> None:
     """What loading numpy's BLAS in the kernel would have set: the thread counts its
-    environment gives (the executor's one thread per kernel when notebooks run side by side);
-    the library was loaded in a process whose environment may have said otherwise."""
+    environment gives (:data:`shipekf.book.execute.BLAS_THREAD_VARIABLES`, one per kernel when
+    notebooks run side by side); the library was loaded in a process whose environment may
+    have said otherwise."""
     from threadpoolctl import threadpool_limits
 
-    for name, api in BLAS_THREAD_VARIABLES.items():
+    from shipekf.book.execute import BLAS_THREAD_VARIABLES
+
+    for name in BLAS_THREAD_VARIABLES:
         value = os.environ.get(name, "").strip()
         if value.isdigit() and int(value) > 0:
-            threadpool_limits(limits=int(value), user_api=api)
+            threadpool_limits(limits=int(value), user_api="openmp" if name.startswith("OMP") else "blas")
 
 
 class ForkProvisioner(LocalProvisioner):
