@@ -5,19 +5,11 @@ STAMP  := $(VENV)/.installed
 
 .PHONY: venv book test test-fast bench clean
 
-# The venv is rebuilt whenever the pins or the package metadata change; its last step compiles
-# the numba kernels into their cache (shipekf.warmup), so no first run pays for it.
-# Kernel "python3" = this venv's python. MPLBACKEND=Agg (set by `make book` and the
-# tests) would be inherited by the kernel and suppress every inline figure, so the
-# kernelspec pins the (Agg-based, GUI-free) inline backend for notebooks.
-$(STAMP): environment.txt pyproject.toml
-	$(PYTHON) -m venv $(VENV)
-	$(VENV)/bin/pip install --quiet --upgrade pip
-	$(VENV)/bin/pip install -r environment.txt
-	$(VENV)/bin/pip install --no-deps -e .
-	$(VENV)/bin/python -m ipykernel install --sys-prefix --name python3 \
-		--env MPLBACKEND module://matplotlib_inline.backend_inline
-	MPLBACKEND=Agg $(VENV)/bin/python -m shipekf.warmup
+# The venv is rebuilt whenever the pins, the package metadata or its recipe change
+# (scripts/make_venv.sh: the pins, the package, the kernel spec, then the site's byte-compile
+# beside the numba kernels' compile, shipekf.warmup, so no first run pays for either).
+$(STAMP): environment.txt pyproject.toml scripts/make_venv.sh
+	PYTHON=$(PYTHON) VENV=$(VENV) bash scripts/make_venv.sh
 	touch $@
 
 venv: $(STAMP)

@@ -231,25 +231,16 @@ def book_build_time(venv: str | None = None) -> tuple[float, int, dict]:
 
 
 def setup_time() -> tuple[float, int]:
-    """Seconds and exit status of a fresh set-up as ``make venv`` does it: a new venv,
-    ``pip install -r environment.txt``, the package (``--no-deps -e``), the kernel spec and
-    :mod:`shipekf.warmup` (with an empty numba cache of its own, so every kernel is compiled)."""
+    """Seconds and exit status of a fresh set-up as ``make venv`` does it:
+    ``scripts/make_venv.sh`` (a new venv, ``pip install -r environment.txt``, the package
+    ``--no-deps -e``, the kernel spec, the byte-compile and :mod:`shipekf.warmup`) into a
+    temporary directory, with an empty numba cache of its own, so every kernel is compiled."""
     with tempfile.TemporaryDirectory(prefix="shipekf-bench-venv-") as tmp:
-        venv = Path(tmp) / "venv"
-        py = venv / "bin" / "python"
-        env = dict(os.environ, NUMBA_CACHE_DIR=str(Path(tmp) / "numba"), MPLBACKEND="Agg")
+        env = dict(os.environ, VENV=str(Path(tmp) / "venv"), PYTHON=sys.executable,
+                   NUMBA_CACHE_DIR=str(Path(tmp) / "numba"))
         t = time.perf_counter()
-        status = 0
-        for cmd in ([sys.executable, "-m", "venv", str(venv)],
-                    [str(py), "-m", "pip", "install", "--quiet", "--upgrade", "pip"],
-                    [str(py), "-m", "pip", "install", "--quiet", "-r", str(REPO / "environment.txt")],
-                    [str(py), "-m", "pip", "install", "--quiet", "--no-deps", "-e", str(REPO)],
-                    [str(py), "-m", "ipykernel", "install", "--sys-prefix", "--name", "python3",
-                     "--env", "MPLBACKEND", "module://matplotlib_inline.backend_inline"],
-                    [str(py), "-m", "shipekf.warmup"]):
-            status = subprocess.run(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env).returncode
-            if status:
-                break
+        status = subprocess.run(["bash", str(REPO / "scripts" / "make_venv.sh")],
+                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env).returncode
         return time.perf_counter() - t, status
 
 

@@ -7,49 +7,127 @@ neither the first ``make book`` (whose notebooks run several at once and would e
 the same kernels) nor the first ``shipekf filter`` pays for compiling.  It runs each filter
 on a short simulated hull record, through the same calls the book and the command line make;
 the results are thrown away.  Safe to run again: loading from the cache is quick.
+
+The kernels fall into two parts that share no compiled function (:data:`PARTS`): the MEKF's
+modules (``mekf``, and ``mru``, which runs the MEKF) and the rest (the paper EKF's twin and
+batched engine, the complementary filter, Madgwick and Mahony).  With ``--jobs 2`` (the
+default on a machine with two cores or more) the second part compiles in a child process
+beside the first.  They must stay disjoint: numba's cache index is read, extended and
+rewritten by each process that compiles a function, and two processes compiling different
+signatures of one function can leave the index naming one signature's machine code for the
+other's.  :func:`njit_modules` and a test hold the parts to that.
 """
 from __future__ import annotations
 
+import argparse
+import os
+import subprocess
 import sys
 import time
 import warnings
 
+# module -> part; every module of the package that defines a numba kernel is in exactly one
+# part, and no module of one part imports a module of the other (tests/test_warmup.py)
+PARTS = {
+    "mekf": ("shipekf.filters.mekf", "shipekf.filters.mru"),
+    "ekf": ("shipekf.filters.batch_kernel", "shipekf.filters.batch_step", "shipekf.filters.complementary",
+            "shipekf.filters.peers"),
+}
 
-def warm_up() -> float:
-    """Run every compiled filter once on a short record; returns the seconds it took."""
+
+def _record():
+    """Two short simulated hull records (60 s, rigid-body specific force, lever arm, earth field)."""
+    from shipekf.study.scenario import Scenario
+    from shipekf.study.simulation import simulate
+
+    sc = Scenario.paper().replace(**{"duration": 60.0, "ship.model": "rao", "sensor.accel_model": "rigid-body",
+                                     "sensor.lever_arm": (5.0, 2.0, -10.0), "sensor.mag_model": "earth"})
+    return sc, [simulate(sc, s) for s in (0, 1)]
+
+
+def _warm_mekf(sc, sims) -> None:
+    from shipekf.filters.mekf import MekfConfig, run_mekf
+    from shipekf.filters.mru import MruConfig, run_mru
+
+    imu = sims[0].imu
+    for rec in (imu, imu.without_mag()):
+        run_mekf(rec)
+        run_mekf(rec, MekfConfig.displacement_model(lever_arm=(5.0, 2.0, -10.0)))
+    run_mru(imu.without_mag(), MruConfig(lever_arm=(5.0, 2.0, -10.0), point=(20.0, 0.0, 5.0), delay_s=20.0))
+
+
+def _warm_ekf(sc, sims) -> None:
     from shipekf.filters.batch import ekf_batch_metrics, run_ekf_batch
     from shipekf.filters.complementary import run_complementary
     from shipekf.filters.ekf import run_ekf
     from shipekf.filters.kinematics import paper_jacobian
-    from shipekf.filters.mekf import MekfConfig, run_mekf
-    from shipekf.filters.mru import MruConfig, run_mru
     from shipekf.filters.peers import run_madgwick, run_mahony
-    from shipekf.study.scenario import Scenario
-    from shipekf.study.simulation import simulate
 
-    start = time.perf_counter()
-    sc = Scenario.paper().replace(**{"duration": 60.0, "ship.model": "rao", "sensor.accel_model": "rigid-body",
-                                     "sensor.lever_arm": (5.0, 2.0, -10.0), "sensor.mag_model": "earth"})
-    sims = [simulate(sc, s) for s in (0, 1)]
     imus = [s.imu for s in sims]
+    run_ekf(imus[0], sc.ekf, engine="compiled")
+    run_ekf_batch(imus, sc.ekf, store="std", jacobian=paper_jacobian)
+    ekf_batch_metrics(imus, [s.euler for s in sims], [s.gyro_bias for s in sims], sc.ekf)
+    run_complementary(imus[0], sc.cf)
+    run_madgwick(imus[0].without_mag(), engine="numba")
+    run_mahony(imus[0].without_mag(), engine="numba")
+
+
+_WARMERS = {"mekf": _warm_mekf, "ekf": _warm_ekf}
+
+
+def warm_up(parts=tuple(PARTS)) -> float:
+    """Run the compiled filters of ``parts`` (names of :data:`PARTS`) once each on a short
+    record, in this process; returns the seconds it took."""
+    unknown = sorted(set(parts) - set(PARTS))
+    if unknown:
+        raise ValueError(f"unknown warm-up part(s) {unknown}; allowed: {sorted(PARTS)}")
+    start = time.perf_counter()
+    sc, sims = _record()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        run_ekf(imus[0], sc.ekf, engine="compiled")
-        run_ekf_batch(imus, sc.ekf, store="std", jacobian=paper_jacobian)
-        ekf_batch_metrics(imus, [s.euler for s in sims], [s.gyro_bias for s in sims], sc.ekf)
-        run_complementary(imus[0], sc.cf)
-        for imu in (imus[0], imus[0].without_mag()):
-            run_mekf(imu)
-            run_mekf(imu, MekfConfig.displacement_model(lever_arm=(5.0, 2.0, -10.0)))
-        run_madgwick(imus[0].without_mag(), engine="numba")
-        run_mahony(imus[0].without_mag(), engine="numba")
-        run_mru(imus[0].without_mag(), MruConfig(lever_arm=(5.0, 2.0, -10.0), point=(20.0, 0.0, 5.0), delay_s=20.0))
+        for part in parts:
+            _WARMERS[part](sc, sims)
     return time.perf_counter() - start
 
 
-def main() -> int:
-    seconds = warm_up()
-    print(f"shipekf: numba kernels compiled or loaded from the cache in {seconds:.1f} s")
+def njit_modules() -> set[str]:
+    """The modules of the package whose source defines a numba kernel (``@njit``)."""
+    import re
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parent
+    return {".".join(("shipekf",) + p.relative_to(root).with_suffix("").parts)
+            for p in root.rglob("*.py") if re.search(r"^@(numba\.)?njit", p.read_text(encoding="utf-8"), re.M)}
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(prog="python -m shipekf.warmup", description=__doc__.split("\n\n")[0])
+    p.add_argument("--jobs", type=int, default=min(2, os.cpu_count() or 1),
+                   help="processes compiling at once, 1 or 2 (default: 2 when the machine has two cores)")
+    p.add_argument("--part", choices=sorted(PARTS), default=None, help="only this part's kernels")
+    args = p.parse_args(argv)
+    if args.jobs not in (1, 2):
+        p.error(f"--jobs {args.jobs}: allowed 1 or 2")
+    if args.part is not None:
+        parts = (args.part,)
+    elif args.jobs == 2:
+        start = time.perf_counter()
+        child = subprocess.Popen([sys.executable, "-m", "shipekf.warmup", "--part", "ekf"])
+        try:
+            warm_up(("mekf",))
+        finally:
+            status = child.wait()
+        seconds = time.perf_counter() - start
+        if status:
+            print(f"shipekf: the warm-up of part 'ekf' failed (exit {status})", file=sys.stderr)
+            return 1
+        print(f"shipekf: numba kernels compiled or loaded from the cache in {seconds:.1f} s "
+              "(two processes)")
+        return 0
+    else:
+        parts = tuple(PARTS)
+    seconds = warm_up(parts)
+    print(f"shipekf: numba kernels of {', '.join(parts)} compiled or loaded from the cache in {seconds:.1f} s")
     return 0
 
 

@@ -1,0 +1,45 @@
+"""The warm-up's two parts (shipekf.warmup.PARTS) compile in two processes at once, so they
+must share no numba function: every module with a kernel is in exactly one part, and no module
+of one part imports a module of the other (a kernel can only call kernels its module imports)."""
+import subprocess
+import sys
+
+import grimp
+import pytest
+
+from shipekf import warmup
+
+
+def test_every_kernel_module_is_in_exactly_one_part():
+    listed = [m for mods in warmup.PARTS.values() for m in mods]
+    assert len(listed) == len(set(listed)), "a module is in two parts"
+    assert set(listed) == warmup.njit_modules()
+
+
+def test_parts_import_nothing_of_each_other():
+    graph = grimp.build_graph("shipekf")
+    for part, mods in warmup.PARTS.items():
+        others = {m for p, ms in warmup.PARTS.items() if p != part for m in ms}
+        for m in mods:
+            crossing = graph.find_upstream_modules(m) & others
+            assert not crossing, f"{m} (part {part!r}) imports {sorted(crossing)} of another part"
+
+
+def test_njit_modules_reads_decorators_not_docstrings():
+    # the scan reads decorators at the start of a line, not the word in a docstring
+    assert "shipekf.warmup" not in warmup.njit_modules()
+    assert "shipekf.filters.mekf" in warmup.njit_modules()
+
+
+def test_bad_part_and_jobs():
+    with pytest.raises(ValueError, match="unknown warm-up part"):
+        warmup.warm_up(("gpu",))
+    proc = subprocess.run([sys.executable, "-m", "shipekf.warmup", "--jobs", "3"], capture_output=True, text=True)
+    assert proc.returncode == 2 and "--jobs 3: allowed 1 or 2" in proc.stderr
+
+
+def test_two_processes_run_both_parts():
+    # the kernels are in the cache by now (make venv ran the warm-up), so this loads them
+    proc = subprocess.run([sys.executable, "-m", "shipekf.warmup", "--jobs", "2"], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    assert "numba kernels of ekf" in proc.stdout and "(two processes)" in proc.stdout
