@@ -38,6 +38,16 @@ MTI_600 = {
 }
 
 
+#: Marine motion reference units' roll and pitch accuracy, the anchors of the real-motion
+#: filter's targets (chapter 9).
+MARINE_MRU = {
+    "MRU 3": {"printed": "0.08 deg", "si": 0.08 * DEG, "unit": "rad",
+              "source": "Kongsberg Seatex MRU 3 roll/pitch accuracy (shared/notes/domain-facts.md)"},
+    "MRU 5": {"printed": "0.02 deg", "si": 0.02 * DEG, "unit": "rad",
+              "source": "Kongsberg Seatex MRU 5 roll/pitch accuracy (shared/notes/domain-facts.md)"},
+}
+
+
 def si(name: str) -> float:
     """SI value of an MTi-600 datasheet figure, e.g. ``si("gyro_noise_density")``."""
     return float(MTI_600[name]["si"])

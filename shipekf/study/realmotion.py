@@ -42,7 +42,8 @@ from shipekf.study.scores import broad_scores
 from shipekf.study.simulation import simulate
 
 __all__ = ["HullCase", "HullRun", "FilterSpec", "HULL_CASES", "TRAIN_SEEDS", "TEST_SEEDS", "DEV_SEEDS", "PAPER_SEEDS", "SCORE_AFTER", "FILTERS",
-           "TANKER_CASES", "TANKER_SEEDS", "tanker_runs",
+           "TANKER_CASES", "TANKER_SEEDS", "tanker_runs", "RUN_DURATION", "RUN_FS",
+           "TARGET_WORST_LEVER", "TARGET_WORST_NOLEVER", "TARGET_BROAD_RATIO", "TARGET_NEES_INSIDE",
            "hull_scenario", "case_seed", "hull_runs", "training_runs", "test_runs", "evaluate", "pick", "worst_axis_rmse",
            "run_filter", "tune", "score", "summary", "broad_loo", "tilt_nees", "tilt_nees_runs", "ablation",
            "ABLATION", "deg"]
@@ -52,6 +53,20 @@ PAPER_SEEDS = tuple(range(601, 621))
 says little; two test seeds put the MEKF ahead on one set of seeds and behind on another."""
 SCORE_AFTER = 200.0
 """Seconds at the start of each hull run left out of its score (the filters' start-up)."""
+RUN_DURATION = 600.0
+"""Length of every hull run of the study, training, test and tanker (s)."""
+RUN_FS = 100.0
+"""Sample rate of every hull run of the study (Hz)."""
+TARGET_WORST_LEVER = math.radians(0.08)
+"""Target for the worst test run's worst-axis RMSE with the lever arm given, in rad; it is a
+Kongsberg Seatex MRU 3's roll and pitch accuracy (:data:`shipekf.sensors.datasheet.MARINE_MRU`)."""
+TARGET_WORST_NOLEVER = math.radians(0.15)
+"""Target for the worst test run's worst-axis RMSE without the lever arm, in rad."""
+TARGET_BROAD_RATIO = 1.2
+"""Target for the default MEKF's inclination RMSE on each BROAD trial, as a ratio to VQF's."""
+TARGET_NEES_INSIDE = 0.9
+"""The tilt NEES target, as the fraction of samples (after :data:`SCORE_AFTER`) at which the
+run average lies inside its 95 % chi-square band."""
 TRAIN_SEEDS = (11,)
 """Seeds of the training runs (one per case, 600 s each, like the test runs)."""
 DEV_SEEDS = tuple(range(3301, 3313))
@@ -91,7 +106,7 @@ HULL_CASES = (
 """The six hull cases (Beaufort number, wave heading, ship speed, lever arm) of the study."""
 
 
-def hull_scenario(case: HullCase, duration: float = 600.0, fs: float = 100.0, ship=None) -> Scenario:
+def hull_scenario(case: HullCase, duration: float = RUN_DURATION, fs: float = RUN_FS, ship=None) -> Scenario:
     """The paper's scenario at ``case``'s Beaufort number, with the RAO hull (or ``ship``, a
     :class:`shipekf.ShipResponse` such as the tanker's table hull), the case's heading and speed,
     and the rigid-body specific force at the lever arm."""
@@ -128,8 +143,8 @@ class HullRun:
     after: float = SCORE_AFTER
 
 
-def hull_runs(cases: Sequence[HullCase], seeds: Sequence[int], duration: float = 600.0,
-              fs: float = 100.0, after: float = SCORE_AFTER, ship=None) -> list:
+def hull_runs(cases: Sequence[HullCase], seeds: Sequence[int], duration: float = RUN_DURATION,
+              fs: float = RUN_FS, after: float = SCORE_AFTER, ship=None) -> list:
     """One :class:`HullRun` per case and seed (case-major), scored after ``after`` s; ``ship``
     as in :func:`hull_scenario`."""
     out = []
@@ -142,13 +157,13 @@ def hull_runs(cases: Sequence[HullCase], seeds: Sequence[int], duration: float =
 
 
 def training_runs(cases: Sequence[HullCase] = HULL_CASES) -> list:
-    """The training runs: :data:`TRAIN_SEEDS`, 600 s each, scored after :data:`SCORE_AFTER` s."""
-    return hull_runs(cases, TRAIN_SEEDS, 600.0, after=SCORE_AFTER)
+    """The training runs: :data:`TRAIN_SEEDS`, :data:`RUN_DURATION` s each, scored after :data:`SCORE_AFTER` s."""
+    return hull_runs(cases, TRAIN_SEEDS, RUN_DURATION, after=SCORE_AFTER)
 
 
 def test_runs(cases: Sequence[HullCase] = HULL_CASES) -> list:
-    """The test runs: :data:`TEST_SEEDS`, 600 s each, scored after :data:`SCORE_AFTER` s."""
-    return hull_runs(cases, TEST_SEEDS, 600.0, after=SCORE_AFTER)
+    """The test runs: :data:`TEST_SEEDS`, :data:`RUN_DURATION` s each, scored after :data:`SCORE_AFTER` s."""
+    return hull_runs(cases, TEST_SEEDS, RUN_DURATION, after=SCORE_AFTER)
 
 
 TANKER_CASES = (
@@ -167,7 +182,7 @@ def tanker_runs(cases: Sequence[HullCase] = TANKER_CASES, seeds: Sequence[int] =
     """Test runs on the tanker of ``scenarios/tanker.toml`` (its WAMIT table hull), 600 s each."""
     from shipekf.study.scenario import TANKER_SCENARIO
 
-    return hull_runs(cases, seeds, 600.0, after=SCORE_AFTER, ship=Scenario.load(TANKER_SCENARIO).ship)
+    return hull_runs(cases, seeds, RUN_DURATION, after=SCORE_AFTER, ship=Scenario.load(TANKER_SCENARIO).ship)
 
 
 def worst_axis_rmse(euler, truth, t, after: float = SCORE_AFTER) -> float:
