@@ -41,7 +41,8 @@ from shipekf.study.realmotion import HULL_CASES, HullCase, case_seed, hull_scena
 from shipekf.study.simulation import Simulation, simulate
 
 __all__ = ["FAR_POINT", "TRAIN_SEEDS", "TEST_SEEDS", "DURATION", "FS", "CORNER_GRID", "HeaveRun", "heave_runs",
-           "score_run", "scores", "tune_corner_ratio", "swell_runs", "SWELL_PERIODS", "two_filter_attitude"]
+           "score_run", "scores", "tune_corner_ratio", "swell_runs", "SWELL_PERIODS", "SWELL_HS", "two_filter_attitude",
+           "RT_TARGET", "DELAYED_TARGET", "ATTITUDE_GAIN_TARGET"]
 
 FAR_POINT = (60.0, 0.0, 10.0)
 """The second output point (m, body frame, relative to the centre of rotation)."""
@@ -54,7 +55,18 @@ FS = 50.0
 CORNER_GRID = (5.0, 6.0, 7.0, 8.0, 9.0, 10.0, 12.0)
 """Grid of ``heave_corner_ratio`` for the tuning rule."""
 SWELL_PERIODS = (10.0, 15.0, 20.0, 25.0, 30.0)
-"""Peak periods (s) of the swell study, a long-period sea of significant height 2 m."""
+"""Peak periods (s) of the swell study, a long-period sea of significant height :data:`SWELL_HS`."""
+SWELL_HS = 2.0
+"""Significant wave height of the swell study (m)."""
+RT_TARGET = (0.05, 0.05)
+"""Real-time heave target, ``(floor in m, fraction)``: the RMSE may be the larger of the floor
+and the fraction of the significant heave amplitude 2 sigma (a Kongsberg Seatex MRU 5's and an
+SBG Apogee's real-time figure)."""
+DELAYED_TARGET = (0.02, 0.02)
+"""Delayed heave target, ``(floor in m, fraction)``, read as :data:`RT_TARGET`."""
+ATTITUDE_GAIN_TARGET = 0.30
+"""The delayed attitude's target, as the fraction by which its worst-axis error should lie below
+the real-time filter's on every test run."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -78,7 +90,7 @@ def heave_runs(cases: Sequence[HullCase] = HULL_CASES, seeds: Sequence[int] = TE
 
 
 def swell_runs(periods: Sequence[float] = SWELL_PERIODS, seeds: Sequence[int] = TEST_SEEDS,
-               hs: float = 2.0, heading_deg: float = 135.0, lever_arm=(5.0, 2.0, -10.0)) -> list:
+               hs: float = SWELL_HS, heading_deg: float = 135.0, lever_arm=(5.0, 2.0, -10.0)) -> list:
     """Runs in a long-period swell (``SeaState(form="dnv", hs=hs, tp=period)``), zero speed, one case per period."""
     out = []
     for tp in periods:
@@ -108,7 +120,7 @@ def _rt_score(est, run: HeaveRun, p, truth, m) -> tuple[float, float, float]:
     """``(2 sigma of the heave, real-time RMSE, its target)`` at point ``p`` (m)."""
     rt = heave_at_point(est.heave_sensor, est.quat_heave, run.case.lever_arm, p)
     two_sigma = 2.0 * float(np.std(truth[m]))
-    return two_sigma, _offset_free_rms(rt - truth, m), max(0.05, 0.05 * two_sigma)
+    return two_sigma, _offset_free_rms(rt - truth, m), max(RT_TARGET[0], RT_TARGET[1] * two_sigma)
 
 
 def _point_scores(est, run: HeaveRun, point, two_filter=None) -> dict:
@@ -124,7 +136,7 @@ def _point_scores(est, run: HeaveRun, point, two_filter=None) -> dict:
         "rt_rmse_m": rt_rmse,
         "rt_target_m": rt_target,
         "delayed_rmse_m": _offset_free_rms(dl - truth, m),
-        "delayed_target_m": max(0.02, 0.02 * two_sigma),
+        "delayed_target_m": max(DELAYED_TARGET[0], DELAYED_TARGET[1] * two_sigma),
         "att_rt_deg": math.degrees(worst_axis_rmse(est.euler[m], run.sim.euler[m], t[m], 0.0)),
         "att_delayed_deg": math.degrees(worst_axis_rmse(est.euler_delayed[m], run.sim.euler[m], t[m], 0.0)),
         "settle_s": float(est.settle_s),
