@@ -12,7 +12,11 @@ VENV=${VENV:-.venv}
 # --no-compile: pip byte-compiles the installed files one at a time (25 of its 39 s here);
 # compileall does the same files below, on every core, beside the kernels' compile.
 "$VENV/bin/pip" install --no-compile -r environment.txt
-"$VENV/bin/pip" install --no-deps -e .
+# the package's build needs only setuptools: the venv's own when it has one (Python 3.11's
+# venv does), which spares pip a build environment of its own
+isolation=""
+if "$VENV/bin/python" -c "import setuptools" 2>/dev/null; then isolation="--no-build-isolation"; fi
+"$VENV/bin/pip" install --no-deps $isolation -e .
 # Kernel "python3" = this venv's python.  MPLBACKEND=Agg (set by `make book` and the tests)
 # would be inherited by the kernel and suppress every inline figure, so the kernel spec pins
 # the (Agg-based, GUI-free) inline backend for notebooks.

@@ -16,7 +16,8 @@ the repeats), the rest by the wall clock.  Nothing is asserted.
   processes at once each with its own runs, as ``shipekf sweep`` uses the cores.
 * Cold commands, each in a fresh process: ``shipekf filter`` on a one-hour 100 Hz log (to
   ``.npz`` and to CSV, with the compiled kernels loaded from numba's cache, and compiled
-  from nothing), and ``shipekf sweep --beaufort 2-9 --seeds 40``.
+  from nothing), and ``shipekf sweep --beaufort 2-9 --seeds 40``; the least wall time of the
+  repeats (the compile from nothing runs once).
 * The default book's build (``scripts/build_book.sh`` into a temporary ``BUILD_DIR``) with the
   time of each notebook, unless ``--no-book``; the fresh set-up (a new venv, ``pip install -r
   environment.txt``, the package, the kernel spec and the kernels compiled, as ``make venv``),
@@ -171,11 +172,20 @@ def _shipekf(*args, env=None, cwd=None) -> tuple[float, int, str]:
     return time.perf_counter() - t, proc.returncode, tail[0][:200]
 
 
-def cold_commands(log_seconds: float, sweep_seeds: int) -> dict:
+def _shipekf_best(*args, env=None, repeat: int = 1) -> tuple[float, int, str]:
+    """:func:`_shipekf` run ``repeat`` times: the least wall time (the run the machine's other
+    tenants disturbed least), and the first failure's status and stderr tail, if any."""
+    runs = [_shipekf(*args, env=env) for _ in range(max(1, repeat))]
+    failed = [r for r in runs if r[1] != 0]
+    return (min(r[0] for r in runs),) + (failed[0][1:] if failed else runs[0][1:])
+
+
+def cold_commands(log_seconds: float, sweep_seeds: int, repeat: int = 1) -> dict:
     """Wall times (s) of cold ``shipekf`` commands, each a fresh process: ``filter`` on a
     simulated log of ``log_seconds`` at 100 Hz (numba's cache as installed, then an empty
     one, so everything is compiled), ``filter --filter paper-ekf``, and ``sweep
-    --beaufort 2-9 --seeds sweep_seeds``."""
+    --beaufort 2-9 --seeds sweep_seeds``.  Each is the least of ``repeat`` runs, except the
+    compile from nothing, which runs once (each run needs an empty cache of its own)."""
     from shipekf.logs.broad import Recording, save_broad
     from shipekf.study.scenario import Scenario
     from shipekf.study.simulation import simulate
@@ -188,15 +198,16 @@ def cold_commands(log_seconds: float, sweep_seeds: int) -> dict:
                                    fs=100.0, name="bench"), Path(tmp) / "log.npz")
         csv, npz = str(Path(tmp) / "e.csv"), str(Path(tmp) / "e.npz")
         env = dict(os.environ)
-        for label, extra, run_env in (
-                ("filter -o e.npz (MEKF, kernels from numba's cache)", ("-o", npz), env),
-                ("filter -o e.csv (the same, written as text)", ("-o", csv), env),
+        for label, extra, run_env, n in (
+                ("filter -o e.npz (MEKF, kernels from numba's cache)", ("-o", npz), env, repeat),
+                ("filter -o e.csv (the same, written as text)", ("-o", csv), env, repeat),
                 ("filter -o e.npz, kernels compiled from nothing", ("-o", npz),
-                 dict(env, NUMBA_CACHE_DIR=str(Path(tmp) / "numba"))),
-                ("filter -o e.npz --filter paper-ekf (compiled)", ("-o", npz, "--filter", "paper-ekf"), env)):
-            out[label] = _shipekf("filter", str(log), *extra, env=run_env)
-        out[f"sweep --beaufort 2-9 --seeds {sweep_seeds}"] = _shipekf(
-            "sweep", "--beaufort", "2-9", "--seeds", str(sweep_seeds), "-o", str(Path(tmp) / "s.csv"), env=env)
+                 dict(env, NUMBA_CACHE_DIR=str(Path(tmp) / "numba")), 1),
+                ("filter -o e.npz --filter paper-ekf (compiled)", ("-o", npz, "--filter", "paper-ekf"), env, repeat)):
+            out[label] = _shipekf_best("filter", str(log), *extra, env=run_env, repeat=n)
+        out[f"sweep --beaufort 2-9 --seeds {sweep_seeds}"] = _shipekf_best(
+            "sweep", "--beaufort", "2-9", "--seeds", str(sweep_seeds), "-o", str(Path(tmp) / "s.csv"), env=env,
+            repeat=repeat)
     return out
 
 
@@ -292,8 +303,9 @@ def main(argv=None) -> int:
     if args.no_cold:
         print("\ncold commands: skipped (--no-cold)")
     else:
-        print(f"\nCold commands, each a fresh process (log: {log_s:g} s at 100 Hz)")
-        for label, (seconds, status, tail) in cold_commands(log_s, seeds).items():
+        print(f"\nCold commands, each a fresh process (log: {log_s:g} s at 100 Hz; the least wall time of "
+              f"{repeat} runs, the compile from nothing once)")
+        for label, (seconds, status, tail) in cold_commands(log_s, seeds, repeat).items():
             print(f"  shipekf {label:<52s} {seconds:>7.1f} s" + ("" if status == 0 else f"  FAILED ({status}): {tail}"))
 
     if args.no_book:
