@@ -177,7 +177,7 @@ def _shipekf_best(*args, env=None, repeat: int = 1) -> tuple[float, int, str]:
     tenants disturbed least), and the first failure's status and stderr tail, if any."""
     runs = [_shipekf(*args, env=env) for _ in range(max(1, repeat))]
     failed = [r for r in runs if r[1] != 0]
-    return (min(r[0] for r in runs),) + (failed[0][1:] if failed else runs[0][1:])
+    return failed[0] if failed else min(runs)
 
 
 def cold_commands(log_seconds: float, sweep_seeds: int, repeat: int = 1) -> dict:
@@ -303,8 +303,8 @@ def main(argv=None) -> int:
     if args.no_cold:
         print("\ncold commands: skipped (--no-cold)")
     else:
-        print(f"\nCold commands, each a fresh process (log: {log_s:g} s at 100 Hz; the least wall time of "
-              f"{repeat} runs, the compile from nothing once)")
+        print(f"\nCold commands, each a fresh process (log: {log_s:g} s at 100 Hz; "
+              + (f"the least wall time of {repeat} runs, the compile from nothing once)" if repeat > 1 else "one run each)"))
         for label, (seconds, status, tail) in cold_commands(log_s, seeds, repeat).items():
             print(f"  shipekf {label:<52s} {seconds:>7.1f} s" + ("" if status == 0 else f"  FAILED ({status}): {tail}"))
 

@@ -15,7 +15,7 @@ default on a machine with two cores or more) the second part compiles in a child
 beside the first.  They must stay disjoint: numba's cache index is read, extended and
 rewritten by each process that compiles a function, and two processes compiling different
 signatures of one function can leave the index naming one signature's machine code for the
-other's.  :func:`njit_modules` and a test hold the parts to that.
+other's.  :func:`njit_modules`, :func:`driver_modules` and a test hold the parts to that.
 """
 from __future__ import annotations
 
@@ -91,13 +91,31 @@ def warm_up(parts=tuple(PARTS)) -> float:
 
 
 def njit_modules() -> set[str]:
-    """The modules of the package whose source defines a numba kernel (``@njit``)."""
-    import re
+    """The modules of the package that import numba (every numba kernel lives in one)."""
+    import ast
     from pathlib import Path
 
     root = Path(__file__).resolve().parent
-    return {".".join(("shipekf",) + p.relative_to(root).with_suffix("").parts)
-            for p in root.rglob("*.py") if re.search(r"^@(numba\.)?njit", p.read_text(encoding="utf-8"), re.M)}
+    out = set()
+    for path in root.rglob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            names = ([a.name for a in node.names] if isinstance(node, ast.Import) else
+                     [node.module or ""] if isinstance(node, ast.ImportFrom) and node.level == 0 else [])
+            if any(n == "numba" or n.startswith("numba.") for n in names):
+                out.add(".".join(("shipekf",) + path.relative_to(root).with_suffix("").parts))
+                break
+    return out
+
+
+def driver_modules(function) -> set[str]:
+    """The package's modules that a warm-up function (``_record``, ``_warm_mekf``,
+    ``_warm_ekf``) imports in its body."""
+    import ast
+    import inspect
+    import textwrap
+
+    tree = ast.parse(textwrap.dedent(inspect.getsource(function)))
+    return {n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom) and (n.module or "").startswith("shipekf")}
 
 
 def main(argv=None) -> int:

@@ -1,6 +1,7 @@
 """The warm-up's two parts (shipekf.warmup.PARTS) compile in two processes at once, so they
-must share no numba function: every module with a kernel is in exactly one part, and no module
-of one part imports a module of the other (a kernel can only call kernels its module imports)."""
+must share no numba function: every module that imports numba is in exactly one part, no
+module of one part imports a module of the other (a kernel can only call kernels its module
+imports), and what each part's warm-up function runs reaches only its own part's kernels."""
 import subprocess
 import sys
 
@@ -18,17 +19,27 @@ def test_every_kernel_module_is_in_exactly_one_part():
 
 def test_parts_import_nothing_of_each_other():
     graph = grimp.build_graph("shipekf")
+    kernels = {m for mods in warmup.PARTS.values() for m in mods}
+
+    def reached(modules):
+        return set(modules).union(*(graph.find_upstream_modules(m) for m in modules)) & kernels
+
     for part, mods in warmup.PARTS.items():
-        others = {m for p, ms in warmup.PARTS.items() if p != part for m in ms}
+        others = kernels - set(mods)
         for m in mods:
             crossing = graph.find_upstream_modules(m) & others
             assert not crossing, f"{m} (part {part!r}) imports {sorted(crossing)} of another part"
+        drivers = warmup.driver_modules(warmup._WARMERS[part])
+        assert drivers, part
+        assert reached(drivers) <= set(mods), (part, sorted(reached(drivers) - set(mods)))
+    # the record both processes simulate reaches no kernel at all
+    assert warmup.driver_modules(warmup._record) and not reached(warmup.driver_modules(warmup._record))
 
 
-def test_njit_modules_reads_decorators_not_docstrings():
-    # the scan reads decorators at the start of a line, not the word in a docstring
-    assert "shipekf.warmup" not in warmup.njit_modules()
-    assert "shipekf.filters.mekf" in warmup.njit_modules()
+def test_njit_modules_finds_the_modules_that_import_numba():
+    found = warmup.njit_modules()
+    assert "shipekf.warmup" not in found                  # it names numba only in prose
+    assert {"shipekf.filters.mekf", "shipekf.filters.batch_step", "shipekf.filters.peers"} <= found
 
 
 def test_bad_part_and_jobs():

@@ -80,7 +80,7 @@ def write_csv(frame, path, float_format: str = "%.10g", chunk_rows: int = 8192,
     ``frame.to_csv(path, index=False, float_format=float_format)`` does (the same text: floats
     through ``float_format``, NaN as an empty field, integers of any size as integers), except
     that booleans are written as 1 and 0 (``to_csv`` writes True and False), but several times
-    faster on long records: each block of rows is formatted by one ``%`` operation per row
+    faster on long records: each block of rows is formatted by one ``%`` operation
     instead of one Python call per value, and blocks are formatted by ``workers`` processes
     side by side (``tests/test_cli.py`` compares the texts).
 

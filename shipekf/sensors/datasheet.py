@@ -43,8 +43,6 @@ MTI_600 = {
 MARINE_MRU = {
     "MRU 3": {"printed": "0.08 deg", "si": 0.08 * DEG, "unit": "rad",
               "source": "Kongsberg Seatex MRU 3 roll/pitch accuracy (shared/notes/domain-facts.md)"},
-    "MRU 5": {"printed": "0.02 deg", "si": 0.02 * DEG, "unit": "rad",
-              "source": "Kongsberg Seatex MRU 5 roll/pitch accuracy (shared/notes/domain-facts.md)"},
 }
 
 

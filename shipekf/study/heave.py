@@ -42,7 +42,7 @@ from shipekf.study.simulation import Simulation, simulate
 
 __all__ = ["FAR_POINT", "TRAIN_SEEDS", "TEST_SEEDS", "DURATION", "FS", "CORNER_GRID", "HeaveRun", "heave_runs",
            "score_run", "scores", "tune_corner_ratio", "swell_runs", "SWELL_PERIODS", "SWELL_HS", "two_filter_attitude",
-           "RT_TARGET", "DELAYED_TARGET", "ATTITUDE_GAIN_TARGET"]
+           "RT_TARGET", "DELAYED_TARGET", "ATTITUDE_GAIN_TARGET", "HULL_CASES"]
 
 FAR_POINT = (60.0, 0.0, 10.0)
 """The second output point (m, body frame, relative to the centre of rotation)."""
@@ -59,11 +59,11 @@ SWELL_PERIODS = (10.0, 15.0, 20.0, 25.0, 30.0)
 SWELL_HS = 2.0
 """Significant wave height of the swell study (m)."""
 RT_TARGET = (0.05, 0.05)
-"""Real-time heave target, ``(floor in m, fraction)``: the RMSE may be the larger of the floor
+"""Real-time heave target as ``(floor in m, fraction)``; the RMSE may be the larger of the floor
 and the fraction of the significant heave amplitude 2 sigma (a Kongsberg Seatex MRU 5's and an
 SBG Apogee's real-time figure)."""
 DELAYED_TARGET = (0.02, 0.02)
-"""Delayed heave target, ``(floor in m, fraction)``, read as :data:`RT_TARGET`."""
+"""Delayed heave target as ``(floor in m, fraction)``, read as :data:`RT_TARGET`."""
 ATTITUDE_GAIN_TARGET = 0.30
 """The delayed attitude's target, as the fraction by which its worst-axis error should lie below
 the real-time filter's on every test run."""

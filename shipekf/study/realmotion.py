@@ -35,6 +35,7 @@ from shipekf.filters.config import CfConfig, EkfConfig
 from shipekf.filters.measurements import accel_angles
 from shipekf.filters.mekf import MekfConfig, run_mekf
 from shipekf.filters import peers
+from shipekf.sensors.datasheet import MARINE_MRU
 from shipekf.sensors.imu_data import ImuData
 from shipekf.study.metrics import mean_ci, rmse
 from shipekf.study.scenario import Scenario
@@ -57,7 +58,7 @@ RUN_DURATION = 600.0
 """Length of every hull run of the study, training, test and tanker (s)."""
 RUN_FS = 100.0
 """Sample rate of every hull run of the study (Hz)."""
-TARGET_WORST_LEVER = math.radians(0.08)
+TARGET_WORST_LEVER = MARINE_MRU["MRU 3"]["si"]
 """Target for the worst test run's worst-axis RMSE with the lever arm given, in rad; it is a
 Kongsberg Seatex MRU 3's roll and pitch accuracy (:data:`shipekf.sensors.datasheet.MARINE_MRU`)."""
 TARGET_WORST_NOLEVER = math.radians(0.15)
