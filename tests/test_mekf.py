@@ -264,7 +264,7 @@ def test_the_heading_jacobian_is_the_derivative_of_the_tilt_compensated_yaw(tria
 def test_a_magnetometer_on_a_hull_in_waves_waits_for_the_tilt_and_does_not_diverge():
     """Beaufort 7 in head seas with the sensor 40 m forward: the first tilt is tens of degrees
     off, and so (times tan 60 deg) is the tilt-compensated heading.  Heading updates wait until
-    the tilt has converged and never correct it (module docstring, *Heading*); before, the
+    the tilt has converged and never correct it directly (module docstring, *Heading*); before, the
     ungated updates of the first seconds and then the gate let the vertical bias run away
     (several deg/s) and took the tilt 5-13 deg off."""
     lever = (40.0, 0.0, -12.0)
@@ -510,3 +510,39 @@ def test_with_the_hull_upright_the_vertical_bias_keeps_its_prior():
     assert est.std[-1, 3:5].max() < 0.5 * prior           # the horizontal ones are learnt
     mean = run_mekf(sim.imu, MekfConfig.wave_model(lever_arm=lever, bias_upright=False))
     assert mean.std[-1, 5] < est.std[-1, 5]
+
+
+def test_the_heading_update_corrects_only_the_yaw_and_the_vertical_bias():
+    """_update_heading (module docstring, *Heading*): a consider update with the full H.  The
+    tilt, velocity and other states get no correction, the bias only along the body vertical,
+    and P is the Joseph form of that gain with the full H (the error covariance of any gain)."""
+    from shipekf.filters.mekf import _update_heading
+
+    rng = np.random.default_rng(7)
+    for n in (9, 16):
+        A = rng.normal(size=(n, n))
+        P = A @ A.T / n + 0.1 * np.eye(n)
+        q = quat_exp(rng.normal(size=3) * 0.4)
+        R = rotation_matrix(euler_from_quat(q))
+        H = np.zeros((1, n))
+        H[0, :3] = (0.8, -1.3, 1.0)
+        r, y = 0.05, 0.3
+        P0 = P.copy()
+        dx = np.zeros(n)
+        assert _update_heading(P, dx, H, r, y, 1e9, np.empty(n), np.empty(n), R)
+        u = P0 @ H[0]
+        S = H[0] @ u + r
+        K = np.zeros(n)
+        K[2] = u[2] / S
+        g = R[2]                                   # body-frame vertical
+        K[3:6] = g * (g @ u[3:6]) / S
+        np.testing.assert_allclose(dx, K * y, atol=1e-12)
+        assert np.all(dx[:2] == 0.0) and np.all(dx[6:] == 0.0)
+        I_KH = np.eye(n) - np.outer(K, H[0])
+        np.testing.assert_allclose(P, I_KH @ P0 @ I_KH.T + r * np.outer(K, K), atol=1e-12)
+        np.testing.assert_array_equal(P, P.T)
+        # the gate: an innovation beyond it changes nothing
+        P1, dx1 = P.copy(), np.zeros(n)
+        assert not _update_heading(P, dx1, H, r, 1e3, 16.0, np.empty(n), np.empty(n), R)
+        np.testing.assert_array_equal(P, P1)
+        assert not dx1.any()

@@ -203,14 +203,30 @@ tilt columns of size :math:`\tan I` (1.7 at an inclination of 60 deg): a tilt er
   (Beaufort 7, sensor 40 m forward: tilt 23 deg off, bias 20000 deg/h).
 * The innovation variance holds the tilt's share, :math:`S = HPH^T + \sigma_m^2`, for the
   chi-square gate (``MAG_GATE``) and the update.
-* The heading never corrects the tilt: the update is that of :math:`\delta\theta_z` alone
-  (:math:`\mathbf e_z^T`), with the tilt's share counted as measurement noise,
-  :math:`r_e = \max(\sigma_m^2, S - P_{zz})`.  With the full :math:`H` in the update the
-  magnetometer became a tilt sensor: on BROAD's real magnetometer, whose errors are
-  correlated in time and not the 2 deg white noise the filter assumes, the inclination error
-  went from 0.3-1.1 deg to 44-76 deg (zeroing only the tilt rows of the gain still gave 1.1-3.1 deg,
-  through the biases); evaluated at a moving estimate while the truth stays put, the full
-  :math:`H` also gave false tilt information on a hull whose tilt was still 20 deg off.
+* The heading corrects the yaw and the gyro bias along the vertical, nothing else: a
+  *consider* (Schmidt-Kalman) update in which every other error (the tilt, the
+  horizontal bias, the velocity and displacement states) is considered, not estimated.  With
+  :math:`\mathbf u = PH^T`, :math:`S = H\mathbf u + \sigma_m^2` and
+  :math:`\mathbf g = \hat R^T\mathbf e_z` (the vertical in the body frame), the gain is
+  :math:`K_{\theta_z} = u_{\theta_z}/S`, :math:`K_b = \mathbf g\,(\mathbf g^T\mathbf u_b)/S`
+  and zero elsewhere, and :math:`P` is updated in Joseph form with the full :math:`H`,
+  :math:`P - K\mathbf u^T - \mathbf u K^T + S\,KK^T`, which is the covariance of that gain's
+  error whatever the gain.  So the filter keeps the correlation the update creates between
+  the yaw and the tilt errors, and the next update knows that the tilt's share of the
+  heading's error is the same error again, not fresh noise.
+  Two earlier forms failed.  The update of :math:`\delta\theta_z` alone
+  (:math:`\mathbf e_z^T`) with the tilt's share counted as white noise took that slow error
+  for independent at every sample: on the development hulls (the six cases, seeds
+  3301-3308, two sets of 24 runs) the wave model's yaw NEES averaged 1.9 and 2.9 (9.9 in one
+  Beaufort 8 case) and its yaw RMSE 0.052 and 0.060 deg; with the consider update 0.55 and
+  0.64, and 0.035 and 0.039 deg (the default MEKF's yaw RMSE 0.064 and 0.063 deg, then 0.046
+  and 0.050).  And the full :math:`H` in an optimal update made the magnetometer a tilt
+  sensor: on BROAD's real magnetometer, whose errors are correlated in time and not the 2 deg
+  white noise the filter assumes, the inclination error went from 0.3-1.1 deg to 44-76 deg;
+  gains on every state but the tilt still gave 1.1-3.1 deg, and gains on the yaw and the
+  biases alone none of that, so the velocity states carried it.  With the consider update,
+  BROAD's inclination with the magnetometer is that without it, or better (0.46 instead of
+  0.95 deg on trial 15).
 
 Disturbed samples are skipped: a field whose magnitude differs from the reference (the median of
 the first ``mag_reference_s`` seconds of :class:`shipekf.MekfConfig`) by more than
@@ -952,28 +968,32 @@ def _mag_yaw(q, mk, decl, R, Hm, yy):
 
 
 @njit(cache=True)
-def _update_heading(P, dx, H, r, y, gate, U, K):
-    r"""The magnetometer's heading update (module docstring, *Heading*): the yaw error
-    :math:`\delta\theta_z` is measured, with the tilt's share of the tilt-compensated
-    heading's error counted as measurement noise.  With the full Jacobian :math:`H` of
-    :func:`_mag_yaw`, the innovation variance is :math:`S = H P H^T + r`, and the update is that
-    of :math:`\mathbf e_z^T` with the variance :math:`r_e = \max(r, S - P_{zz})`: the gain
-    :math:`K = P\mathbf e_z / (P_{zz} + r_e)`, :math:`P \leftarrow P - K\,\mathbf e_z^T P`.  The
-    heading thus never takes the tilt for information.  Nothing is done, and False returned,
-    when :math:`y^2 / (P_{zz} + r_e)` exceeds ``gate``; ``U`` and ``K`` are work space (n,)."""
+def _update_heading(P, dx, H, r, y, gate, U, K, R):
+    r"""The magnetometer's heading update (module docstring, *Heading*): a consider update
+    that corrects only the yaw error :math:`\delta\theta_z` and the gyro bias along the body
+    vertical :math:`\mathbf g = \hat R^T\mathbf e_z` (the last row of ``R``, the attitude's
+    rotation matrix, body to earth), with the full Jacobian ``H`` (1, n) of :func:`_mag_yaw`:
+    :math:`\mathbf u = PH^T`, :math:`S = H\mathbf u + r`, :math:`K_{\theta_z} = u_{\theta_z}/S`,
+    :math:`K_b = \mathbf g(\mathbf g^T\mathbf u_b)/S`, zero elsewhere, and the Joseph form
+    :math:`P \leftarrow P - K\mathbf u^T - \mathbf uK^T + S\,KK^T`.  Nothing is done, and
+    False returned, when :math:`y^2/S` exceeds ``gate``; ``U`` and ``K`` are work space (n,)."""
     n = dx.shape[0]
-    s = r + (H[0, 0] * (P[0, 0] * H[0, 0] + 2.0 * P[0, 1] * H[0, 1] + 2.0 * P[0, 2] * H[0, 2])
-             + H[0, 1] * (P[1, 1] * H[0, 1] + 2.0 * P[1, 2] * H[0, 2]) + H[0, 2] * P[2, 2] * H[0, 2])
-    s = max(s, P[2, 2] + r)
+    for i in range(n):                            # U = P H^T
+        U[i] = P[i, 0] * H[0, 0] + P[i, 1] * H[0, 1] + P[i, 2] * H[0, 2]
+    s = r + H[0, 0] * U[0] + H[0, 1] * U[1] + H[0, 2] * U[2]
     if y * y / s > gate:
         return False
     for i in range(n):
-        U[i] = P[i, 2]
-        K[i] = U[i] / s
+        K[i] = 0.0
+    K[2] = U[2] / s
+    gu = (R[2, 0] * U[3] + R[2, 1] * U[4] + R[2, 2] * U[5]) / s    # the bias along the vertical only
+    for i in range(3):
+        K[3 + i] = R[2, i] * gu
+    for i in range(n):
         dx[i] += K[i] * y
-    for i in range(n):                            # P - K U^T, symmetric
+    for i in range(n):                            # Joseph form with the full H: P - K U^T - U K^T + s K K^T
         for j in range(i, n):
-            v = P[i, j] - K[i] * U[j]
+            v = P[i, j] - K[i] * U[j] - U[i] * K[j] + s * K[i] * K[j]
             P[i, j] = v
             P[j, i] = v
     return True
@@ -1105,7 +1125,7 @@ def _kernel(t, gyro, accel, mag, use_mag, r, q0, P0, q_white, leak, rv, vel_dt, 
             if not mag_on:                        # heading updates once the tilt has converged
                 mag_on = max(P[0, 0], P[1, 1]) <= mag_tilt_var
             if mag_on and abs(norm / m_ref - 1.0) <= mag_tol and _mag_yaw(q, mk, decl, R, Hm, yy):
-                if _update_heading(P, dx, Hm, mag_var, yy[0], mag_gate, W[0][:, 0], W[1][:, 0]):
+                if _update_heading(P, dx, Hm, mag_var, yy[0], mag_gate, W[0][:, 0], W[1][:, 0], R):
                     q = _reset(q, b, v, p, dx)
                     used[k] = True
         qs[k] = q
@@ -1371,7 +1391,7 @@ def _kernel_general(t, gyro, accel, mag, use_mag, r, q0, P0, q_white, leak, rv, 
             if not mag_on:                        # heading updates once the tilt has converged
                 mag_on = max(P[0, 0], P[1, 1]) <= mag_tilt_var
             if mag_on and abs(norm / m_ref - 1.0) <= mag_tol and _mag_yaw(q, mk, decl, R, Hm, yy):
-                if _update_heading(P, dx, Hm, mag_var, yy[0], mag_gate, W[0][:, 0], W[1][:, 0]):
+                if _update_heading(P, dx, Hm, mag_var, yy[0], mag_gate, W[0][:, 0], W[1][:, 0], R):
                     q = _reset(q, b, v, p, dx)
                     used[k] = True
         qs[k] = q
