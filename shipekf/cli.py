@@ -161,9 +161,10 @@ def run_filter(imu, kind: str = "mekf", lever_arm=None):
     ``"paper-ekf"``: :func:`shipekf.run_ekf` with no configuration, so its defaults follow the
     data (:func:`shipekf.filters.ekf_rules.default_config`: the accelerometer low-pass at
     min(5 Hz, 0.4 fs)), on the compiled engine (:func:`shipekf.filters.batch.run_one`, equal to
-    filterpy's loop within 1e-9 rad, keeping the standard deviations, not all of P); ``"vqf"``, ``"madgwick"``: the peers of :mod:`shipekf.filters.peers`
-    (gyro and accelerometer only); ``"cf"``: :func:`shipekf.run_complementary`.  A lever arm
-    is accepted by ``"mekf"`` only.
+    filterpy's loop within 1e-9 rad, keeping the standard deviations, not all of P); ``"vqf"``
+    (9D when the log has magnetometer samples, as the MEKF uses them; 6D otherwise),
+    ``"madgwick"`` (gyro and accelerometer only): the peers of :mod:`shipekf.filters.peers`;
+    ``"cf"``: :func:`shipekf.run_complementary`.  A lever arm is accepted by ``"mekf"`` only.
     """
     from shipekf.core.validate import check_choice
 
@@ -184,8 +185,9 @@ def run_filter(imu, kind: str = "mekf", lever_arm=None):
         return run_complementary(imu)
     from shipekf.filters import peers
 
-    six = imu.without_mag()
-    return peers.run_vqf(six) if kind == "vqf" else peers.run_madgwick(six, engine="numba")
+    if kind == "vqf":
+        return peers.run_vqf(imu, mag=imu.mag is not None)
+    return peers.run_madgwick(imu.without_mag(), engine="numba")
 
 
 HEAVE_COLUMNS = ("heave_m", "heave_delayed_m", "roll_delayed_rad", "pitch_delayed_rad", "yaw_delayed_rad",

@@ -181,3 +181,18 @@ def test_filter_command_starts_without_filterpy_pandas_or_the_sea(tmp_path):
     assert out.returncode == 0, out.stderr[-2000:]
     assert out.stdout.strip().splitlines()[-1] == "[0, 0] []"
     assert (tmp_path / "e.csv").read_text().startswith("t_s,roll_rad,")
+
+
+def test_filter_vqf_uses_the_magnetometer_when_the_log_has_one():
+    from shipekf.cli import run_filter
+
+    sc = Scenario.paper().replace(duration=40.0, **{"sensor.mag_model": "earth", "sensor.mag_declination": 0.0,
+                                                    "ship.mean_yaw_deg": 40.0})
+    sim = simulate(sc, 5)
+    late = sim.t >= 20.0
+
+    def yaw_error(est):
+        return np.degrees(np.abs(np.angle(np.exp(1j * (est.euler[late, 2] - sim.euler[late, 2]))))).mean()
+
+    assert yaw_error(run_filter(sim.imu, "vqf")) < 2.0
+    assert yaw_error(run_filter(sim.imu.without_mag(), "vqf")) > 20.0      # 6D: yaw starts at 0

@@ -130,3 +130,17 @@ def test_the_compiled_mahony_equals_the_python_transcription():
     assert np.abs(a.gyro_bias - b.gyro_bias).max() <= 1e-12
     assert np.abs(b.gyro_bias[-1]).max() > 1e-4          # the integral term did work
     np.testing.assert_array_equal(a.quat[50], a.quat[49])
+
+
+def test_vqf_9d_takes_its_heading_from_the_magnetometer():
+    sc = Scenario.paper().replace(duration=60.0, **{"sensor.mag_model": "earth", "sensor.mag_declination": 0.0,
+                                                    "ship.mean_yaw_deg": 40.0})
+    sim = simulate(sc, 3)
+    late = sim.t >= 30.0
+    yaw9 = run_vqf(sim.imu, mag=True).euler[late, 2]
+    err9 = np.degrees(np.angle(np.exp(1j * (yaw9 - sim.euler[late, 2]))))
+    assert np.sqrt(np.mean(err9 ** 2)) < 2.0, np.sqrt(np.mean(err9 ** 2))
+    yaw6 = run_vqf(sim.imu).euler[late, 2]                    # 6D: yaw starts at 0, 40 deg off
+    assert np.degrees(np.abs(np.angle(np.exp(1j * (yaw6 - sim.euler[late, 2]))))).mean() > 20.0
+    with pytest.raises(ValueError, match=r"mag=True\) needs magnetometer samples"):
+        run_vqf(sim.imu.without_mag(), mag=True)

@@ -3,14 +3,17 @@ r"""Other attitude filters run on the same :class:`~shipekf.sensors.imu_data.Imu
 Each adapter returns an :class:`~shipekf.filters.estimate.Estimate` in :mod:`shipekf`'s conventions
 (``[roll, pitch, yaw]`` in rad from :func:`shipekf.core.conventions.euler_from_quat`), so they
 can be scored like the EKF and the complementary filter.  All three are 6D here: gyro and
-accelerometer, no magnetometer, so their yaw starts at 0 and drifts like ours.
+accelerometer, no magnetometer, so their yaw starts at 0 and drifts like ours; VQF is 9D with
+``run_vqf(imu, mag=True)``.
 
 Conventions checked (the tests check them again on a static tilted sensor)
 --------------------------------------------------------------------------
 *VQF* (``vqf`` package, Laidig & Seel 2023).  ``VQF(gyrTs)`` takes the sample **period**
 (s), not the rate; ``updateBatch`` needs float64, C-contiguous (N, 3) arrays of rad/s and
 m/s^2 (z up: +g at rest).  Its ``quat6D`` is ``[w, x, y, z]``, body to an earth frame with z
-up: the same as :mod:`shipekf.core.conventions`.  It estimates the gyro bias (``bias``, rad/s)
+up: the same as :mod:`shipekf.core.conventions`.  Its ``quat9D`` (with the magnetometer, any
+unit) has the same form with the earth frame's y axis along the horizontal field, magnetic
+north: it knows no declination.  It estimates the gyro bias (``bias``, rad/s)
 and its uncertainty (``biasSigma``); the adapter returns both (the latter as
 ``bias_sigma``).  VQF assumes a constant rate, so non-uniform times are rejected.
 
@@ -89,32 +92,38 @@ def _estimate(imu, q, bias, name, bias_sigma=None) -> PeerEstimate:
 
 
 # ------------------------------------------------------------------------------------- VQF
-def run_vqf(imu: ImuData, name: str = "vqf", **params) -> Estimate:
-    """VQF (6D) on ``imu``.
+def run_vqf(imu: ImuData, name: str = "vqf", mag: bool = False, **params) -> Estimate:
+    """VQF on ``imu``: 6D, or 9D with ``mag=True``.
 
     Parameters
     ----------
     imu : ImuData
-        Uniformly sampled (VQF has one fixed period).
+        Uniformly sampled (VQF has one fixed period); with ``mag=True`` it must have
+        magnetometer samples (``imu.mag``, any unit).
     name : str
+    mag : bool
+        Use the magnetometer (VQF's ``quat9D``, heading from magnetic north: no declination).
     **params
-        Passed to ``vqf.VQF`` (e.g. ``tauAcc`` in s; default 3 s).
+        Passed to ``vqf.VQF`` (e.g. ``tauAcc`` in s, default 3 s; ``tauMag``, default 9 s).
 
     Returns
     -------
     PeerEstimate
-        ``euler`` from ``quat6D`` (also kept as ``quat``), ``gyro_bias`` VQF's bias
-        estimate (rad/s) and ``bias_sigma`` (N,) its standard deviation (rad/s).
+        ``euler`` from ``quat6D`` or ``quat9D`` (also kept as ``quat``), ``gyro_bias`` VQF's
+        bias estimate (rad/s) and ``bias_sigma`` (N,) its standard deviation (rad/s).
     """
     from vqf import VQF
 
     _check(imu)
     if not imu.is_uniform:
         raise ValueError("VQF needs uniformly sampled data (one fixed period); these times are not uniform")
+    if mag and imu.mag is None:
+        raise ValueError("run_vqf(mag=True) needs magnetometer samples; this ImuData has none (mag is None)")
     f = VQF(float(np.median(imu.dt)), **params)        # the sample PERIOD (s), not the rate
-    out = f.updateBatch(np.ascontiguousarray(imu.gyro, dtype=np.float64),
-                        np.ascontiguousarray(imu.accel, dtype=np.float64))
-    q = np.asarray(out["quat6D"], dtype=float)
+    arrays = [np.ascontiguousarray(a, dtype=np.float64) for a in
+              ((imu.gyro, imu.accel, imu.mag) if mag else (imu.gyro, imu.accel))]
+    out = f.updateBatch(*arrays)
+    q = np.asarray(out["quat9D" if mag else "quat6D"], dtype=float)
     return _estimate(imu, q, np.asarray(out["bias"], dtype=float), name,
                      bias_sigma=np.asarray(out["biasSigma"], dtype=float))
 

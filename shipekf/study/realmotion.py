@@ -46,7 +46,7 @@ __all__ = ["HullCase", "HullRun", "FilterSpec", "HULL_CASES", "TRAIN_SEEDS", "TE
            "TANKER_CASES", "TANKER_SEEDS", "tanker_runs", "RUN_DURATION", "RUN_FS",
            "TARGET_WORST_LEVER", "TARGET_WORST_NOLEVER", "TARGET_BROAD_RATIO", "TARGET_NEES_INSIDE",
            "hull_scenario", "case_seed", "hull_runs", "training_runs", "test_runs", "evaluate", "pick", "worst_axis_rmse",
-           "run_filter", "tune", "score", "summary", "broad_loo", "tilt_nees", "tilt_nees_runs", "ablation",
+           "run_filter", "tune", "score", "summary", "broad_loo", "broad_heading", "tilt_nees", "tilt_nees_runs", "ablation",
            "ABLATION", "deg"]
 
 PAPER_SEEDS = tuple(range(601, 621))
@@ -411,6 +411,21 @@ def broad_loo(key: str, trials: dict) -> pd.DataFrame:
         chosen = min(spec.grid, key=lambda v: np.mean([table[v][o] for o in others]))
         rows.append({"trial": n, "default": default[n], "loo_value": chosen, "loo": table[chosen][n]})
     return pd.DataFrame(rows).set_index("trial")
+
+
+def broad_heading(trials: dict) -> pd.DataFrame:
+    """With and without the magnetometer on BROAD's trials, at the defaults: the MEKF's
+    inclination without it and with it, its heading with it, and VQF's 9D inclination and
+    heading (deg, BROAD's error angles over the movement samples), one row per trial."""
+    rows = {}
+    for name, rec in trials.items():
+        m6 = broad_scores(run_mekf(rec.imu.without_mag()), rec)
+        m9 = broad_scores(run_mekf(rec.imu), rec)
+        v9 = broad_scores(peers.run_vqf(rec.imu, mag=True), rec)
+        rows[name] = {"mekf_incl_6d_deg": deg(m6["inclination"]), "mekf_incl_deg": deg(m9["inclination"]),
+                      "mekf_heading_deg": deg(m9["heading"]), "vqf_incl_deg": deg(v9["inclination"]),
+                      "vqf_heading_deg": deg(v9["heading"])}
+    return pd.DataFrame(rows).T
 
 
 # ------------------------------------------------------------------------------ consistency
