@@ -196,3 +196,24 @@ def test_filter_vqf_uses_the_magnetometer_when_the_log_has_one():
 
     assert yaw_error(run_filter(sim.imu, "vqf")) < 2.0
     assert yaw_error(run_filter(sim.imu.without_mag(), "vqf")) > 20.0      # 6D: yaw starts at 0
+
+
+def test_filter_command_writes_vqf_9d_columns_from_a_log_with_a_magnetometer(tmp_path):
+    from shipekf.core.conventions import euler_from_quat
+    from shipekf.logs.broad import Recording, save_broad
+
+    sc = Scenario.paper().replace(duration=40.0, fs=100.0, **{"sensor.mag_model": "earth",
+                                                              "sensor.mag_declination": 0.0, "ship.mean_yaw_deg": 40.0})
+    sim = simulate(sc, 6)
+    n = len(sim.t)
+    log = save_broad(Recording(imu=sim.imu, quat_ref=np.full((n, 4), np.nan), movement=np.ones(n, bool),
+                               fs=100.0, name="mag"), tmp_path / "log.npz")
+    out = tmp_path / "vqf.csv"
+    assert main(["filter", str(log), "-o", str(out), "--filter", "vqf"]) == 0
+    df = pd.read_csv(out)
+    late = df["t_s"].to_numpy() >= 20.0
+    yaw = df["yaw_rad"].to_numpy()[late]
+    err = np.degrees(np.abs(np.angle(np.exp(1j * (yaw - sim.euler[late, 2])))))
+    assert err.mean() < 2.0
+    q = df[["q_w", "q_x", "q_y", "q_z"]].to_numpy()[late]
+    np.testing.assert_allclose(euler_from_quat(q)[:, 2], yaw, atol=1e-8)

@@ -144,3 +144,21 @@ def test_vqf_9d_takes_its_heading_from_the_magnetometer():
     assert np.degrees(np.abs(np.angle(np.exp(1j * (yaw6 - sim.euler[late, 2]))))).mean() > 20.0
     with pytest.raises(ValueError, match=r"mag=True\) needs magnetometer samples"):
         run_vqf(sim.imu.without_mag(), mag=True)
+
+
+def test_vqf_9d_knows_no_declination_and_the_mekf_does():
+    """VQF's 9D heading is from magnetic north; the MEKF's subtracts ``mag_declination``."""
+    from shipekf.filters.mekf import MekfConfig, run_mekf
+
+    decl = math.radians(10.0)
+    sc = Scenario.paper().replace(duration=60.0, **{"sensor.mag_model": "earth", "sensor.mag_declination": decl,
+                                                    "ship.mean_yaw_deg": 40.0})
+    sim = simulate(sc, 3)
+    late = sim.t >= 30.0
+
+    def offset(est):
+        return np.degrees(np.angle(np.exp(1j * (est.euler[late, 2] - sim.euler[late, 2])))).mean()
+
+    assert abs(abs(offset(run_vqf(sim.imu, mag=True))) - 10.0) < 1.5
+    assert abs(offset(run_mekf(sim.imu, MekfConfig(mag_declination=decl)))) < 0.5
+    assert abs(abs(offset(run_mekf(sim.imu))) - 10.0) < 1.0

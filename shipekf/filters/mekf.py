@@ -207,7 +207,11 @@ tilt columns of size :math:`\tan I` (1.7 at an inclination of 60 deg): a tilt er
   *consider* (Schmidt-Kalman) update in which every other error (the tilt, the
   horizontal bias, the velocity and displacement states) is considered, not estimated.  With
   :math:`\mathbf u = PH^T`, :math:`S = H\mathbf u + \sigma_m^2` and
-  :math:`\mathbf g = \hat R^T\mathbf e_z` (the vertical in the body frame), the gain is
+  :math:`\mathbf g = \hat R^T\mathbf e_z` (the vertical in the body frame, about which a bias
+  turns the yaw; also in the wave model, whose error dynamics put the bias columns at
+  :math:`\bar R`: with :math:`\bar R`'s vertical here instead, the body z axis under
+  ``bias_upright``, its tilt on the second set of development runs below was 0.0395 deg instead of
+  0.0376), the gain is
   :math:`K_{\theta_z} = u_{\theta_z}/S`, :math:`K_b = \mathbf g\,(\mathbf g^T\mathbf u_b)/S`
   and zero elsewhere, and :math:`P` is updated in Joseph form with the full :math:`H`,
   :math:`P - K\mathbf u^T - \mathbf u K^T + S\,KK^T`, which is the covariance of that gain's
@@ -971,8 +975,9 @@ def _mag_yaw(q, mk, decl, R, Hm, yy):
 def _update_heading(P, dx, H, r, y, gate, U, K, R):
     r"""The magnetometer's heading update (module docstring, *Heading*): a consider update
     that corrects only the yaw error :math:`\delta\theta_z` and the gyro bias along the body
-    vertical :math:`\mathbf g = \hat R^T\mathbf e_z` (the last row of ``R``, the attitude's
-    rotation matrix, body to earth), with the full Jacobian ``H`` (1, n) of :func:`_mag_yaw`:
+    vertical :math:`\mathbf g = R^T\mathbf e_z` (the last row of ``R``, the attitude's rotation
+    matrix, body to earth), with the full Jacobian ``H`` (1, n) of :func:`_mag_yaw`, zero
+    beyond its first three columns:
     :math:`\mathbf u = PH^T`, :math:`S = H\mathbf u + r`, :math:`K_{\theta_z} = u_{\theta_z}/S`,
     :math:`K_b = \mathbf g(\mathbf g^T\mathbf u_b)/S`, zero elsewhere, and the Joseph form
     :math:`P \leftarrow P - K\mathbf u^T - \mathbf uK^T + S\,KK^T`.  Nothing is done, and
@@ -981,7 +986,7 @@ def _update_heading(P, dx, H, r, y, gate, U, K, R):
     for i in range(n):                            # U = P H^T
         U[i] = P[i, 0] * H[0, 0] + P[i, 1] * H[0, 1] + P[i, 2] * H[0, 2]
     s = r + H[0, 0] * U[0] + H[0, 1] * U[1] + H[0, 2] * U[2]
-    if y * y / s > gate:
+    if not s > 0.0 or y * y / s > gate:          # (s <= 0 only if P has lost its definiteness)
         return False
     for i in range(n):
         K[i] = 0.0
