@@ -150,7 +150,7 @@ def _cmd_filter(args) -> int:
 
 
 PLOT_FORMATS = (".png", ".pdf", ".svg")
-FILTERS = ("mekf", "paper-ekf", "vqf", "madgwick", "cf")
+FILTERS = ("mekf", "mekf-wave", "paper-ekf", "vqf", "madgwick", "cf")
 """``shipekf filter --filter`` choices; the first is the default (the recommended filter)."""
 
 
@@ -158,23 +158,28 @@ def run_filter(imu, kind: str = "mekf", lever_arm=None):
     """Run the filter ``kind`` (one of :data:`FILTERS`) on ``imu`` with its defaults.
 
     ``"mekf"``: :func:`shipekf.run_mekf` (with ``lever_arm``, m, body frame, when given);
+    ``"mekf-wave"``: the same with :meth:`shipekf.MekfConfig.wave_model`, for a hull (chapter 9:
+    more accurate there and consistent, not made for a hand);
     ``"paper-ekf"``: :func:`shipekf.run_ekf` with no configuration, so its defaults follow the
     data (:func:`shipekf.filters.ekf_rules.default_config`: the accelerometer low-pass at
     min(5 Hz, 0.4 fs)), on the compiled engine (:func:`shipekf.filters.batch.run_one`, equal to
     filterpy's loop within 1e-9 rad, keeping the standard deviations, not all of P); ``"vqf"``
     (9D when the log has magnetometer samples, as the MEKF uses them; 6D otherwise),
     ``"madgwick"`` (gyro and accelerometer only): the peers of :mod:`shipekf.filters.peers`;
-    ``"cf"``: :func:`shipekf.run_complementary`.  A lever arm is accepted by ``"mekf"`` only.
+    ``"cf"``: :func:`shipekf.run_complementary`.  A lever arm is accepted by the two MEKFs only.
     """
     from shipekf.core.validate import check_choice
 
     check_choice("--filter", kind, FILTERS)
-    if lever_arm is not None and kind != "mekf":
-        raise ValueError(f"--lever-arm is used by --filter mekf only, not by {kind!r}")
-    if kind == "mekf":
+    if lever_arm is not None and kind not in ("mekf", "mekf-wave"):
+        raise ValueError(f"--lever-arm is used by --filter mekf or mekf-wave only, not by {kind!r}")
+    if kind in ("mekf", "mekf-wave"):
         from shipekf.filters.mekf import MekfConfig, run_mekf
 
-        return run_mekf(imu, None if lever_arm is None else MekfConfig(lever_arm=tuple(lever_arm)))
+        r = (0.0, 0.0, 0.0) if lever_arm is None else tuple(lever_arm)
+        if kind == "mekf-wave":
+            return run_mekf(imu, MekfConfig.wave_model(lever_arm=r), name="mekf, wave model")
+        return run_mekf(imu, None if lever_arm is None else MekfConfig(lever_arm=r))
     if kind == "paper-ekf":
         from shipekf.filters.batch import run_one
 
@@ -373,10 +378,12 @@ def build_parser() -> argparse.ArgumentParser:
                         "to write for long logs")
     f.add_argument("--plot", metavar="OUT.png", help="also save a plot of the estimates")
     f.add_argument("--filter", choices=FILTERS, default=FILTERS[0],
-                   help="mekf: the recommended quaternion error-state EKF (default); paper-ekf: the "
-                        "paper's Euler-angle EKF; vqf, madgwick: peer filters; cf: complementary filter")
+                   help="mekf: the recommended quaternion error-state EKF (default); mekf-wave: its wave "
+                        "model, for a hull; paper-ekf: the paper's Euler-angle EKF; vqf, madgwick: peer "
+                        "filters; cf: complementary filter")
     f.add_argument("--lever-arm", nargs=3, type=float, metavar=("X", "Y", "Z"),
-                   help="sensor position relative to the centre of rotation, body frame, m (mekf only)")
+                   help="sensor position relative to the centre of rotation, body frame, m (mekf and "
+                        "mekf-wave only)")
     f.add_argument("--heave", action="store_true",
                    help="also write real-time heave (m, positive up), heave and attitude delayed by 150 s, "
                         "and a settled flag (shipekf.filters.mru.run_mru; mekf only; the record must be "

@@ -217,3 +217,23 @@ def test_filter_command_writes_vqf_9d_columns_from_a_log_with_a_magnetometer(tmp
     assert err.mean() < 2.0
     q = df[["q_w", "q_x", "q_y", "q_z"]].to_numpy()[late]
     np.testing.assert_allclose(euler_from_quat(q)[:, 2], yaw, atol=1e-8)
+
+
+def test_filter_mekf_wave_is_the_wave_model_with_the_lever_arm(tmp_path):
+    from shipekf.filters.mekf import MekfConfig, run_mekf
+    from shipekf.logs.broad import Recording, save_broad
+
+    lever = (5.0, 2.0, -10.0)
+    sc = Scenario.paper().replace(duration=30.0, fs=100.0, **{"ship.model": "rao", "sensor.accel_model": "rigid-body",
+                                                              "sensor.lever_arm": lever})
+    sim = simulate(sc, 8)
+    n = len(sim.t)
+    log = save_broad(Recording(imu=sim.imu, quat_ref=np.full((n, 4), np.nan), movement=np.ones(n, bool),
+                               fs=100.0, name="hull"), tmp_path / "hull.npz")
+    out = tmp_path / "wave.npz"
+    assert main(["filter", str(log), "-o", str(out), "--filter", "mekf-wave", "--lever-arm", *map(str, lever)]) == 0
+    got = np.load(out)
+    ref = run_mekf(sim.imu, MekfConfig.wave_model(lever_arm=lever))
+    np.testing.assert_array_equal(got["roll_rad"], ref.euler[:, 0])
+    np.testing.assert_array_equal(got["pitch_std_rad"], ref.std[:, 1])
+    assert not np.array_equal(got["roll_rad"], run_mekf(sim.imu, MekfConfig(lever_arm=lever)).euler[:, 0])
