@@ -78,7 +78,7 @@ rm -rf "$CACHE" "$READY"
 # numba's kernels compiled once, here, when an edit to the package made their cache stale:
 # otherwise the notebooks running side by side each compile the same kernels into the same
 # cache at once, which numba does not guard against (a kernel died once while two compiled
-# the MEKF); about half a second when the cache is fresh.
+# the MEKF); a second or two when the cache is fresh.
 if [[ $status -eq 0 ]]; then "$PY" -m shipekf.warmup || status=$?; fi
 if [[ $status -eq 0 ]]; then
     "$PY" -m shipekf.book.execute "$CACHE" --ready "$READY" &

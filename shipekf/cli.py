@@ -179,7 +179,7 @@ def run_filter(imu, kind: str = "mekf", lever_arm=None):
         r = (0.0, 0.0, 0.0) if lever_arm is None else tuple(lever_arm)
         if kind == "mekf-wave":
             return run_mekf(imu, MekfConfig.wave_model(lever_arm=r), name="mekf, wave model")
-        return run_mekf(imu, None if lever_arm is None else MekfConfig(lever_arm=r))
+        return run_mekf(imu, MekfConfig(lever_arm=r))
     if kind == "paper-ekf":
         from shipekf.filters.batch import run_one
 

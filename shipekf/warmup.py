@@ -26,8 +26,8 @@ import sys
 import time
 import warnings
 
-# module -> part; every module of the package that defines a numba kernel is in exactly one
-# part, and no module of one part imports a module of the other (tests/test_warmup.py)
+# part -> its modules; every module of the package that imports numba is in exactly one part,
+# and no module of one part imports a module of the other (tests/test_warmup.py)
 PARTS = {
     "mekf": ("shipekf.filters.mekf", "shipekf.filters.mru"),
     "ekf": ("shipekf.filters.batch_kernel", "shipekf.filters.batch_step", "shipekf.filters.complementary",
