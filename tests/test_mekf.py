@@ -140,6 +140,32 @@ def test_the_update_is_the_joseph_form(n):
         np.testing.assert_array_equal(P, P.T)
 
 
+@pytest.mark.parametrize("n", [9, 12, 16])
+def test_the_sparse_update_is_the_dense_one_to_the_bit(n):
+    """_update_sparse, on the pseudo-measurements' kind of H (a few non-zeros per row, and
+    one with a full row), gives _update's dx, P and S exactly."""
+    from shipekf.filters.mekf import _update, _update_sparse, _workspace
+
+    W1, W2 = _workspace(n), _workspace(n)
+    for m in (3, 1, 2, 3):
+        M = RNG.normal(size=(n, n))
+        P = M @ M.T + np.eye(n)
+        H = np.zeros((m, n))
+        for a in range(m):
+            H[a, RNG.choice(n, size=2, replace=False)] = RNG.normal(size=2)
+        if m == 2:
+            H[1] = RNG.normal(size=n)
+        N = RNG.normal(size=(m, m))
+        R = N @ N.T + 0.1 * np.eye(m)
+        dx, y = RNG.normal(size=n) * 1e-3, RNG.normal(size=m)
+        P2, dx2 = P.copy(), dx.copy()
+        S1 = _update(P, dx, H, R, y, W1).copy()
+        S2 = _update_sparse(P2, dx2, H, R, y, W2).copy()
+        np.testing.assert_array_equal(S2, S1)
+        np.testing.assert_array_equal(dx2, dx)
+        np.testing.assert_array_equal(P2, P)
+
+
 def test_quat_exp_is_a_unit_rotation_about_the_vector():
     phi = np.array([0.3, -0.2, 0.5])
     q = quat_exp(phi)

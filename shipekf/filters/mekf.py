@@ -541,9 +541,10 @@ class MekfConfig:
         runs, which picks the floor): below it, on the development seeds
         (``shipekf.study.realmotion.DEV_SEEDS``), the Beaufort 4 runs went over-confident (tilt
         NEES 2-4 per degree of freedom), which one training run per case does not show.  The
-        rest was chosen on those development seeds.  With a magnetometer its yaw is
-        over-confident in rough seas (on development hulls a yaw NEES of 2.4 on average against
-        the default's 0.7): use the default where the heading's covariance matters."""
+        rest was chosen on those development seeds.  With a magnetometer its heading update is
+        the default's consider update (module docstring, *Heading*): on the development hulls
+        there its yaw NEES averaged 0.55 and 0.64 on two sets of 24 runs, and its yaw RMSE
+        0.035 and 0.039 deg."""
         return cls.displacement_model(**{"displacement_spectrum": "wave", "wave_damping": 0.1,
                                          "wave_residual_gain": 0.5, "stat_highpass": 5.0,
                                          "bias_attitude_tau": 30.0, "bias_upright": True,
@@ -792,75 +793,78 @@ def _propagate_general(P, F, h, q_white, A):
 
     Written out for the sparsity of :func:`_jac_F` (attitude rows: bias columns only; velocity
     rows: roll/pitch columns and the diagonal; displacement rows: roll/pitch, bias, velocity
-    and the diagonal), about a tenth of the dense product's work and
-    no BLAS calls; ``tests/test_mekf.py`` checks it against the dense product."""
+    and the diagonal; the wave rows couple only among themselves), about a tenth of the dense
+    product's work and no BLAS calls, ``A`` row by row and ``P`` by blocks of columns, so that
+    no inner loop branches (1.5-1.7 times faster than :func:`_propagate`'s order at 12 and 16 states);
+    ``tests/test_mekf.py`` checks it against the dense product."""
     n = P.shape[0]
-    for j in range(n):                            # A = (I + h F) P
-        for i in range(3):
-            A[i, j] = P[i, j] + h * (F[i, 3] * P[3, j] + F[i, 4] * P[4, j] + F[i, 5] * P[5, j])
-        for i in range(3, 6):
+    for i in range(3):                            # A = (I + h F) P
+        f3, f4, f5 = F[i, 3], F[i, 4], F[i, 5]
+        for j in range(n):
+            A[i, j] = P[i, j] + h * (f3 * P[3, j] + f4 * P[4, j] + f5 * P[5, j])
+    for i in range(3, 6):
+        for j in range(n):
             A[i, j] = P[i, j]
-        for i in range(6, 9):
-            A[i, j] = P[i, j] + h * (F[i, 0] * P[0, j] + F[i, 1] * P[1, j] + F[i, i] * P[i, j])
-        for i in range(9, min(n, 12)):            # displacement rows: roll/pitch, bias, velocity, own
-            A[i, j] = P[i, j] + h * (F[i, 0] * P[0, j] + F[i, 1] * P[1, j] + F[i, 3] * P[3, j]
-                                     + F[i, 4] * P[4, j] + F[i, 5] * P[5, j] + P[i - 3, j] + F[i, i] * P[i, j])
-        for i in range(12, n, 2):                 # wave-motion rows: x' = u, u' = -w0^2 x - 2 z w0 u
+    for i in range(6, 9):
+        f0, f1, fi = F[i, 0], F[i, 1], F[i, i]
+        for j in range(n):
+            A[i, j] = P[i, j] + h * (f0 * P[0, j] + f1 * P[1, j] + fi * P[i, j])
+    for i in range(9, min(n, 12)):                # displacement rows: roll/pitch, bias, velocity, own
+        f0, f1, f3, f4, f5, fi = F[i, 0], F[i, 1], F[i, 3], F[i, 4], F[i, 5], F[i, i]
+        for j in range(n):
+            A[i, j] = P[i, j] + h * (f0 * P[0, j] + f1 * P[1, j] + f3 * P[3, j]
+                                     + f4 * P[4, j] + f5 * P[5, j] + P[i - 3, j] + fi * P[i, j])
+    for i in range(12, n, 2):                     # wave-motion rows: x' = u, u' = -w0^2 x - 2 z w0 u
+        fx, fu = F[i + 1, i], F[i + 1, i + 1]
+        for j in range(n):
             A[i, j] = P[i, j] + h * P[i + 1, j]
-            A[i + 1, j] = P[i + 1, j] + h * (F[i + 1, i] * P[i, j] + F[i + 1, i + 1] * P[i + 1, j])
+            A[i + 1, j] = P[i + 1, j] + h * (fx * P[i, j] + fu * P[i + 1, j])
     for i in range(n):                            # P = A (I + h F)^T, symmetric
-        for j in range(i, n):
-            if j < 3:
-                s = A[i, 3] * F[j, 3] + A[i, 4] * F[j, 4] + A[i, 5] * F[j, 5]
-            elif j < 6:
-                s = 0.0
-            elif j < 9:
-                s = A[i, 0] * F[j, 0] + A[i, 1] * F[j, 1] + A[i, j] * F[j, j]
-            elif j < 12:
-                s = (A[i, 0] * F[j, 0] + A[i, 1] * F[j, 1] + A[i, 3] * F[j, 3] + A[i, 4] * F[j, 4]
-                     + A[i, 5] * F[j, 5] + A[i, j - 3] + A[i, j] * F[j, j])
-            elif j % 2 == 0:
-                s = A[i, j + 1]
-            else:
-                s = F[j, j - 1] * A[i, j - 1] + F[j, j] * A[i, j]
-            v = A[i, j] + h * s
+        a0, a1, a3, a4, a5 = A[i, 0], A[i, 1], A[i, 3], A[i, 4], A[i, 5]
+        for j in range(i, 3):
+            v = A[i, j] + h * (a3 * F[j, 3] + a4 * F[j, 4] + a5 * F[j, 5])
             P[i, j] = v
             P[j, i] = v
+        for j in range(max(i, 3), 6):
+            v = A[i, j] + h * 0.0
+            P[i, j] = v
+            P[j, i] = v
+        for j in range(max(i, 6), 9):
+            v = A[i, j] + h * (a0 * F[j, 0] + a1 * F[j, 1] + A[i, j] * F[j, j])
+            P[i, j] = v
+            P[j, i] = v
+        for j in range(max(i, 9), min(n, 12)):
+            v = A[i, j] + h * (a0 * F[j, 0] + a1 * F[j, 1] + a3 * F[j, 3] + a4 * F[j, 4]
+                               + a5 * F[j, 5] + A[i, j - 3] + A[i, j] * F[j, j])
+            P[i, j] = v
+            P[j, i] = v
+        for c in range(12, n, 2):
+            if c >= i:
+                v = A[i, c] + h * A[i, c + 1]
+                P[i, c] = v
+                P[c, i] = v
+            if c + 1 >= i:
+                v = A[i, c + 1] + h * (F[c + 1, c] * A[i, c] + F[c + 1, c + 1] * A[i, c + 1])
+                P[i, c + 1] = v
+                P[c + 1, i] = v
         P[i, i] += q_white[i] * h
 
 
 @njit(cache=True)
 def _workspace(n):
-    """Work space of :func:`_update` for ``n`` error states: P H^T, K, (I - K H) P H^T, K R
-    (each (n, 3)), (I - K H) P (n, n); S, its Cholesky factor L, L^-1 and S^-1 (each (3, 3))."""
+    """Work space of :func:`_update` and :func:`_update_sparse` for ``n`` error states: P H^T,
+    K, (I - K H) P H^T, K R (each (n, 3)), (I - K H) P (n, n); S, its Cholesky factor L, L^-1
+    and S^-1 (each (3, 3)); the columns of H's non-zeros per row (3, n) and their counts (3,)."""
     return (np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, n)),
-            np.zeros((3, 3)), np.zeros((3, 3)), np.zeros((3, 3)), np.zeros((3, 3)))
+            np.zeros((3, 3)), np.zeros((3, 3)), np.zeros((3, 3)), np.zeros((3, 3)),
+            np.zeros((3, n), dtype=np.int64), np.zeros(3, dtype=np.int64))
 
 
 @njit(cache=True)
-def _update(P, dx, H, Rm, y, W):
-    """Joseph-form update of the error state ``dx`` (n,) and ``P`` (n, n) in place, for
-    ``m <= 3`` measurements; returns the innovation covariance S (m, m), a view into the work
-    space ``W`` (:func:`_workspace`), valid until the next update.
-
-    With :math:`U = P H^T`, :math:`S = H U + R = L L^T` and :math:`K = U S^{-1}`, the Joseph
-    form :math:`(I - KH) P (I - KH)^T + K R K^T` is evaluated as :math:`B = P - K U^T`
-    (that is :math:`(I - KH)P`, P being symmetric), then :math:`B - (B H^T) K^T + (KR) K^T`,
-    upper triangle mirrored: O(n^2 m) operations, no allocation and no BLAS call."""
-    n, m = dx.shape[0], y.shape[0]
-    U, K, G, KR, B, S, L, Z, Si = W
-    for i in range(n):                            # U = P H^T
-        for a in range(m):
-            s = 0.0
-            for l in range(n):
-                s += P[i, l] * H[a, l]
-            U[i, a] = s
-    for a in range(m):                            # S = H U + R
-        for c in range(m):
-            s = Rm[a, c]
-            for l in range(n):
-                s += H[a, l] * U[l, c]
-            S[a, c] = s
+def _gain(U, S, Rm, n, m, W):
+    """K = U S^-1, through the Cholesky factor of S (m, m), and K R, into ``W``: the part
+    :func:`_update` and :func:`_update_sparse` share."""
+    K, KR, L, Z, Si = W[1], W[3], W[6], W[7], W[8]
     for a in range(m):                            # S = L L^T (Cholesky)
         for c in range(a + 1):
             s = S[a, c]
@@ -881,12 +885,41 @@ def _update(P, dx, H, Rm, y, W):
                 s += Z[l, a] * Z[l, c]
             Si[a, c] = s
             Si[c, a] = s
-    for i in range(n):                            # K = U S^-1
+    _times(U, Si, K, n, m, m)                     # K = U S^-1
+    _times(K, Rm, KR, n, m, m)                    # K R
+
+
+@njit(cache=True)
+def _times(A, C, out, n, k, m):
+    """``out[:n, :m] = A[:n, :k] C[:k, :m]``, each sum in order, without a BLAS call."""
+    for i in range(n):
         for a in range(m):
             s = 0.0
-            for c in range(m):
-                s += U[i, c] * Si[c, a]
-            K[i, a] = s
+            for c in range(k):
+                s += A[i, c] * C[c, a]
+            out[i, a] = s
+
+
+@njit(cache=True)
+def _update(P, dx, H, Rm, y, W):
+    """Joseph-form update of the error state ``dx`` (n,) and ``P`` (n, n) in place, for
+    ``m <= 3`` measurements; returns the innovation covariance S (m, m), a view into the work
+    space ``W`` (:func:`_workspace`), valid until the next update.
+
+    With :math:`U = P H^T`, :math:`S = H U + R = L L^T` and :math:`K = U S^{-1}`, the Joseph
+    form :math:`(I - KH) P (I - KH)^T + K R K^T` is evaluated as :math:`B = P - K U^T`
+    (that is :math:`(I - KH)P`, P being symmetric), then :math:`B - (B H^T) K^T + (KR) K^T`,
+    upper triangle mirrored: O(n^2 m) operations, no allocation and no BLAS call."""
+    n, m = dx.shape[0], y.shape[0]
+    U, K, G, KR, B, S = W[0], W[1], W[2], W[3], W[4], W[5]
+    _times(P, H.T, U, n, n, m)                    # U = P H^T
+    for a in range(m):                            # S = H U + R
+        for c in range(m):
+            s = Rm[a, c]
+            for l in range(n):
+                s += H[a, l] * U[l, c]
+            S[a, c] = s
+    _gain(U, S, Rm, n, m, W)
     for a in range(m):                            # dx += K (y - H dx)
         r = y[a]
         for l in range(n):
@@ -901,19 +934,73 @@ def _update(P, dx, H, Rm, y, W):
             for a in range(m):
                 s -= K[i, a] * U[j, a]
             B[i, j] = s
-    for i in range(n):                            # G = B H^T, KR = K R
-        for a in range(m):
-            s = 0.0
-            for l in range(n):
-                s += B[i, l] * H[a, l]
-            G[i, a] = s
-            s = 0.0
-            for c in range(m):
-                s += K[i, c] * Rm[c, a]
-            KR[i, a] = s
+    _times(B, H.T, G, n, n, m)                    # G = B H^T
     for i in range(n):                            # P = B - G K^T + KR K^T, symmetric
         for j in range(i, n):
             s = B[i, j]
+            for a in range(m):
+                s += (KR[i, a] - G[i, a]) * K[j, a]
+            P[i, j] = s
+            P[j, i] = s
+    return S[:m, :m]
+
+
+@njit(cache=True)
+def _update_sparse(P, dx, H, Rm, y, W):
+    """:func:`_update` for an ``H`` that is mostly zeros (the displacement's and the rest's
+    pseudo-measurements, a few ones per row): the products with H run over its non-zeros only,
+    and B is formed only where it is used (at H's columns for :math:`BH^T`, and on the upper
+    triangle).  Each sum runs in the order of :func:`_update`'s, without its zero terms, so
+    the result is the same to the bit (``tests/test_mekf.py``); for an H with few zeros it is
+    the slower of the two."""
+    n, m = dx.shape[0], y.shape[0]
+    U, K, G, KR, S, nz, cnt = W[0], W[1], W[2], W[3], W[5], W[9], W[10]
+    for a in range(m):                            # the non-zeros of each row of H
+        c = 0
+        for l in range(n):
+            if H[a, l] != 0.0:
+                nz[a, c] = l
+                c += 1
+        cnt[a] = c
+    for i in range(n):                            # U = P H^T
+        for a in range(m):
+            s = 0.0
+            for e in range(cnt[a]):
+                l = nz[a, e]
+                s += P[i, l] * H[a, l]
+            U[i, a] = s
+    for a in range(m):                            # S = H U + R
+        for c in range(m):
+            s = Rm[a, c]
+            for e in range(cnt[a]):
+                l = nz[a, e]
+                s += H[a, l] * U[l, c]
+            S[a, c] = s
+    _gain(U, S, Rm, n, m, W)
+    for a in range(m):                            # dx += K (y - H dx)
+        r = y[a]
+        for e in range(cnt[a]):
+            l = nz[a, e]
+            r -= H[a, l] * dx[l]
+        G[0, a] = r
+    for i in range(n):
+        for a in range(m):
+            dx[i] += K[i, a] * G[0, a]
+    for i in range(n):                            # G = B H^T (B at H's columns)
+        for a in range(m):
+            s = 0.0
+            for e in range(cnt[a]):
+                l = nz[a, e]
+                bl = P[i, l]
+                for c in range(m):
+                    bl -= K[i, c] * U[l, c]
+                s += bl * H[a, l]
+            G[i, a] = s
+    for i in range(n):                            # P = B - G K^T + KR K^T, symmetric
+        for j in range(i, n):
+            s = P[i, j]                           # B[i, j], by the same sum
+            for a in range(m):
+                s -= K[i, a] * U[j, a]
             for a in range(m):
                 s += (KR[i, a] - G[i, a]) * K[j, a]
             P[i, j] = s
@@ -1377,12 +1464,12 @@ def _kernel_general(t, gyro, accel, mag, use_mag, r, q0, P0, q_white, leak, rv, 
                         qw[13] = qw[15] = 4.0 * zeta * w0 ** 3 * ms
                     Rv[0, 0] = Rv[1, 1] = max(res_gain * ms * tp, 1e-10) / vel_dt
             if at_rest:
-                _update(P, dx, Hz, Rz, -v, W)
+                _update_sparse(P, dx, Hz, Rz, -v, W)
                 q = _reset(q, b, v, p, dx)
-                _update(P, dx, Hb, Rb, lpg - b, W)
+                _update_sparse(P, dx, Hb, Rb, lpg - b, W)
                 q = _reset(q, b, v, p, dx)
             elif disp:
-                Ss[k] = _update(P, dx, Hp, Rv, y, W)
+                Ss[k] = _update_sparse(P, dx, Hp, Rv, y, W)
                 ys[k] = y
                 q = _reset(q, b, v, p, dx)
             else:
