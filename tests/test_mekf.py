@@ -161,9 +161,8 @@ def test_the_sparse_update_is_the_dense_one_to_the_bit(n):
         P2, dx2 = P.copy(), dx.copy()
         S1 = _update(P, dx, H, R, y, W1).copy()
         S2 = _update_sparse(P2, dx2, H, R, y, W2).copy()
-        np.testing.assert_array_equal(S2, S1)
-        np.testing.assert_array_equal(dx2, dx)
-        np.testing.assert_array_equal(P2, P)
+        for got, want in ((S2, S1), (dx2, dx), (P2, P)):   # bytes: -0.0 and 0.0 differ too
+            assert got.tobytes() == want.tobytes()
 
 
 def test_quat_exp_is_a_unit_rotation_about_the_vector():

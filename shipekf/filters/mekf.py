@@ -951,8 +951,9 @@ def _update_sparse(P, dx, H, Rm, y, W):
     pseudo-measurements, a few ones per row): the products with H run over its non-zeros only,
     and B is formed only where it is used (at H's columns for :math:`BH^T`, and on the upper
     triangle).  Each sum runs in the order of :func:`_update`'s, without its zero terms, so
-    the result is the same to the bit (``tests/test_mekf.py``); for an H with few zeros it is
-    the slower of the two."""
+    for a finite P the result is the same to the bit (``tests/test_mekf.py``; a non-finite P,
+    a run already lost, no longer spreads to every entry); for an H with few zeros it is the
+    slower of the two."""
     n, m = dx.shape[0], y.shape[0]
     U, K, G, KR, S, nz, cnt = W[0], W[1], W[2], W[3], W[5], W[9], W[10]
     for a in range(m):                            # the non-zeros of each row of H
