@@ -165,6 +165,30 @@ def test_the_sparse_update_is_the_dense_one_to_the_bit(n):
             assert got.tobytes() == want.tobytes()
 
 
+def _running_period(z, t, a=0.05):
+    from shipekf.filters.mekf import _period_state, _period_step
+
+    zc, tp = _period_state(float(np.mean(z ** 2))), 5.0
+    for k in range(len(t)):
+        tp = _period_step(z[k, 0], z[k, 1], t[k], a, zc, tp)
+    return tp
+
+
+def test_the_velocity_period_does_not_depend_on_the_heading_of_the_frame():
+    """A surge of period 8 s with a sway a tenth as large at 2 s (a hull in head seas): the
+    running period is the surge's, whichever way the earth frame's axes point; counted per
+    axis, the frame aligned with the surge would see the sway's crossings too."""
+    t = np.arange(0.0, 600.0, 0.1)
+    z = np.column_stack([np.sin(2 * np.pi * t / 8.0), 0.1 * np.sin(2 * np.pi * t / 2.0 + 0.3)])
+    periods = []
+    for ang in np.radians([0.0, 30.0, 90.0, 135.0]):
+        c, s_ = np.cos(ang), np.sin(ang)
+        periods.append(_running_period(z @ np.array([[c, s_], [-s_, c]]), t))
+    np.testing.assert_allclose(periods, 8.0, rtol=0.02)
+    # per earth axis, the aligned frame's sway axis crosses four times as often
+    assert np.mean(np.abs(np.diff(np.sign(z[:, 1])))) > 3.5 * np.mean(np.abs(np.diff(np.sign(z[:, 0]))))
+
+
 def test_quat_exp_is_a_unit_rotation_about_the_vector():
     phi = np.array([0.3, -0.2, 0.5])
     q = quat_exp(phi)

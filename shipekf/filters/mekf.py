@@ -80,7 +80,8 @@ must be given: too low and the wave-band velocity leaks into the attitude, too h
 tilt is left to the gyro.  With ``velocity_adapt`` (the default) the level is taken from the
 data, causally: running averages (time constant ``adapt_time``) of the mean square
 :math:`\overline{v_h^2}` of the horizontal innovation (the centre-of-rotation velocity) and of
-its period :math:`T_p` (twice the mean interval between zero crossings) give
+its period :math:`T_p` (twice the mean interval between the zero crossings of its projection
+on the principal axis of its running 2 x 2 second moment) give
 
 .. math:: L = c\,\overline{v_h^2}\,T_p^2 / (1\ \mathrm{s}), \qquad R_v = L f_u,
 
@@ -92,6 +93,18 @@ platform sways.  The averages start from ``velocity_std`` and a 5 s period, weig
 the level is the data's own within seconds (on the paper's gravity-only scenario, where the
 velocity carries almost no motion, a level that stayed at its start value for a minute left
 the tilt to the gyro for most of the 90 s record).
+
+The period is that of the motion's principal axis so that it does not depend on the heading
+of the earth frame, which the filter may not know.  Counted per earth axis, as first done,
+the crossings of a hull whose surge lay along one axis came mostly from the other axis's
+small, fast sway, which pulled :math:`T_p` down and the level with it, so that the tilt error
+depended on the frame's heading: on four development runs of the Beaufort 8 hull (head seas,
+sensor 30 m forward, with a magnetometer, so that the frame is the true one) the worst-axis
+RMSE averaged 0.088 deg, and 0.062 deg with the frame turned by 30 deg (``mag_declination``);
+with the principal axis 0.070 and 0.069 deg, and without the magnetometer (the frame's
+heading drifting) 0.067 deg before and 0.056 after.  On another 24 development runs (the six
+cases, seeds 3307-3310) the mean went from 0.052 to 0.048 deg and the worst from 0.087 to 0.071 deg
+with the lever arm given, and stayed at 0.052 deg without it.
 
 A zero-mean displacement
 ------------------------
@@ -1093,6 +1106,41 @@ def _update_heading(P, dx, H, r, y, gate, U, K, R):
 
 
 @njit(cache=True)
+def _period_step(z0, z1, tk, a, zc, tp):
+    """One step of the running period estimate (module docstring, *The level of the velocity
+    error*) from the horizontal vector ``(z0, z1)`` at time ``tk``, with the running mean's
+    weight ``a``; returns the new period (s).
+
+    The zero crossings are those of the vector's projection on the principal axis of its
+    running 2 x 2 second moment (``zc[0:3]``, with the axis ``zc[3:5]``, kept from turning its
+    sign between steps, and the last sign and crossing time ``zc[5:7]``), so that the period
+    does not depend on the heading of the earth frame (module docstring, *The level of the
+    velocity error*)."""
+    zc[0] += a * (z0 * z0 - zc[0])
+    zc[1] += a * (z1 * z1 - zc[1])
+    zc[2] += a * (z0 * z1 - zc[2])
+    th = 0.5 * math.atan2(2.0 * zc[2], zc[0] - zc[1])
+    ex, ey = math.cos(th), math.sin(th)
+    if ex * zc[3] + ey * zc[4] < 0.0:
+        ex, ey = -ex, -ey
+    zc[3], zc[4] = ex, ey
+    sgn = 1.0 if ex * z0 + ey * z1 >= 0.0 else -1.0
+    if zc[5] != 0.0 and sgn != zc[5]:
+        if not math.isnan(zc[6]):
+            tp += a * (min(60.0, max(0.2, 2.0 * (tk - zc[6]))) - tp)
+        zc[6] = tk
+    zc[5] = sgn
+    return tp
+
+
+@njit(cache=True)
+def _period_state(ms0):
+    """The state ``zc`` (7,) of :func:`_period_step` at the start: second moment ``ms0`` per
+    axis, axis east, no sign and no crossing yet."""
+    return np.array([ms0, ms0, 0.0, 1.0, 0.0, 0.0, np.nan])
+
+
+@njit(cache=True)
 def _kernel(t, gyro, accel, mag, use_mag, r, q0, P0, q_white, leak, rv, vel_dt, mag_var, decl, mag_tol,
             m_ref, mag_tilt_var, mag_gate, adapt, gain, adapt_time, ms0, prior_n, scale_q, rest_par):
     n = t.shape[0]
@@ -1142,8 +1190,7 @@ def _kernel(t, gyro, accel, mag, use_mag, r, q0, P0, q_white, leak, rv, vel_dt, 
     t_vel = t[0]
     ms = ms0                                      # running mean square of the horizontal v_c
     tp = 5.0                                      # running period estimate (s)
-    last_sign = np.zeros(2)
-    last_cross = np.full(2, np.nan)
+    zc = _period_state(ms0)                       # the period's zero-crossing state
     rv_k = rv
     n_upd = 0
     last_h, decay, al = -1.0, 1.0, 0.0
@@ -1192,13 +1239,7 @@ def _kernel(t, gyro, accel, mag, use_mag, r, q0, P0, q_white, leak, rv, vel_dt, 
                 n_upd += 1                        # cumulative mean until adapt_time has passed
                 a = max(min(1.0, vel_dt / adapt_time), 1.0 / (n_upd + prior_n))
                 ms += a * (0.5 * (y[0] * y[0] + y[1] * y[1]) - ms)
-                for i in range(2):
-                    s = 1.0 if y[i] >= 0.0 else -1.0
-                    if last_sign[i] != 0.0 and s != last_sign[i]:
-                        if not math.isnan(last_cross[i]):
-                            tp += a * (min(60.0, max(0.2, 2.0 * (t[k] - last_cross[i]))) - tp)
-                        last_cross[i] = t[k]
-                    last_sign[i] = s
+                tp = _period_step(y[0], y[1], t[k], a, zc, tp)
                 rv_k = max(gain * ms * tp * tp, 1e-6) / vel_dt
                 for i in range(3):
                     Rv[i, i] = rv_k
@@ -1316,8 +1357,7 @@ def _kernel_general(t, gyro, accel, mag, use_mag, r, q0, P0, q_white, leak, rv, 
     w0 = 2.0 * math.pi / tp                       # the wave states' natural frequency (rad/s)
     h_nom = (t[n - 1] - t[0]) / max(n - 1, 1)     # the nominal sample interval (s)
     q_xy = 0.0
-    last_sign = np.zeros(2)
-    last_cross = np.full(2, np.nan)
+    zc = _period_state(ms0)                       # the period's zero-crossing state
     rv_k = rv
     n_upd = 0
     last_h, decay, al = -1.0, 1.0, 0.0
@@ -1444,13 +1484,8 @@ def _kernel_general(t, gyro, accel, mag, use_mag, r, q0, P0, q_white, leak, rv, 
                     tp = min(60.0, max(0.2, 2.0 * math.pi * math.sqrt((sxx + syy) / max(svv, 1e-12))))
                 else:
                     ms += a * (0.5 * (zs[0] * zs[0] + zs[1] * zs[1]) - ms)
-                for i in range(2 if not hp_on else 0):
-                    s = 1.0 if zs[i] >= 0.0 else -1.0
-                    if last_sign[i] != 0.0 and s != last_sign[i]:
-                        if not math.isnan(last_cross[i]):
-                            tp += a * (min(60.0, max(0.2, 2.0 * (t[k] - last_cross[i]))) - tp)
-                        last_cross[i] = t[k]
-                    last_sign[i] = s
+                if not hp_on:
+                    tp = _period_step(zs[0], zs[1], t[k], a, zc, tp)
                 if disp:                          # L = c <x_h^2> T_p (module docstring)
                     rv_k = max(gain * ms * tp, 1e-8) / vel_dt
                 else:
