@@ -98,13 +98,23 @@ The period is that of the motion's principal axis so that it does not depend on 
 of the earth frame, which the filter may not know.  Counted per earth axis, as first done,
 the crossings of a hull whose surge lay along one axis came mostly from the other axis's
 small, fast sway, which pulled :math:`T_p` down and the level with it, so that the tilt error
-depended on the frame's heading: on four development runs of the Beaufort 8 hull (head seas,
+depended on the frame's heading: on four development runs (seeds 3303-3306) of the Beaufort 8
+hull (head seas,
 sensor 30 m forward, with a magnetometer, so that the frame is the true one) the worst-axis
 RMSE averaged 0.088 deg, and 0.062 deg with the frame turned by 30 deg (``mag_declination``);
 with the principal axis 0.070 and 0.069 deg, and without the magnetometer (the frame's
 heading drifting) 0.067 deg before and 0.056 after.  On another 24 development runs (the six
 cases, seeds 3307-3310) the mean went from 0.052 to 0.048 deg and the worst from 0.087 to 0.071 deg
-with the lever arm given, and stayed at 0.052 deg without it.
+with the lever arm given, and stayed at 0.052 deg without it.  Two limits.  The period moves
+only at a crossing, by the running mean's weight, so it takes hundreds of crossings to
+forget its 5 s start (the mean square takes ``adapt_time``), and one axis has half the
+crossings of two.  And on a circular motion (a turntable, a hand moving in circles) the
+principal axis follows the vector and its projection hardly changes sign, so the period stays
+near its start (a circle of 8 s: 5.2 s after an hour).  Keeping the axis still while the
+motion has none (the difference of its principal second moments below 3 % or 20 % of their
+sum) cured the circle but cost the development hulls in beam seas (Beaufort 9, worst-axis
+mean 0.063 to 0.068 and 0.077 deg) and brought the dependence on the frame back, so it was
+not kept.
 
 A zero-mean displacement
 ------------------------
