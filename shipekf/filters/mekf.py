@@ -818,7 +818,9 @@ def _propagate_general(P, F, h, q_white, A):
     rows: roll/pitch columns and the diagonal; displacement rows: roll/pitch, bias, velocity
     and the diagonal; the wave rows couple only among themselves), about a tenth of the dense
     product's work and no BLAS calls, ``A`` row by row and ``P`` by blocks of columns, so that
-    no inner loop branches (1.5-1.7 times faster than :func:`_propagate`'s order at 12 and 16 states);
+    no inner loop branches (1.5-1.7 times faster at 12 and 16 states than the column order
+    :func:`_propagate` keeps: in the default kernel, whose 9 states are a compile-time constant,
+    that order is the faster one, this function there ran at 0.84-0.89 times its speed);
     ``tests/test_mekf.py`` checks it against the dense product."""
     n = P.shape[0]
     for i in range(3):                            # A = (I + h F) P
@@ -849,7 +851,7 @@ def _propagate_general(P, F, h, q_white, A):
             P[i, j] = v
             P[j, i] = v
         for j in range(max(i, 3), 6):
-            v = A[i, j] + h * 0.0
+            v = A[i, j] + 0.0                     # no F terms; + 0.0 as the sum it replaced
             P[i, j] = v
             P[j, i] = v
         for j in range(max(i, 6), 9):
@@ -924,6 +926,23 @@ def _times(A, C, out, n, k, m):
 
 
 @njit(cache=True)
+def _joseph_tail(P, K, U, KR, G, n, m):
+    r"""The last step of :func:`_update` and :func:`_update_sparse`, in place:
+    :math:`P \leftarrow B - GK^T + (KR)K^T` on the upper triangle, mirrored, with
+    :math:`B = P - KU^T` formed entry by entry as it is used (P is read at ``[i, j]``, j >= i,
+    before it is written)."""
+    for i in range(n):
+        for j in range(i, n):
+            s = P[i, j]
+            for a in range(m):
+                s -= K[i, a] * U[j, a]
+            for a in range(m):
+                s += (KR[i, a] - G[i, a]) * K[j, a]
+            P[i, j] = s
+            P[j, i] = s
+
+
+@njit(cache=True)
 def _update(P, dx, H, Rm, y, W):
     """Joseph-form update of the error state ``dx`` (n,) and ``P`` (n, n) in place, for
     ``m <= 3`` measurements; returns the innovation covariance S (m, m), a view into the work
@@ -958,13 +977,7 @@ def _update(P, dx, H, Rm, y, W):
                 s -= K[i, a] * U[j, a]
             B[i, j] = s
     _times(B, H.T, G, n, n, m)                    # G = B H^T
-    for i in range(n):                            # P = B - G K^T + KR K^T, symmetric
-        for j in range(i, n):
-            s = B[i, j]
-            for a in range(m):
-                s += (KR[i, a] - G[i, a]) * K[j, a]
-            P[i, j] = s
-            P[j, i] = s
+    _joseph_tail(P, K, U, KR, G, n, m)
     return S[:m, :m]
 
 
@@ -1020,15 +1033,7 @@ def _update_sparse(P, dx, H, Rm, y, W):
                     bl -= K[i, c] * U[l, c]
                 s += bl * H[a, l]
             G[i, a] = s
-    for i in range(n):                            # P = B - G K^T + KR K^T, symmetric
-        for j in range(i, n):
-            s = P[i, j]                           # B[i, j], by the same sum
-            for a in range(m):
-                s -= K[i, a] * U[j, a]
-            for a in range(m):
-                s += (KR[i, a] - G[i, a]) * K[j, a]
-            P[i, j] = s
-            P[j, i] = s
+    _joseph_tail(P, K, U, KR, G, n, m)
     return S[:m, :m]
 
 
