@@ -66,7 +66,7 @@ rotation about the centre gives it.  Its derivative is exactly the lever-arm acc
 (with the yaw column of the first block set to zero, see *Heading*).
 
 The error :math:`\mathbf e` is the motion itself: coloured, of standard deviation
-:math:`\sigma_v` and correlation time :math:`T_v`.  Used at every sample it is given the
+:math:`\sigma_v` and correlation time :math:`T_v`.  Used at every update it is given the
 *equivalent white* variance :math:`2\sigma_v^2 T_v f_u` at an update rate :math:`f_u`
 (the same spectral level at low frequency), not :math:`\sigma_v^2`, which would count the
 motion's one independent value per :math:`2T_v` seconds :math:`2T_v f_u` times.
@@ -89,10 +89,13 @@ with the gain :math:`c` (``velocity_gain``) tuned once, on training runs (the ch
 for real motion* says which).  :math:`\overline{v_h^2}T_p^2` is, up to :math:`4\pi^2`, the
 variance of the horizontal displacement: the rule trusts the velocity less the farther the
 platform sways.  The averages start from ``velocity_std`` and a 5 s period, weighted as
-``adapt_prior_s`` seconds of data, and are cumulative means until ``adapt_time`` has passed:
-the level is the data's own within seconds (on the paper's gravity-only scenario, where the
-velocity carries almost no motion, a level that stayed at its start value for a minute left
-the tilt to the gyro for most of the 90 s record).
+``adapt_prior_s`` seconds of data, with the weight of a running mean of time constant
+``adapt_time`` (a cumulative mean until that has passed).  The mean square takes that weight at
+every update, so it is the data's own within seconds (on the paper's gravity-only scenario,
+where the velocity carries almost no motion, a level that stayed at its start value for a
+minute left the tilt to the gyro for most of the 90 s record).  The period takes it only at a
+zero crossing, so it follows far more slowly (the limits below); the period is clamped to
+0.2-60 s.
 
 The period is that of the motion's principal axis so that it does not depend on the heading
 of the earth frame, which the filter may not know.  Counted per earth axis, as first done,
@@ -108,7 +111,10 @@ cases, seeds 3307-3310) the mean went from 0.052 to 0.048 deg and the worst from
 with the lever arm given, and stayed at 0.052 deg without it.  Two limits.  The period moves
 only at a crossing, by the running mean's weight, so it takes hundreds of crossings to
 forget its 5 s start (the mean square takes ``adapt_time``), and one axis has half the
-crossings of two.  And on a circular motion (a turntable, a hand moving in circles) the
+crossings of two (a straight 10 s oscillation read 5.2 s after a minute, 6.0 s after ten
+and 8.5 s after an hour; a 2 s one 4.2, 2.9 and 2.0 s): on a hull of long periods the level
+stays below the data's for minutes, and ``velocity_gain`` is tuned with that behaviour in
+place.  And on a circular motion (a turntable, a hand moving in circles) the
 principal axis follows the vector and its projection hardly changes sign, so the period stays
 near its start (a circle of 8 s: 5.2 s after an hour).  Keeping the axis still while the
 motion has none (the difference of its principal second moments below 3 % or 20 % of their
@@ -151,7 +157,8 @@ coherent with the roll (sway and roll are responses to the same waves), correlat
 regressor: the update rectifies the product into a false vertical bias.  On a hull without any
 sensor error (zero noise and biases), at Beaufort 6 and 7 in oblique seas, the displacement
 variant's vertical bias wandered to 60-130 deg/h and its tilt kept a 0.035 deg offset (RMS
-0.045 deg, against 0.013 deg with the bias states frozen).  With ``bias_attitude_tau`` > 0 the
+0.045 deg, against 0.013 deg with the bias states frozen; these figures and the 0.014-0.015 deg
+below were measured with the earlier per-axis period of *The level of the velocity error*).  With ``bias_attitude_tau`` > 0 the
 bias columns of :math:`F` (the attitude rows' :math:`-R` and the displacement rows' lever-arm
 term :math:`-R[\mathbf r]_\times`) use :math:`\bar R = R_z(\hat\psi)\,\overline{R_z(-\hat\psi)R}`,
 the current heading with the running mean (time constant ``bias_attitude_tau``; a cumulative
@@ -199,8 +206,8 @@ would be unstable), and the horizontal pseudo-measurement becomes
 error.  :math:`\omega_0 = 2\pi/T_p`, and :math:`\Sigma_h` is the running 2 x 2 covariance of the
 displacement.  Those statistics are taken after two first-order high-passes
 (``stat_highpass``, 5 s): the integrated displacement also carries the filter's own slow drift,
-which on a Beaufort 4 hull was most of it (RMS 0.22 m against a true 0.06 m, a zero-crossing
-period of up to 60 s against a true 4 s); after the high-pass the period is
+which on a Beaufort 4 hull was most of it (RMS 0.22 m against a true 0.06 m, and the
+per-axis zero-crossing period of that time up to its 60 s clamp against a true 4 s); after the high-pass the period is
 :math:`2\pi\sqrt{\overline{x_h^2}/\overline{v_h^2}}` of the high-passed displacement and
 velocity.
 
@@ -217,8 +224,9 @@ innovation is, to first order, :math:`H\,\delta\boldsymbol\theta` with
 tilt columns of size :math:`\tan I` (1.7 at an inclination of 60 deg): a tilt error of
 10 deg is a heading error of 17 deg.  Three rules follow.
 
-* No heading update until the tilt has converged: both roll and pitch standard deviations
-  below ``mag_tilt_std`` (1 deg).  Until then the yaw starts from the first sample's heading
+* No heading update until the tilt has converged: the standard deviations of both horizontal
+  attitude errors (earth x and y: roll and pitch near level) below ``mag_tilt_std`` (1 deg);
+  once open, the gate stays open.  Until then the yaw starts from the first sample's heading
   with the uninformative ``yaw_std``, so the first update sets it.  On a hull the first tilt can
   be 20 deg off (a sensor far from the centre of rotation); the earlier filter updated the yaw
   without a gate for its first ``mag_reference_s`` seconds from such a tilt, then its gate
@@ -247,13 +255,15 @@ tilt columns of size :math:`\tan I` (1.7 at an inclination of 60 deg): a tilt er
   3301-3308, two sets of 24 runs) the wave model's yaw NEES averaged 1.9 and 2.9 (9.9 in one
   Beaufort 8 case) and its yaw RMSE 0.052 and 0.060 deg; with the consider update 0.55 and
   0.64, and 0.035 and 0.039 deg (the default MEKF's yaw RMSE 0.064 and 0.063 deg, then 0.046
-  and 0.050).  And the full :math:`H` in an optimal update made the magnetometer a tilt
+  and 0.050, with the earlier per-axis period of *The level of the velocity error*).  And the full :math:`H` in an optimal update made the magnetometer a tilt
   sensor: on BROAD's real magnetometer, whose errors are correlated in time and not the 2 deg
-  white noise the filter assumes, the inclination error went from 0.3-1.1 deg to 44-76 deg;
+  white noise the filter assumes, the inclination error went from under 1.1 deg without it
+  (the filter of that time) to 44-76 deg;
   gains on every state but the tilt still gave 1.1-3.1 deg, and gains on the yaw and the
   biases alone none of that, so the velocity states carried it.  With the consider update,
-  BROAD's inclination with the magnetometer is that without it, or better (0.46 instead of
-  0.95 deg on trial 15).
+  BROAD's inclination with the magnetometer is within a few hundredths of a degree of that
+  without it (the chapter *A filter for real motion*, *Heading with a magnetometer*, has the
+  figures).
 
 Disturbed samples are skipped: a field whose magnitude differs from the reference (the median of
 the first ``mag_reference_s`` seconds of :class:`shipekf.MekfConfig`) by more than
@@ -278,8 +288,11 @@ factor or axis misalignment error of a fraction :math:`\epsilon` turns a rotatio
 :math:`|\boldsymbol\omega|` into an attitude drift :math:`\epsilon|\boldsymbol\omega|`; a
 filter that does not know it trusts its gyro during a fast turn and is then slow to let the
 velocity model correct it.  It is modelled as attitude process noise of density
-:math:`s_g|\hat{\boldsymbol\omega}|` (``gyro_scale_noise``): negligible on a hull (a few
-deg/s), dominant in a hand.
+:math:`s_g|\hat{\boldsymbol\omega}|` (``gyro_scale_noise``): small on a hull (a few deg/s),
+dominant in a hand.  Small is not nothing: on the simulated hulls, whose gyro has no scale-factor
+or misalignment error, it still changes the default's results (the chapter *A filter for real
+motion*, its ablation), as extra process noise that the velocity model's coloured error calls for,
+not as a model of an error that is there.
 
 Rest
 ----
@@ -362,7 +375,8 @@ class MekfConfig:
         and a start at 5 deg left the filter over-confident and 0.5 deg off after 200 s.
     velocity_std : float
         sigma_v, the RMS velocity of the centre of rotation about its mean (m/s), in (0, 100]:
-        the fixed level (``velocity_adapt=False``) and the start value of the adapted one.
+        the fixed level (``velocity_adapt=False``) and the start value of the adapted one,
+        with ``zero_mean="velocity"`` (with ``"displacement"``, ``displacement_std`` is).
     initial_velocity_std : float
         Initial standard deviation of the velocity (m/s), in (0, 100].  Default 3 m/s, a hull
         in a rough sea: the integrated velocity starts at 0 while the hull's is not, and with
@@ -427,7 +441,10 @@ class MekfConfig:
     displacement_leak : float
         Time constant (s) of the leak on the integrated displacement, in (0, 1e6].
     displacement_std : float
-        Initial RMS displacement of the centre of rotation (m), in (0, 1e3]; default 3 m.
+        RMS displacement of the centre of rotation (m), in (0, 1e3]; default 3 m.  With
+        ``zero_mean="displacement"`` it is the initial displacement's standard deviation, the
+        fixed level (``velocity_adapt=False``) and the start value of the adapted one, and it
+        scales the wave states' initial covariance.
     gyro_scale_knee : float
         Rate (rad/s), in [0, 10], below which the rate-proportional gyro error is zero; above
         it the density is s_g times the excess.
@@ -446,7 +463,7 @@ class MekfConfig:
         through which the displacement and the centre velocity go before their running
         statistics are taken (then <x_h^2> is their mean square and T_p = 2 pi
         sqrt(<x_h^2>/<v_h^2>)), in [0, 1e3]; 0 takes them from the raw displacement and its
-        zero crossings.
+        zero crossings.  Only with ``velocity_adapt``.
     bias_attitude_tau : float
         Time constant (s), in [0, 1e4], of the running mean of the attitude matrix that the gyro
         bias columns of F use (attitude rows, and the displacement rows' lever-arm term) in place
@@ -547,16 +564,18 @@ class MekfConfig:
 
     @classmethod
     def displacement_model(cls, **changes) -> "MekfConfig":
-        """The variant whose covariance is close to its error on a hull (the chapter *A filter for
-        real motion*, *Consistency*): a zero-mean displacement, a 30 s velocity leak and no
-        rate-proportional gyro error below 0.2 rad/s, plus ``changes``."""
+        """A zero-mean displacement (module docstring, *A zero-mean displacement*), a 30 s
+        velocity leak and no rate-proportional gyro error below 0.2 rad/s, plus ``changes``: the
+        step from the default to :meth:`wave_model`, which builds on it.  The book no longer
+        scores it (its tilt NEES per degree of freedom was 0.82 on an earlier set of hull test
+        runs, with the period estimator of that time)."""
         return cls(**{"zero_mean": "displacement", "velocity_leak": 30.0, "gyro_scale_knee": 0.2, **changes})
 
     @classmethod
     def wave_model(cls, **changes) -> "MekfConfig":
         """:meth:`displacement_model` with the wave resonator for the horizontal displacement
         (``displacement_spectrum="wave"``, damping 0.1, residual gain 0.5), its statistics
-        taken after a 5 s high-pass, the bias columns at the current heading with the hull
+        taken after two first-order 5 s high-passes, the bias columns at the current heading with the hull
         upright (``bias_upright``), and velocity and displacement leaks of 60 s and 40 s, plus
         ``changes`` (module docstring, *A wave-motion model of the displacement* and *Bias at
         the mean attitude*).  The residual gain is the floor of the grid the book tunes it on
@@ -761,7 +780,8 @@ def _jac_F_wave(F, omega0, zeta):
 
 @njit(cache=True)
 def _jac_H(R, omega_hat, r, H):
-    r"""Jacobian (3, 9) of the centre-of-rotation velocity into ``H`` (module docstring):
+    r"""Jacobian of the centre-of-rotation velocity into ``H`` (3, n >= 9: every column is zeroed,
+    the first nine filled) (module docstring):
     attitude columns :math:`[R(\hat{\boldsymbol\omega}\times\mathbf r)]_\times` without the
     yaw column, bias columns :math:`-R[\mathbf r]_\times`, velocity columns :math:`I_3`
     (written out: no temporary arrays, no BLAS call)."""
@@ -1203,7 +1223,7 @@ def _kernel(t, gyro, accel, mag, use_mag, r, q0, P0, q_white, leak, rv, vel_dt, 
     qs[0] = q
     Ps[0] = P[:6, :6]
     t_vel = t[0]
-    ms = ms0                                      # running mean square of the horizontal v_c
+    ms = ms0                                      # running per-axis mean square of the horizontal v_c
     tp = 5.0                                      # running period estimate (s)
     zc = _period_state(ms0)                       # the period's zero-crossing state
     rv_k = rv
@@ -1305,7 +1325,7 @@ def _kernel_general(t, gyro, accel, mag, use_mag, r, q0, P0, q_white, leak, rv, 
     arb = 0.0
     hp_on = disp and tau_hp > 0.0                 # statistics of the high-passed displacement
     hp_a = tau_hp / (tau_hp + vel_dt)
-    hz = np.zeros((4, 4))                         # rows: x in, 1st stage out, 2nd stage out; cols: p_x, p_y, v_x, v_y
+    hz = np.zeros((4, 4))                         # rows: 0 last input, 1 first stage, 3 second stage (2 unused); cols: p_x, p_y, v_x, v_y
     zin = np.empty(4)
     vcu = np.empty(3)
     sxx, syy, sxy = ms0, ms0, 0.0                 # running covariance of the high-passed displacement (m^2)
@@ -1367,7 +1387,7 @@ def _kernel_general(t, gyro, accel, mag, use_mag, r, q0, P0, q_white, leak, rv, 
     qs[0] = q
     Ps[0] = P[:6, :6]
     t_vel = t[0]
-    ms = ms0                                      # running mean square of the horizontal v_c
+    ms = ms0                                      # running per-axis mean square of v_c,h (or of the displacement)
     tp = 5.0                                      # running period estimate (s)
     w0 = 2.0 * math.pi / tp                       # the wave states' natural frequency (rad/s)
     h_nom = (t[n - 1] - t[0]) / max(n - 1, 1)     # the nominal sample interval (s)
@@ -1430,7 +1450,7 @@ def _kernel_general(t, gyro, accel, mag, use_mag, r, q0, P0, q_white, leak, rv, 
                     P[i, i] += scale_q * w2 * h
             if disp:
                 _centre(R, v, wk, r, vc0)
-            if h != last_h:                      # uniform sampling: two exp() once, not per sample
+            if h != last_h:                      # uniform sampling: three exp() once, not per sample
                 decay = math.exp(-h / leak)
                 al = 1.0 - math.exp(-h / rest_tau)
                 dp = math.exp(-h / leak_p)
@@ -1637,7 +1657,9 @@ def run_mekf(imu: ImuData, config: MekfConfig | None = None, name: str = "mekf")
     -------
     MekfEstimate
         ``euler`` (N, 3) rad (ZYX, from ``quat``), ``quat`` (N, 4), ``gyro_bias`` (N, 3)
-        rad/s, ``P`` (N, 6, 6), ``velocity`` (N, 3) m/s and ``mag_used``.  The innovation
+        rad/s, ``P`` (N, 6, 6), ``velocity`` (N, 3) m/s, ``displacement`` (N, 3) m with
+        ``zero_mean="displacement"`` (else None), ``mag_used`` (N,) bool with a magnetometer
+        (else None) and ``rest`` (N,) bool, the samples detected at rest.  The innovation
         fields hold the zero-mean innovations (m/s, or m with ``zero_mean="displacement"``)
         and their covariances at the samples where that update ran (NaN elsewhere).
 
