@@ -47,6 +47,33 @@ def test_fractions_and_tests_on_known_sums():
     assert list(frame.index) == ["nees", "nees_att", "nis"]
 
 
+def test_runs_summary_on_known_values_and_on_chi_square_draws():
+    # 3 runs x 4 steps of a 2-dof statistic: run means 2, 4, 6 (per dof 1, 2, 3)
+    v = np.array([[2.0, 2.0, 2.0, 2.0], [4.0, 4.0, 4.0, 4.0], [0.0, 12.0, 0.0, 12.0]])
+    res = C.runs_summary(v, 2)
+    lo, hi = C.chi2_bounds(2, 3)
+    assert res["n_runs"] == 3 and (res["lo"], res["hi"]) == pytest.approx((lo / 2, hi / 2))
+    assert res["ratio"] == pytest.approx(2.0) and res["run_max"] == pytest.approx(3.0)
+    half = stats.t.ppf(0.975, 2) * 1.0 / np.sqrt(3)          # per-dof run means 1, 2, 3: sd 1
+    assert (res["run_lo"], res["run_hi"]) == pytest.approx((2.0 - half, 2.0 + half))
+    avg = v.mean(axis=0)                                       # 2, 6, 2, 6 against the band
+    assert res["inside"] == pytest.approx(np.mean((avg >= lo) & (avg <= hi)))
+    assert res["below"] + res["inside"] + res["above"] == pytest.approx(1.0)
+    # independent chi-square(2) draws: the average is in its 95 % band near 95 % of the steps
+    draws = np.random.default_rng(7).chisquare(2, size=(12, 4000))
+    res = C.runs_summary(draws, 2)
+    assert 0.93 < res["inside"] < 0.97 and res["run_lo"] < 1.0 < res["run_hi"]
+    assert abs(res["ratio"] - 1.0) < 0.03
+    row = C.runs_row(res)
+    assert row["n runs"] == 12 and row["NEES / dof"] == round(res["ratio"], 3)
+    assert row["% of samples inside / above / below"].startswith(f"{100 * res['inside']:.2f} / ")
+    for bad in (np.ones(5), np.ones((1, 5)), np.full((3, 2), np.nan)):
+        with pytest.raises(ValueError, match="values"):
+            C.runs_summary(bad, 2)
+    with pytest.raises(ValueError, match="dof"):
+        C.runs_summary(v, 0)
+
+
 def test_a_consistent_linear_filter_passes():
     """Simulated chi-square statistics of the right dof fall inside ~95 % of the time."""
     rng = np.random.default_rng(1)

@@ -90,8 +90,8 @@ def test_the_tanker_cases_run_on_the_table_hull_with_their_own_seeds():
     assert sc.ship.model == "table" and sc.ship.rao_file == tanker.rao_file
     assert (sc.ship.heading_deg, sc.ship.speed, sc.sensor.lever_arm) == (case.heading_deg, case.speed, case.lever_arm)
     assert sc.sensor.accel_model == "rigid-body" and rm.hull_scenario(case).ship.model == "rao"
-    (run,) = rm.hull_runs([case], (701,), duration=30.0, after=5.0, ship=tanker)
-    rao_run = rm.hull_runs([case], (701,), duration=30.0, after=5.0)[0]
+    (run,) = rm.hull_runs([case], (5,), duration=30.0, after=5.0, ship=tanker)
+    rao_run = rm.hull_runs([case], (5,), duration=30.0, after=5.0)[0]
     assert run.euler.shape == rao_run.euler.shape and not np.allclose(run.euler, rao_run.euler)
 
 
@@ -108,3 +108,7 @@ def test_the_wave_model_entry_runs_the_wave_model_with_its_gain_and_the_lever_ar
 
 def test_development_training_and_test_seeds_are_disjoint():
     assert not set(rm.DEV_SEEDS) & (set(rm.TRAIN_SEEDS) | set(rm.TEST_SEEDS) | set(rm.TANKER_SEEDS))
+    # retired test seeds are never used again, for anything
+    retired = set(rm.RETIRED_TEST_SEEDS) | set(rm.RETIRED_TANKER_SEEDS)
+    used = set(rm.DEV_SEEDS) | set(rm.TRAIN_SEEDS) | set(rm.TEST_SEEDS) | set(rm.TANKER_SEEDS) | set(rm.PAPER_SEEDS)
+    assert not retired & used

@@ -333,3 +333,16 @@ def test_module_imports_no_plotting():
     code = "import shipekf.study.verdicts, sys; print('matplotlib' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"
+
+
+def test_nees_runs_phrases_read_the_interval_and_the_target():
+    assert v.nees_runs_phrases(0.01, 0.2, 0.0, 0.9) == {
+        "word": "pessimistic", "on_average": "lies below 1: pessimistic on average", "verdict": "not met"}
+    assert v.nees_runs_phrases(1.1, 2.5, 0.5, 0.9)["word"] == "over-confident"
+    both = v.nees_runs_phrases(0.8, 1.0, 0.9, 0.9)            # 1 at the edge, the target met at it
+    assert both["word"] == "consistent on average" and both["verdict"] == "met"
+    assert v.nees_runs_phrases(0.8, 1.2, 0.8999, 0.9)["verdict"] == "not met"
+    for args, match in (((1.2, 0.8, 0.5, 0.9), "run_lo"), ((0.8, 1.2, 1.5, 0.9), "inside"),
+                        ((0.8, float("nan"), 0.5, 0.9), "run_hi"), ((0.8, 1.2, 0.5, -0.1), "target_inside")):
+        with pytest.raises(ValueError, match=match):
+            v.nees_runs_phrases(*args)

@@ -1014,7 +1014,7 @@ def tilt_nees_figure(t, nees_avg, lo: float, hi: float, dof: int, n_runs: int, l
         v = np.asarray(avg, dtype=float) / dof
         inside = float(np.mean((v >= lo / dof) & (v <= hi / dof)))
         c = ESTIMATOR_COLORS["MEKF"] if k == 0 else _EXTRA_COLORS[k % len(_EXTRA_COLORS)]
-        ax.plot(t, v, color=c, lw=0.8, label=f"{label}: {100 * inside:.0f} % of samples inside")
+        ax.plot(t, v, color=c, lw=0.8, label=f"{label}: {100 * inside:.2f} % of samples inside")
     ax.axhline(1.0, color="0.4", lw=0.8, ls=":")
     ax.set_yscale("log")
     _plain_log_ticks(ax.yaxis)

@@ -48,6 +48,7 @@ import pandas as pd
 from scipy import stats
 
 from shipekf.core.validate import check_range
+from shipekf.study.metrics import mean_ci
 
 LEVEL = 0.95
 TESTS = {"nees": "full state", "nees_att": "roll and pitch", "nis": "innovations"}
@@ -77,6 +78,55 @@ def fractions(values, lo: float, hi: float) -> dict:
         raise ValueError("values is empty")
     below, above = float(np.mean(v < lo)), float(np.mean(v > hi))
     return {"below": below, "inside": 1.0 - below - above, "above": above}
+
+
+def runs_summary(values, dof: int, level: float = LEVEL) -> dict:
+    """The chi-square test of M runs' NEES (or NIS), given per run and per step.
+
+    Parameters
+    ----------
+    values : array_like, shape (M, N)
+        The statistic of each of M >= 2 independent runs at each of N steps (the steps to be
+        scored), chi-square with ``dof`` degrees of freedom for a consistent filter.
+    dof : int
+        Its degrees of freedom.
+    level : float
+        Two-sided probability of the band (default 0.95).
+
+    Returns
+    -------
+    dict
+        ``n_runs``; ``lo``, ``hi``, the band of the M-run average divided by ``dof``
+        (:func:`chi2_bounds`); ``ratio``, the mean over steps of the M-run average divided by
+        ``dof`` (1 when consistent); ``run_lo`` and ``run_hi``, the 95 % t-interval of the M
+        per-run means divided by ``dof`` (each run's mean is one independent value, however
+        correlated its steps are); ``run_max``, the largest of them; and the fractions of the
+        steps at which the M-run average is ``below``, ``inside`` and ``above`` the band.
+    """
+    v = np.asarray(values, dtype=float)
+    if v.ndim != 2 or v.shape[0] < 2 or v.shape[1] < 1:
+        raise ValueError(f"values must have shape (M, N) with M >= 2 runs and N >= 1 steps, got {v.shape}")
+    if not np.isfinite(v).all():
+        raise ValueError("values must be finite")
+    dof = int(check_range("dof", dof, 1, None))
+    m_runs = v.shape[0]
+    lo, hi = chi2_bounds(dof, m_runs, level)
+    avg = v.mean(axis=0)
+    per_run = v.mean(axis=1) / dof
+    _, run_lo, run_hi = mean_ci(per_run)
+    return {"n_runs": m_runs, "lo": lo / dof, "hi": hi / dof, "ratio": float(avg.mean()) / dof,
+            "run_lo": run_lo, "run_hi": run_hi, "run_max": float(per_run.max()), **fractions(avg, lo, hi)}
+
+
+def runs_row(res: dict) -> dict:
+    """One table row from :func:`runs_summary`'s dict: the NEES per degree of freedom, the
+    interval of the run means, the percentages of steps inside, above and below the band, and
+    the number of runs (text columns, for the book's tables)."""
+    return {"NEES / dof": round(float(res["ratio"]), 3),
+            "95 % interval of the run means": f"{res['run_lo']:.3f} to {res['run_hi']:.3f}",
+            "% of samples inside / above / below":
+                f"{100 * res['inside']:.2f} / {100 * res['above']:.1f} / {100 * res['below']:.1f}",
+            "n runs": int(res["n_runs"])}
 
 
 def _dof(metrics, key: str) -> int:

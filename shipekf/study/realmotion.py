@@ -17,7 +17,11 @@ the lowest mean score; that value is then scored on the *test* runs, whose seeds
 (:func:`case_seed`), so the runs are independent.  On BROAD's four shipped trials the same rule is applied
 leave-one-trial-out (:func:`broad_loo`): each trial is scored with the value the other three
 chose.  Only what a filter on a ship has goes in: the IMU samples, the datasheet (each
-filter's defaults) and, for the lever-arm variant of the MEKF, the mounting.
+filter's defaults) and, for the lever-arm variant of the MEKF, the mounting.  The MEKF's other
+settings were chosen on development seeds (:data:`DEV_SEEDS` and the ones it names) of the same
+cases, so the test runs bring new waves and sensor noise, not new cases; the tanker
+(:data:`TANKER_CASES`) is the new hull.  Test seeds that were read while that work went on were
+retired (:data:`RETIRED_TEST_SEEDS`).
 """
 from __future__ import annotations
 
@@ -43,7 +47,7 @@ from shipekf.study.scores import broad_scores
 from shipekf.study.simulation import simulate
 
 __all__ = ["HullCase", "HullRun", "FilterSpec", "HULL_CASES", "TRAIN_SEEDS", "TEST_SEEDS", "DEV_SEEDS", "PAPER_SEEDS", "SCORE_AFTER", "FILTERS",
-           "TANKER_CASES", "TANKER_SEEDS", "tanker_runs", "RUN_DURATION", "RUN_FS",
+           "TANKER_CASES", "TANKER_SEEDS", "RETIRED_TEST_SEEDS", "RETIRED_TANKER_SEEDS", "tanker_runs", "RUN_DURATION", "RUN_FS",
            "TARGET_WORST_LEVER", "TARGET_WORST_NOLEVER", "TARGET_BROAD_RATIO", "TARGET_NEES_INSIDE",
            "hull_scenario", "case_seed", "hull_runs", "training_runs", "test_runs", "evaluate", "pick", "worst_axis_rmse",
            "run_filter", "tune", "score", "summary", "broad_loo", "broad_heading", "tilt_nees", "tilt_nees_runs", "ablation",
@@ -74,10 +78,17 @@ DEV_SEEDS = tuple(range(3301, 3313))
 """Development seeds the wave model's design (:meth:`shipekf.MekfConfig.wave_model`) was chosen
 on, looking at accuracy and NEES; neither training nor test seeds (seeds 3401-3406 then
 confirmed it once, blind).  3101-3108 were used the same way before."""
-TEST_SEEDS = (501, 502)
-"""Seeds of the test runs (600 s each); no tuning sees them.  Seeds 201-204 and 401-402 were
-looked at while the MEKF's start values (``tilt_std``, ``initial_velocity_std``) were chosen,
-so they are not used again."""
+TEST_SEEDS = (503, 504)
+"""Seeds of the test runs (600 s each); no tuning sees them, and no design choice was made on
+them (:data:`RETIRED_TEST_SEEDS` says which seeds were retired, and why)."""
+RETIRED_TEST_SEEDS = (201, 202, 203, 204, 401, 402, 501, 502)
+"""Former test seeds, not used again.  Seeds 201-204 and 401-402 were looked at while the
+MEKF's start values (``tilt_std``, ``initial_velocity_std``) were chosen.  Seeds 501 and 502
+were scored, and their scores read, after each later change of the MEKF and its wave model
+while the chapter *A filter for real motion* was written (each change was chosen on the
+development seeds, :data:`DEV_SEEDS`, but a test that is read after every change stops being
+blind), so they were retired once the design was frozen, and :data:`TEST_SEEDS` first ran on
+that design."""
 
 
 @dataclass(frozen=True)
@@ -175,8 +186,11 @@ TANKER_CASES = (
 )
 """The tanker's cases, in bow-quartering, head and beam seas, with sensors from amidships to near the bow."""
 
-TANKER_SEEDS = (701, 702, 703)
-"""The tanker's test seeds (drawn through :func:`case_seed`); no tuning has seen them."""
+TANKER_SEEDS = (704, 705, 706)
+"""The tanker's test seeds (drawn through :func:`case_seed`); no tuning has seen them, and
+they first ran on the frozen design (:data:`RETIRED_TANKER_SEEDS`)."""
+RETIRED_TANKER_SEEDS = (701, 702, 703)
+"""The tanker's former test seeds, retired for the reason :data:`RETIRED_TEST_SEEDS` gives."""
 
 
 def tanker_runs(cases: Sequence[HullCase] = TANKER_CASES, seeds: Sequence[int] = TANKER_SEEDS) -> list:
@@ -246,7 +260,7 @@ class FilterSpec:
 
 FILTERS = {
     "ekf-adaptive": FilterSpec("paper's EKF + adaptive R", "adaptive_r", 1e4,
-                               (1e4, 1e5, 1e6), batch=_ekf_adaptive),
+                               (1e3, 1e4, 1e5, 1e6), batch=_ekf_adaptive),
     "cf": FilterSpec("complementary", "tau (s)", 1.0, (1.0, 3.0, 10.0, 30.0, 100.0), run=_cf,
                      multi=_cf_multi),
     "madgwick": FilterSpec("Madgwick", "beta (rad/s)", peers.BROAD_MADGWICK_BETA,

@@ -693,3 +693,39 @@ def ahead_phrase(names: Sequence[str], none: str = "behind the other filters") -
     """
     names = list(names)
     return "ahead of " + join_words(names) if names else none
+
+
+def nees_runs_phrases(run_lo, run_hi, inside, target_inside) -> dict:
+    """The words of a NEES test over M runs (:func:`shipekf.study.consistency.runs_summary`).
+
+    Parameters
+    ----------
+    run_lo, run_hi : float
+        The 95 % interval of the per-run mean NEES per degree of freedom (1 = consistent).
+    inside : float
+        Fraction of the steps at which the M-run average is inside its band, in [0, 1].
+    target_inside : float
+        The fraction the target asks for, in [0, 1]; a value at it meets it.
+
+    Returns
+    -------
+    dict
+        ``word``: "pessimistic" (the interval below 1), "over-confident" (above 1) or
+        "consistent on average" (it contains 1); ``on_average``: the same as a clause about
+        the interval ("contains 1: consistent on average", ...); ``verdict``: "met" or
+        "not met".
+    """
+    lo, hi = _number("run_lo", run_lo), _number("run_hi", run_hi)
+    if lo > hi:
+        raise ValueError(f"run_lo = {lo} is above run_hi = {hi}")
+    inside, target = _number("inside", inside), _number("target_inside", target_inside)
+    for name, v in (("inside", inside), ("target_inside", target)):
+        if not 0.0 <= v <= 1.0:
+            raise ValueError(f"{name} = {v} is not a fraction in [0, 1]")
+    if hi < 1.0:
+        word, clause = "pessimistic", "lies below 1: pessimistic on average"
+    elif lo > 1.0:
+        word, clause = "over-confident", "lies above 1: over-confident on average"
+    else:
+        word, clause = "consistent on average", "contains 1: consistent on average"
+    return {"word": word, "on_average": clause, "verdict": "met" if inside >= target else "not met"}
