@@ -468,7 +468,9 @@ class MekfConfig:
         Time constant (s), in [0, 1e4], of the running mean of the attitude matrix that the gyro
         bias columns of F use (attitude rows, and the displacement rows' lever-arm term) in place
         of the current one; 0 uses the current one.  Module docstring, *Bias at the mean
-        attitude*.
+        attitude*.  The running mean's weight per sample is set from the first sample
+        interval, so with non-uniform times (a log with gaps) it is a time constant in
+        samples, not seconds.  With ``bias_upright`` the mean is not used.
     bias_upright : bool
         With ``bias_attitude_tau`` > 0: the mean attitude of the bias columns is the current
         heading alone (the hull upright on average), so that no tilt information goes to the
