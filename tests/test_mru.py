@@ -240,3 +240,12 @@ def test_tuning_scores_are_the_scores_of_each_ratio():
         s = hs.scores(runs, MruConfig(heave_corner_ratio=k))
         assert math.isclose(table[k], float((s["rt_rmse_m"] / s["rt_target_m"]).mean()), rel_tol=1e-12)
     assert best == float(table.idxmin())
+
+
+def test_the_heave_study_seeds_are_disjoint_and_retired_ones_unused():
+    from shipekf.study import realmotion as rm
+
+    train, test, retired = set(hs.TRAIN_SEEDS), set(hs.TEST_SEEDS), set(hs.RETIRED_TEST_SEEDS)
+    assert not train & test and not retired & (train | test)
+    hull = set(rm.TRAIN_SEEDS) | set(rm.TEST_SEEDS) | set(rm.DEV_SEEDS) | set(rm.TANKER_SEEDS)
+    assert not (test | retired) & hull

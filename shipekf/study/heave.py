@@ -7,7 +7,8 @@ Beaufort 4-9, headings 90-180 deg, speeds 0-8 m/s, lever arms up to 40 m, the RA
 rigid-body specific force), here as 20-minute records at 50 Hz.  The heave filter's one free
 parameter, ``heave_corner_ratio``, is chosen by the book's tuning rule on the *training* seeds
 (:data:`TRAIN_SEEDS`): the grid value with the lowest mean score.  Every number of the chapter
-is then from the *test* seeds (:data:`TEST_SEEDS`), which nothing has seen.  Each run draws its
+is then from the *test* seeds (:data:`TEST_SEEDS`), on which no choice was made (seeds read
+while the design changed were retired, :data:`RETIRED_TEST_SEEDS`).  Each run draws its
 own simulation seed (:func:`shipekf.study.realmotion.case_seed`).
 
 Scores
@@ -40,7 +41,7 @@ from shipekf.sea.waves import SeaState
 from shipekf.study.realmotion import HULL_CASES, HullCase, case_seed, hull_scenario, worst_axis_rmse
 from shipekf.study.simulation import Simulation, simulate
 
-__all__ = ["FAR_POINT", "TRAIN_SEEDS", "TEST_SEEDS", "DURATION", "FS", "CORNER_GRID", "HeaveRun", "heave_runs",
+__all__ = ["FAR_POINT", "TRAIN_SEEDS", "TEST_SEEDS", "RETIRED_TEST_SEEDS", "DURATION", "FS", "CORNER_GRID", "HeaveRun", "heave_runs",
            "score_run", "scores", "tune_corner_ratio", "swell_runs", "SWELL_PERIODS", "SWELL_HS", "two_filter_attitude",
            "RT_TARGET", "DELAYED_TARGET", "ATTITUDE_GAIN_TARGET", "HULL_CASES"]
 
@@ -48,8 +49,15 @@ FAR_POINT = (60.0, 0.0, 10.0)
 """The second output point (m, body frame, relative to the centre of rotation)."""
 TRAIN_SEEDS = (21, 22)
 """Seeds the heave filter's corner ratio is chosen on."""
-TEST_SEEDS = (811, 812, 813)
-"""Seeds every reported number comes from; no choice has seen them."""
+TEST_SEEDS = (814, 815, 816)
+"""Seeds every reported number comes from; no choice was made on them, and they first ran on
+the design as it stands (:data:`RETIRED_TEST_SEEDS`)."""
+RETIRED_TEST_SEEDS = (811, 812, 813)
+"""Former test seeds, not used again.  Their scores were read after later changes of the heave
+filters (the delayed heave's low-frequency rise and fall, the delayed chain's look-ahead) and
+of the MEKF the MRU runs, so, like the real-motion study's
+(:data:`shipekf.study.realmotion.RETIRED_TEST_SEEDS`), they were retired once the design was
+frozen."""
 DURATION = 1200.0
 FS = 50.0
 CORNER_GRID = (5.0, 6.0, 7.0, 8.0, 9.0, 10.0, 12.0)
