@@ -246,6 +246,7 @@ def test_the_heave_study_seeds_are_disjoint_and_retired_ones_unused():
     from shipekf.study import realmotion as rm
 
     train, test, retired = set(hs.TRAIN_SEEDS), set(hs.TEST_SEEDS), set(hs.RETIRED_TEST_SEEDS)
-    assert not train & test and not retired & (train | test)
+    tail = set(hs.SWELL_TAIL_SEEDS)
+    assert not train & test and not retired & (train | test | tail) and not tail & (train | test)
     hull = set(rm.TRAIN_SEEDS) | set(rm.TEST_SEEDS) | set(rm.DEV_SEEDS) | set(rm.TANKER_SEEDS)
     assert not (test | retired) & hull

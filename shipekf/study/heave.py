@@ -43,7 +43,7 @@ from shipekf.study.simulation import Simulation, simulate
 
 __all__ = ["FAR_POINT", "TRAIN_SEEDS", "TEST_SEEDS", "RETIRED_TEST_SEEDS", "DURATION", "FS", "CORNER_GRID", "HeaveRun", "heave_runs",
            "score_run", "scores", "tune_corner_ratio", "swell_runs", "SWELL_PERIODS", "SWELL_HS", "two_filter_attitude",
-           "RT_TARGET", "DELAYED_TARGET", "ATTITUDE_GAIN_TARGET", "HULL_CASES"]
+           "RT_TARGET", "DELAYED_TARGET", "ATTITUDE_GAIN_TARGET", "HULL_CASES", "SWELL_TAIL_SEEDS"]
 
 FAR_POINT = (60.0, 0.0, 10.0)
 """The second output point (m, body frame, relative to the centre of rotation)."""
@@ -66,6 +66,10 @@ SWELL_PERIODS = (10.0, 15.0, 20.0, 25.0, 30.0)
 """Peak periods (s) of the swell study, a long-period sea of significant height :data:`SWELL_HS`."""
 SWELL_HS = 2.0
 """Significant wave height of the swell study (m)."""
+SWELL_TAIL_SEEDS = tuple(range(817, 827))
+"""More seeds at the swell study's longest period, for the tail of its errors.  The mean over
+the test seeds' three runs can hide a run that fails (on the retired test seeds one real-time run
+at 30 s had an RMSE of tens of metres)."""
 RT_TARGET = (0.05, 0.05)
 """Real-time heave target as ``(floor in m, fraction)``; the RMSE may be the larger of the floor
 and the fraction of the significant heave amplitude 2 sigma (a Kongsberg Seatex MRU 5's and an
