@@ -242,11 +242,12 @@ def test_tuning_scores_are_the_scores_of_each_ratio():
     assert best == float(table.idxmin())
 
 
-def test_the_heave_study_seeds_are_disjoint_and_retired_ones_unused():
+def test_the_heave_study_seed_sets_are_disjoint_from_each_other_and_the_hull_study_s():
     from shipekf.study import realmotion as rm
 
     train, test, retired = set(hs.TRAIN_SEEDS), set(hs.TEST_SEEDS), set(hs.RETIRED_TEST_SEEDS)
     tail = set(hs.SWELL_TAIL_SEEDS)
     assert not train & test and not retired & (train | test | tail) and not tail & (train | test)
-    hull = set(rm.TRAIN_SEEDS) | set(rm.TEST_SEEDS) | set(rm.DEV_SEEDS) | set(rm.TANKER_SEEDS)
-    assert not (test | retired) & hull
+    hull = (set(rm.TRAIN_SEEDS) | set(rm.TEST_SEEDS) | set(rm.DEV_SEEDS) | set(rm.TANKER_SEEDS)
+            | set(rm.PAPER_SEEDS) | set(rm.RETIRED_TEST_SEEDS) | set(rm.RETIRED_TANKER_SEEDS))
+    assert not (test | retired | tail) & hull

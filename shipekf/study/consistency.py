@@ -98,7 +98,7 @@ def runs_summary(values, dof: int, level: float = LEVEL) -> dict:
     dict
         ``n_runs``; ``lo``, ``hi``, the band of the M-run average divided by ``dof``
         (:func:`chi2_bounds`); ``ratio``, the mean over steps of the M-run average divided by
-        ``dof`` (1 when consistent); ``run_lo`` and ``run_hi``, the 95 % t-interval of the M
+        ``dof`` (1 when consistent); ``run_lo`` and ``run_hi``, the ``level`` t-interval of the M
         per-run means divided by ``dof`` (each run's mean is one independent value, however
         correlated its steps are); ``run_max``, the largest of them; and the fractions of the
         steps at which the M-run average is ``below``, ``inside`` and ``above`` the band.
@@ -113,15 +113,25 @@ def runs_summary(values, dof: int, level: float = LEVEL) -> dict:
     lo, hi = chi2_bounds(dof, m_runs, level)
     avg = v.mean(axis=0)
     per_run = v.mean(axis=1) / dof
-    _, run_lo, run_hi = mean_ci(per_run)
+    _, run_lo, run_hi = mean_ci(per_run, level)
     return {"n_runs": m_runs, "lo": lo / dof, "hi": hi / dof, "ratio": float(avg.mean()) / dof,
             "run_lo": run_lo, "run_hi": run_hi, "run_max": float(per_run.max()), **fractions(avg, lo, hi)}
 
 
 def runs_row(res: dict) -> dict:
-    """One table row from :func:`runs_summary`'s dict: the NEES per degree of freedom, the
-    interval of the run means, the percentages of steps inside, above and below the band, and
-    the number of runs (text columns, for the book's tables)."""
+    """One table row of a NEES test, for the book's tables.
+
+    Parameters
+    ----------
+    res : dict
+        :func:`runs_summary`'s result.
+
+    Returns
+    -------
+    dict
+        ``"NEES / dof"`` (float, 3 decimals), ``"95 % interval of the run means"`` and
+        ``"% of samples inside / above / below"`` (text), ``"n runs"`` (int).
+    """
     return {"NEES / dof": round(float(res["ratio"]), 3),
             "95 % interval of the run means": f"{res['run_lo']:.3f} to {res['run_hi']:.3f}",
             "% of samples inside / above / below":

@@ -53,7 +53,8 @@ TEST_SEEDS = (814, 815, 816)
 """Seeds every reported number comes from; no choice was made on them, and they first ran on
 the design as it stands (:data:`RETIRED_TEST_SEEDS`)."""
 RETIRED_TEST_SEEDS = (811, 812, 813)
-"""Former test seeds, not used again.  Their scores were read after later changes of the heave
+"""Former test seeds, not scored again (the chapter re-runs them once in long swell, to show
+the failure they had there, :data:`SWELL_TAIL_SEEDS`).  Their scores were read after later changes of the heave
 filters (the delayed heave's low-frequency rise and fall, the delayed chain's look-ahead) and
 of the MEKF the MRU runs, so, like the real-motion study's
 (:data:`shipekf.study.realmotion.RETIRED_TEST_SEEDS`), they were retired once the design was
@@ -68,8 +69,8 @@ SWELL_HS = 2.0
 """Significant wave height of the swell study (m)."""
 SWELL_TAIL_SEEDS = tuple(range(817, 827))
 """More seeds at the swell study's longest period, for the tail of its errors.  The mean over
-the test seeds' three runs can hide a run that fails (on the retired test seeds one real-time run
-at 30 s had an RMSE of tens of metres)."""
+the test seeds' three runs can hide a run that fails (the chapter also re-runs the retired test
+seeds at that period, where one did)."""
 RT_TARGET = (0.05, 0.05)
 """Real-time heave target as ``(floor in m, fraction)``; the RMSE may be the larger of the floor
 and the fraction of the significant heave amplitude 2 sigma (a Kongsberg Seatex MRU 5's and an

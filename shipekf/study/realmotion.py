@@ -47,7 +47,7 @@ from shipekf.study.scores import broad_scores
 from shipekf.study.simulation import simulate
 
 __all__ = ["HullCase", "HullRun", "FilterSpec", "HULL_CASES", "TRAIN_SEEDS", "TEST_SEEDS", "DEV_SEEDS", "PAPER_SEEDS", "SCORE_AFTER", "FILTERS",
-           "TANKER_CASES", "TANKER_SEEDS", "RETIRED_TEST_SEEDS", "RETIRED_TANKER_SEEDS", "tanker_runs", "RUN_DURATION", "RUN_FS",
+           "TANKER_CASES", "TANKER_SEEDS", "RETIRED_TEST_SEEDS", "RETIRED_START_SEEDS", "RETIRED_DESIGN_SEEDS", "RETIRED_TANKER_SEEDS", "tanker_runs", "RUN_DURATION", "RUN_FS",
            "TARGET_WORST_LEVER", "TARGET_WORST_NOLEVER", "TARGET_BROAD_RATIO", "TARGET_NEES_INSIDE",
            "hull_scenario", "case_seed", "hull_runs", "training_runs", "test_runs", "evaluate", "pick", "worst_axis_rmse",
            "run_filter", "tune", "score", "summary", "broad_loo", "broad_heading", "tilt_nees", "tilt_nees_runs", "ablation",
@@ -81,7 +81,12 @@ confirmed it once, blind).  3101-3108 were used the same way before."""
 TEST_SEEDS = (503, 504)
 """Seeds of the test runs (600 s each); no tuning sees them, and no design choice was made on
 them (:data:`RETIRED_TEST_SEEDS` says which seeds were retired, and why)."""
-RETIRED_TEST_SEEDS = (201, 202, 203, 204, 401, 402, 501, 502)
+RETIRED_START_SEEDS = (201, 202, 203, 204, 401, 402)
+"""Former test seeds, looked at while the MEKF's start values (``tilt_std``,
+``initial_velocity_std``) were chosen (:data:`RETIRED_TEST_SEEDS`)."""
+RETIRED_DESIGN_SEEDS = (501, 502)
+"""Former test seeds, read after each later design change (:data:`RETIRED_TEST_SEEDS`)."""
+RETIRED_TEST_SEEDS = RETIRED_START_SEEDS + RETIRED_DESIGN_SEEDS
 """Former test seeds, not used again.  Seeds 201-204 and 401-402 were looked at while the
 MEKF's start values (``tilt_std``, ``initial_velocity_std``) were chosen.  Seeds 501 and 502
 were scored, and their scores read, after each later change of the MEKF and its wave model
