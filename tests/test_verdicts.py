@@ -346,3 +346,13 @@ def test_nees_runs_phrases_read_the_interval_and_the_target():
                         ((0.8, float("nan"), 0.5, 0.9), "run_hi"), ((0.8, 1.2, 0.5, -0.1), "target_inside")):
         with pytest.raises(ValueError, match=match):
             v.nees_runs_phrases(*args)
+
+
+def test_paired_word_reads_the_interval_of_the_difference():
+    assert v.paired_word(-0.024, -0.009) == "better than"
+    assert v.paired_word(0.001, 0.02) == "worse than"
+    assert v.paired_word(-0.003, 0.010) == "not distinguishable from"
+    assert v.paired_word(-0.01, 0.0) == "not distinguishable from"     # reaching 0 decides nothing
+    for args in ((0.2, 0.1), (NAN, 0.1)):
+        with pytest.raises(ValueError, match="diff_"):
+            v.paired_word(*args)

@@ -729,3 +729,24 @@ def nees_runs_phrases(run_lo, run_hi, inside, target_inside) -> dict:
     else:
         word, clause = "consistent on average", "contains 1: consistent on average"
     return {"word": word, "on_average": clause, "verdict": "met" if inside >= target else "not met"}
+
+
+def paired_word(diff_lo, diff_hi) -> str:
+    """How a method compares with another from the interval of their paired difference (the
+    method minus the other; lower is better, as for an error).
+
+    Parameters
+    ----------
+    diff_lo, diff_hi : float
+        The confidence interval of the paired difference (its unit, e.g. deg).
+
+    Returns
+    -------
+    str
+        "better than" when the whole interval is below 0, "worse than" when it is above 0,
+        else "not distinguishable from" (an interval that reaches 0 decides nothing).
+    """
+    lo, hi = _number("diff_lo", diff_lo), _number("diff_hi", diff_hi)
+    if lo > hi:
+        raise ValueError(f"diff_lo = {lo} is above diff_hi = {hi}")
+    return "better than" if hi < 0.0 else ("worse than" if lo > 0.0 else "not distinguishable from")
