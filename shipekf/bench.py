@@ -67,21 +67,24 @@ def per_sample(duration: float, repeat: int = 3) -> tuple[dict, int, float]:
     from shipekf.study.simulation import simulate
 
     wave = MekfConfig.wave_model()
+    general = MekfConfig(hull_switch=False)
     sc = Scenario.paper().replace(duration=duration)
     imu = simulate(sc, 0).imu
     n = len(imu)
     short = imu.slice(0, max(10, n // 10))
     warm = imu.slice(0, 50)
     for fn in (lambda i: run_ekf(i, sc.ekf, engine="compiled"), lambda i: run_complementary(i, sc.cf),
-               run_mekf, lambda i: run_mekf(i, wave), lambda i: run_madgwick(i, engine="numba")):
+               run_mekf, lambda i: run_mekf(i, wave), lambda i: run_mekf(i, general),
+               lambda i: run_madgwick(i, engine="numba")):
         fn(warm)     # load the compiled kernels (or compile them) outside the timing
     engines = {
         "EKF, filterpy loop (run_ekf)": (lambda: run_ekf(short, sc.ekf), len(short)),
         "EKF, compiled (run_ekf engine='compiled')": (lambda: run_ekf(imu, sc.ekf, engine="compiled"), n),
         "EKF, batched engine, B = 1": (lambda: run_ekf_batch([imu], sc.ekf, store="full"), n),
         "complementary filter (compiled)": (lambda: run_complementary(imu, sc.cf), n),
-        "MEKF (compiled)": (lambda: run_mekf(imu), n),
-        "MEKF, wave model (compiled)": (lambda: run_mekf(imu, wave), n),
+        "MEKF, default (here the hull model after 20 s)": (lambda: run_mekf(imu), n),
+        "MEKF, general model (hull_switch=False)": (lambda: run_mekf(imu, general), n),
+        "MEKF, hull model (wave_model())": (lambda: run_mekf(imu, wave), n),
         "Madgwick (compiled)": (lambda: run_madgwick(imu, engine="numba"), n),
         "VQF (C++)": (lambda: run_vqf(imu), n),
     }
@@ -285,7 +288,8 @@ def main(argv=None) -> int:
         print(f"  {label:<44s} {1e6 * s:>9.3f} us/sample  {s / vqf:>8.2f}x VQF")
     loop, compiled = sr["EKF, filterpy loop (run_ekf)"], sr["EKF, compiled (run_ekf engine='compiled')"]
     print(f"ratio compiled EKF / filterpy loop: {loop / compiled:.0f}x faster; "
-          f"MEKF / VQF's C++ per sample: {sr['MEKF (compiled)'] / vqf:.2f}x")
+          f"default MEKF / VQF's C++ per sample: {sr['MEKF, default (here the hull model after 20 s)'] / vqf:.2f}x "
+          f"(general model {sr['MEKF, general model (hull_switch=False)'] / vqf:.2f}x)")
 
     tp = throughput(batch, duration, repeat)
     print(f"\nBatched EKF (paper scenario, B = {tp['batch']} runs of {tp['duration']:g} s = "

@@ -140,45 +140,71 @@ def _cmd_filter(args) -> int:
     # stderr, printed only when the command succeeds (an error stays a single line)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("default", UserWarning)
-        filter_log(args.log, args.output, plot=args.plot, kind=args.filter, lever_arm=args.lever_arm,
-                   heave=args.heave, point=args.point)
+        est = filter_log(args.log, args.output, plot=args.plot, kind=args.filter, lever_arm=args.lever_arm,
+                         heave=args.heave, point=args.point)
     for w in caught:
         text = str(w.message).strip()
         print(f"shipekf: warning: {text.splitlines()[0] if text else w.category.__name__}", file=sys.stderr)
+    note = model_note(est)
+    if note:
+        print(note)
     print(f"wrote estimates to {args.output}")
     return 0
 
 
+def model_note(est) -> str | None:
+    """One line saying which model the default MEKF's hull switch chose, or None for an
+    estimate without one (another filter, a fixed model, a record no longer than the window)."""
+    test = getattr(est, "hull_test", None)
+    if test is None:
+        return None
+    import math
+
+    if est.profile == "hull":
+        start = float(est.t[est.switch_index])
+        return (f"mekf: hull model from t = {start:.2f} s (the samples before it looked like "
+                f"a hull's: never at rest, 99th-percentile rate {math.degrees(test.rate_p99):.1f} deg/s, "
+                f"tilt up to {math.degrees(test.tilt_max):.1f} deg)")
+    window = float(est.t[test.n_window] - est.t[0])
+    return (f"mekf: general model throughout (the first {window:.0f} s did not look like a hull's: "
+            f"{100 * test.rest_fraction:.0f} % at rest, 99th-percentile rate {math.degrees(test.rate_p99):.1f} "
+            f"deg/s, tilt up to {math.degrees(test.tilt_max):.1f} deg)")
+
+
 PLOT_FORMATS = (".png", ".pdf", ".svg")
-FILTERS = ("mekf", "mekf-wave", "paper-ekf", "vqf", "madgwick", "cf")
+FILTERS = ("mekf", "mekf-wave", "mekf-general", "paper-ekf", "vqf", "madgwick", "cf")
 """``shipekf filter --filter`` choices; the first is the default (the recommended filter)."""
 
 
 def run_filter(imu, kind: str = "mekf", lever_arm=None):
     """Run the filter ``kind`` (one of :data:`FILTERS`) on ``imu`` with its defaults.
 
-    ``"mekf"``: :func:`shipekf.run_mekf` (with ``lever_arm``, m, body frame, when given);
-    ``"mekf-wave"``: the same with :meth:`shipekf.MekfConfig.wave_model`, for a hull (chapter 9:
-    more accurate there and consistent, not made for a hand);
+    ``"mekf"``: :func:`shipekf.run_mekf` (with ``lever_arm``, m, body frame, when given), which
+    switches to its hull model when the first 20 s look like a hull's
+    (:mod:`shipekf.filters.motion_profile`); ``"mekf-wave"``: the hull model throughout
+    (:meth:`shipekf.MekfConfig.wave_model`); ``"mekf-general"``: the general model throughout
+    (``hull_switch=False``);
     ``"paper-ekf"``: :func:`shipekf.run_ekf` with no configuration, so its defaults follow the
     data (:func:`shipekf.filters.ekf_rules.default_config`: the accelerometer low-pass at
     min(5 Hz, 0.4 fs)), on the compiled engine (:func:`shipekf.filters.batch.run_one`, equal to
     filterpy's loop within 1e-9 rad, keeping the standard deviations, not all of P); ``"vqf"``
     (9D when the log has magnetometer samples, as the MEKF uses them; 6D otherwise),
     ``"madgwick"`` (gyro and accelerometer only): the peers of :mod:`shipekf.filters.peers`;
-    ``"cf"``: :func:`shipekf.run_complementary`.  A lever arm is accepted by the two MEKFs only.
+    ``"cf"``: :func:`shipekf.run_complementary`.  A lever arm is accepted by the three MEKFs only.
     """
     from shipekf.core.validate import check_choice
 
     check_choice("--filter", kind, FILTERS)
-    if lever_arm is not None and kind not in ("mekf", "mekf-wave"):
-        raise ValueError(f"--lever-arm is used by --filter mekf or mekf-wave only, not by {kind!r}")
-    if kind in ("mekf", "mekf-wave"):
+    if lever_arm is not None and not kind.startswith("mekf"):
+        raise ValueError(f"--lever-arm is used by --filter mekf, mekf-wave or mekf-general only, not by {kind!r}")
+    if kind.startswith("mekf"):
         from shipekf.filters.mekf import MekfConfig, run_mekf
 
         r = (0.0, 0.0, 0.0) if lever_arm is None else tuple(lever_arm)
         if kind == "mekf-wave":
             return run_mekf(imu, MekfConfig.wave_model(lever_arm=r), name="mekf, wave model")
+        if kind == "mekf-general":
+            return run_mekf(imu, MekfConfig(lever_arm=r, hull_switch=False), name="mekf, general model")
         return run_mekf(imu, MekfConfig(lever_arm=r))
     if kind == "paper-ekf":
         from shipekf.filters.batch import run_one
@@ -378,12 +404,13 @@ def build_parser() -> argparse.ArgumentParser:
                         "to write for long logs")
     f.add_argument("--plot", metavar="OUT.png", help="also save a plot of the estimates")
     f.add_argument("--filter", choices=FILTERS, default=FILTERS[0],
-                   help="mekf: the recommended quaternion error-state EKF (default); mekf-wave: its wave "
-                        "model, for a hull; paper-ekf: the paper's Euler-angle EKF; vqf, madgwick: peer "
+                   help="mekf: the recommended quaternion error-state EKF (default; it switches to its "
+                        "hull model when the first 20 s look like a hull's); mekf-wave: the hull model "
+                        "throughout; mekf-general: the general model throughout; paper-ekf: the paper's Euler-angle EKF; vqf, madgwick: peer "
                         "filters; cf: complementary filter")
     f.add_argument("--lever-arm", nargs=3, type=float, metavar=("X", "Y", "Z"),
-                   help="sensor position relative to the centre of rotation, body frame, m (mekf and "
-                        "mekf-wave only)")
+                   help="sensor position relative to the centre of rotation, body frame, m (the "
+                        "three mekf filters only)")
     f.add_argument("--heave", action="store_true",
                    help="also write real-time heave (m, positive up), heave and attitude delayed by 150 s, "
                         "and a settled flag (shipekf.filters.mru.run_mru; mekf only; the record must be "

@@ -382,6 +382,19 @@ def test_a_hull_in_a_moderate_sea_is_never_called_at_rest():
     assert loose.rest.mean() > 0.1
 
 
+def test_a_slow_tanker_in_a_moderate_sea_is_never_called_at_rest():
+    """The 246 m tanker at Beaufort 5 (a development seed): with a 2 s rest stretch its lulls
+    passed for rest; with the default 5 s none does, and the hull switch chooses the hull model."""
+    from shipekf.study import realmotion as rm
+    from shipekf.study.scenario import TANKER_SCENARIO
+
+    run = rm.hull_runs(rm.TANKER_CASES[:1], rm.TANKER_DEV_SEEDS[:1], 300.0,
+                       ship=se.Scenario.load(TANKER_SCENARIO).ship)[0]
+    est = run_mekf(run.imu)
+    assert not est.rest.any() and est.profile == "hull"
+    assert run_mekf(run.imu, MekfConfig(rest_time=2.0, hull_switch=False)).rest.any()
+
+
 # ------------------------------------------------------------------------------ the displacement variant
 def _rate_disp(state, gyro, force, r, leak, leak_p):
     """Time derivative of (q, b, v, p): p the centre displacement, p' = v - R(w x r) - p / tau_p."""
@@ -451,7 +464,8 @@ def test_the_displacement_variant_reports_the_covariance_of_its_error_on_a_hull(
     sim = _hull(6, lever, seed=9106, duration=600.0)
     late = sim.t >= 200.0
     out = {}
-    for name, cfg in [("default", MekfConfig(lever_arm=lever)), ("disp", MekfConfig.displacement_model(lever_arm=lever))]:
+    for name, cfg in [("default", MekfConfig(lever_arm=lever, hull_switch=False)),
+                        ("disp", MekfConfig.displacement_model(lever_arm=lever))]:
         est = run_mekf(sim.imu, cfg)
         e = wrap_angle(est.euler[late, :2] - sim.euler[late, :2])
         out[name] = (math.degrees(np.sqrt((e**2).mean(axis=0)).max()), tilt_nees(est, sim.euler)[late].mean() / 2)
@@ -470,7 +484,7 @@ def test_a_knee_alone_runs_the_general_kernel_with_nine_states_and_the_same_resu
     """gyro_scale_knee > 0 without the displacement states takes the general kernel with a
     9 x 9 covariance; a knee of ~0 must give the default's estimate (to rounding)."""
     sim = _hull(6, (5.0, 2.0, -10.0), seed=9107, duration=120.0)
-    cfg = MekfConfig(lever_arm=(5.0, 2.0, -10.0))
+    cfg = MekfConfig(lever_arm=(5.0, 2.0, -10.0), hull_switch=False)
     a = run_mekf(sim.imu, cfg)
     b = run_mekf(sim.imu, cfg.replace(gyro_scale_knee=1e-300))
     assert b.displacement is None

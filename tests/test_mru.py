@@ -225,7 +225,8 @@ def test_the_two_filter_score_is_over_the_scored_samples():
     row = hs.scores([run], points=(None,), two_filter=True).iloc[0]
     est = run_mru(run.sim.imu, MruConfig(lever_arm=run.case.lever_arm))
     keep = est.settled & est.delayed_valid
-    two = hs.two_filter_attitude(run.sim.imu, shipekf.MekfConfig(lever_arm=run.case.lever_arm))
+    two = hs.two_filter_attitude(run.sim.imu, shipekf.MekfConfig(lever_arm=run.case.lever_arm,
+                                                                      hull_switch=False))
     assert row["att_two_filter_deg"] == math.degrees(worst_axis_rmse(two[keep], run.sim.euler[keep],
                                                                      run.sim.t[keep], 0.0))
     assert "att_two_filter_deg" not in hs.scores([run], points=(None,))
@@ -249,5 +250,6 @@ def test_the_heave_study_seed_sets_are_disjoint_from_each_other_and_the_hull_stu
     tail = set(hs.SWELL_TAIL_SEEDS)
     assert not train & test and not retired & (train | test | tail) and not tail & (train | test)
     hull = (set(rm.TRAIN_SEEDS) | set(rm.TEST_SEEDS) | set(rm.DEV_SEEDS) | set(rm.TANKER_SEEDS)
-            | set(rm.PAPER_SEEDS) | set(rm.RETIRED_TEST_SEEDS) | set(rm.RETIRED_TANKER_SEEDS))
+            | set(rm.PAPER_SEEDS) | set(rm.RETIRED_TEST_SEEDS) | set(rm.RETIRED_TANKER_SEEDS)
+            | set(rm.RETIRED_PAPER_SEEDS) | set(rm.PAPER_DEV_SEEDS) | set(rm.TANKER_DEV_SEEDS))
     assert not (test | retired | tail) & hull

@@ -109,6 +109,10 @@ def test_the_wave_model_entry_runs_the_wave_model_with_its_gain_and_the_lever_ar
 def test_development_training_and_test_seeds_are_disjoint():
     assert not set(rm.DEV_SEEDS) & (set(rm.TRAIN_SEEDS) | set(rm.TEST_SEEDS) | set(rm.TANKER_SEEDS))
     # retired test seeds are never used again, for anything
-    retired = set(rm.RETIRED_TEST_SEEDS) | set(rm.RETIRED_TANKER_SEEDS)
-    used = set(rm.DEV_SEEDS) | set(rm.TRAIN_SEEDS) | set(rm.TEST_SEEDS) | set(rm.TANKER_SEEDS) | set(rm.PAPER_SEEDS)
+    retired = set(rm.RETIRED_TEST_SEEDS) | set(rm.RETIRED_TANKER_SEEDS) | set(rm.RETIRED_PAPER_SEEDS)
+    used = (set(rm.DEV_SEEDS) | set(rm.TRAIN_SEEDS) | set(rm.TEST_SEEDS) | set(rm.TANKER_SEEDS) | set(rm.PAPER_SEEDS)
+            | set(rm.PAPER_DEV_SEEDS) | set(rm.TANKER_DEV_SEEDS))
     assert not retired & used
+    # the development seeds of each study are not its test seeds
+    assert not set(rm.PAPER_DEV_SEEDS) & set(rm.PAPER_SEEDS)
+    assert not set(rm.TANKER_DEV_SEEDS) & set(rm.TANKER_SEEDS)

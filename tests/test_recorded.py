@@ -116,7 +116,7 @@ def test_cli_filter_rejects_a_lever_arm_for_another_filter_and_a_bad_one(tmp_pat
     log = _xsens(tmp_path / "rest.txt", n=20)
     out = tmp_path / "o.csv"
     assert main(["filter", str(log), "-o", str(out), "--filter", "vqf", "--lever-arm", "1", "0", "0"]) == 2
-    assert "mekf or mekf-wave only" in capsys.readouterr().err
+    assert "mekf, mekf-wave or mekf-general only" in capsys.readouterr().err
     assert main(["filter", str(log), "-o", str(out), "--lever-arm", "1", "0", "900"]) == 2
     err = capsys.readouterr().err
     assert "--lever-arm[2] = 900" in err and err.count("\n") == 1

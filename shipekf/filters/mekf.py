@@ -305,9 +305,31 @@ update: :math:`\mathbf 0 = \mathbf v + \mathbf e` with standard deviation ``zupt
 :math:`\bar{\boldsymbol\omega} = \mathbf b + \mathbf e` (the low-passed gyro) with the
 equivalent-white variance :math:`N_g^2 f_u`.  Bias estimation thus works at rest (from the
 gyro itself, all three axes) and in motion (from the velocity model, through the tilt).
-The thresholds are tight (0.1 deg/s, 0.02 m/s^2): a hull at Beaufort 4 moves more than that
-within two seconds and is never called at rest (tested); a hull in a flat calm may be, where
-the error of doing so is as small as the motion.
+The thresholds are tight (0.1 deg/s, 0.02 m/s^2), and the stretch is long: 5 s, half the
+period of a 10 s wave, so that the lull of a slow hull near the crest of its motion, where
+rates and accelerations change least, does not pass for rest.  With 2 s, as first chosen, a
+hull at Beaufort 4 moved more than the thresholds and was never called at rest (tested), but the
+246 m tanker of ``scenarios/tanker.toml`` was, for a few seconds in all, on 20 of 44
+development runs (seeds 3411-3421, its four cases), and on one a sensor 50 m from the centre of
+rotation, with no lever arm given, took those zero-velocity updates for a tilt error and was
+0.2 deg off for minutes; with 4 s and 5 s no run had a rest sample.  On BROAD's trials the
+longer stretch moved the inclination error by a few per cent of VQF's.  A hull in a flat calm
+may still be called at rest, where the error of doing so is as small as the motion.
+
+Two models and the hull switch
+------------------------------
+The fields of :class:`MekfConfig` describe one model.  Its defaults are the *general* model
+(the zero-mean velocity above, for any platform); :meth:`shipekf.MekfConfig.wave_model` is the *hull*
+model (the wave resonator and the upright bias columns), the more accurate and the better
+calibrated on a hull and made for one.  With ``hull_switch`` (the default) :func:`shipekf.run_mekf`
+chooses between them from the data: the general model's estimate over the first
+``hull_window`` seconds, and the gyro over them, go through the hull test of
+:mod:`shipekf.filters.motion_profile` (never at rest, slow turns, near upright); when it passes,
+the output from the next sample on is the hull model's (:meth:`shipekf.MekfConfig.hull_config`, run from
+the first sample), otherwise the general model's throughout.  The output before the switch
+cannot depend on it, so it is the general model's either way; each output still uses samples
+up to its own time only.  On a hull the cost is the hull model's plus the general model's over
+the window.
 
 Update and reset
 ----------------
@@ -332,11 +354,12 @@ from numba import njit
 from shipekf.core.conventions import G, quat_from_euler
 from shipekf.core.validate import check_range, check_vector
 from shipekf.filters.estimate import Estimate
+from shipekf.filters.motion_profile import HullTest, hull_test
 from shipekf.sensors.datasheet import DEG, si
 from shipekf.sensors.imu_data import ImuData
 from shipekf.sensors.magnetometer import tilt_compensated_yaw
 
-__all__ = ["MekfConfig", "MekfEstimate", "run_mekf", "mekf_jacobians", "centre_velocity", "quat_exp"]
+__all__ = ["MekfConfig", "MekfEstimate", "run_mekf", "hull_test_of", "mekf_jacobians", "centre_velocity", "quat_exp"]
 
 N_ERR = 9
 """Error-state dimension: attitude (3), gyro bias (3), velocity (3)."""
@@ -347,6 +370,12 @@ DISPLACEMENT_SPECTRA = ("white", "wave")
 MAG_GATE = 16.0
 """Chi-square gate (1 dof) on the magnetometer yaw innovation, against its variance with the
 tilt's share (module docstring, *Heading*)."""
+
+
+_HULL_MODEL = {"zero_mean": "displacement", "displacement_spectrum": "wave", "wave_damping": 0.1,
+               "stat_highpass": 5.0, "bias_attitude_tau": 30.0, "bias_upright": True, "gyro_scale_knee": 0.2,
+               "velocity_leak": 60.0, "displacement_leak": 40.0, "hull_switch": False}
+"""The fields :meth:`MekfConfig.wave_model` and :meth:`MekfConfig.hull_config` set."""
 
 
 @dataclass(frozen=True)
@@ -429,7 +458,8 @@ class MekfConfig:
         Largest change of the low-passed gyro (rad/s), in (0, 1], and accelerometer (m/s^2),
         in (0, 10], per axis since the current quiet stretch began.
     rest_time : float
-        Seconds a stretch must stay quiet to count as rest, in (0, 100].
+        Seconds a stretch must stay quiet to count as rest, in (0, 100]; default 5 s, half a
+        wave period of 10 s (module docstring, *Rest*).
     zupt_std : float
         Standard deviation of the zero-velocity measurement at rest (m/s), in (0, 10].
     zero_mean : {"velocity", "displacement"}
@@ -471,6 +501,20 @@ class MekfConfig:
         attitude*.  The running mean's weight per sample is set from the first sample
         interval, so with non-uniform times (a log with gaps) it is a time constant in
         samples, not seconds.  With ``bias_upright`` the mean is not used.
+    hull_switch : bool
+        Decide from the data whether the record is a hull's, and if so output the hull model
+        (:meth:`hull_config`) from the end of the first ``hull_window`` seconds on
+        (:mod:`shipekf.filters.motion_profile`); False keeps the model these fields describe
+        throughout.  Only with ``zero_mean="velocity"`` (the general model).
+    hull_window : float
+        Seconds at the start the hull test reads, in (0, 1e4]; a record no longer than that
+        keeps the general model.
+    hull_rate_limit : float
+        99th percentile of the gyro's magnitude (rad/s) below which the window may be a hull's,
+        in (0, 10]; default 30 deg/s.
+    hull_tilt_limit : float
+        Largest tilt of the general model's estimate (rad) over the window's second half below
+        which it may be a hull's, in (0, pi/2]; default 30 deg.
     bias_upright : bool
         With ``bias_attitude_tau`` > 0: the mean attitude of the bias columns is the current
         heading alone (the hull upright on average), so that no tilt information goes to the
@@ -506,7 +550,7 @@ class MekfConfig:
     rest_filter_tau: float = 0.5
     rest_gyro_th: float = 0.1 * DEG
     rest_accel_th: float = 0.02
-    rest_time: float = 2.0
+    rest_time: float = 5.0
     zupt_std: float = 0.001
     adapt_prior_s: float = 1.0
     zero_mean: str = "velocity"
@@ -516,10 +560,14 @@ class MekfConfig:
     gyro_scale_knee: float = 0.0
     displacement_spectrum: str = "white"
     wave_damping: float = 0.1
-    wave_residual_gain: float = 1.0
+    wave_residual_gain: float = 0.5
     stat_highpass: float = 0.0
     bias_attitude_tau: float = 0.0
     bias_upright: bool = False
+    hull_switch: bool = True
+    hull_window: float = 20.0
+    hull_rate_limit: float = 30.0 * DEG
+    hull_tilt_limit: float = 30.0 * DEG
 
     def __post_init__(self):
         object.__setattr__(self, "lever_arm", check_vector("mekf.lever_arm", self.lever_arm, 3, -200.0, 200.0))
@@ -538,13 +586,14 @@ class MekfConfig:
                   "displacement_leak": (0.0, 1e6, True), "displacement_std": (0.0, 1e3, True),
                   "gyro_scale_knee": (0.0, 10.0, False), "wave_damping": (0.0, 2.0, True),
                   "wave_residual_gain": (0.0, 1e3, True), "stat_highpass": (0.0, 1e3, False),
-                  "bias_attitude_tau": (0.0, 1e4, False)}
+                  "bias_attitude_tau": (0.0, 1e4, False), "hull_window": (0.0, 1e4, True),
+                  "hull_rate_limit": (0.0, 10.0, True), "hull_tilt_limit": (0.0, 0.5 * math.pi, True)}
         if self.zero_mean not in ZERO_MEAN:
             raise ValueError(f"mekf.zero_mean = {self.zero_mean!r} must be one of {', '.join(ZERO_MEAN)}")
         if self.displacement_spectrum not in DISPLACEMENT_SPECTRA:
             raise ValueError(f"mekf.displacement_spectrum = {self.displacement_spectrum!r} must be one of "
                              f"{', '.join(DISPLACEMENT_SPECTRA)}")
-        for flag in ("velocity_adapt", "rest_detect", "bias_upright"):
+        for flag in ("velocity_adapt", "rest_detect", "bias_upright", "hull_switch"):
             if not isinstance(getattr(self, flag), (bool, np.bool_)):
                 raise ValueError(f"mekf.{flag} = {getattr(self, flag)!r} must be True or False")
         for name, (lo, hi, lo_open) in ranges.items():
@@ -556,6 +605,10 @@ class MekfConfig:
                              f"got zero_mean = {self.zero_mean!r}, velocity_adapt = {self.velocity_adapt!r}")
         if self.bias_upright and not self.bias_attitude_tau > 0.0:
             raise ValueError(f"mekf.bias_upright = True needs bias_attitude_tau > 0, got {self.bias_attitude_tau!r}")
+        if self.hull_switch and self.zero_mean != "velocity":
+            raise ValueError(f"mekf.hull_switch = True needs zero_mean = 'velocity' (it switches from the general "
+                             f"model to the hull model); got zero_mean = {self.zero_mean!r}: pass hull_switch=False "
+                             f"to run this model throughout")
 
     @classmethod
     def from_spec(cls, spec, **changes) -> "MekfConfig":
@@ -571,7 +624,8 @@ class MekfConfig:
         step from the default to :meth:`wave_model`, which builds on it.  The book no longer
         scores it (its tilt NEES per degree of freedom was 0.82 on an earlier set of hull test
         runs, with the period estimator of that time)."""
-        return cls(**{"zero_mean": "displacement", "velocity_leak": 30.0, "gyro_scale_knee": 0.2, **changes})
+        return cls(**{"zero_mean": "displacement", "velocity_leak": 30.0, "gyro_scale_knee": 0.2,
+                      "hull_switch": False, **changes})
 
     @classmethod
     def wave_model(cls, **changes) -> "MekfConfig":
@@ -589,11 +643,15 @@ class MekfConfig:
         the default's consider update (module docstring, *Heading*): on the development hulls
         there its yaw NEES averaged 0.55 and 0.64 on two sets of 24 runs, and its yaw RMSE
         0.035 and 0.039 deg."""
-        return cls.displacement_model(**{"displacement_spectrum": "wave", "wave_damping": 0.1,
-                                         "wave_residual_gain": 0.5, "stat_highpass": 5.0,
-                                         "bias_attitude_tau": 30.0, "bias_upright": True,
-                                         "velocity_leak": 60.0,
-                                         "displacement_leak": 40.0, **changes})
+        return cls(**{**_HULL_MODEL, "wave_residual_gain": 0.5, **changes})
+
+    def hull_config(self) -> "MekfConfig":
+        """The model ``hull_switch`` switches to: this config with the fields that make
+        :meth:`wave_model` (``zero_mean``, ``displacement_spectrum``, ``wave_damping``,
+        ``stat_highpass``, ``bias_attitude_tau``, ``bias_upright``, ``gyro_scale_knee`` and the
+        two leaks) set to its values and ``hull_switch`` off; the sensor, mounting, start,
+        magnetometer and rest fields, and ``wave_residual_gain``, are this config's."""
+        return replace(self, **_HULL_MODEL)
 
     def replace(self, **changes) -> "MekfConfig":
         return replace(self, **changes)
@@ -619,6 +677,17 @@ class MekfEstimate(Estimate):
         Samples whose magnetometer yaw updated the filter (None without a magnetometer).
     rest : ndarray of bool, shape (N,)
         Samples the rest test called rest (module docstring, *Rest*).
+    profile : {"general", "hull"}
+        The model of the output (from ``switch_index`` on, when there is one): ``"hull"`` for a
+        zero-mean displacement (:meth:`MekfConfig.hull_config`, :meth:`MekfConfig.wave_model`,
+        :meth:`MekfConfig.displacement_model`), ``"general"`` for the zero-mean velocity, which is
+        also the model before ``switch_index``.
+    switch_index : int or None
+        First sample of the hull model's output (the first after the hull window), or None
+        when the output is one model's throughout.
+    hull_test : shipekf.filters.motion_profile.HullTest or None
+        What the hull test read (:func:`shipekf.filters.motion_profile.hull_test`); None
+        without ``hull_switch`` or for a record no longer than the window.
     """
 
     quat: np.ndarray | None = None
@@ -626,6 +695,9 @@ class MekfEstimate(Estimate):
     displacement: np.ndarray | None = None
     mag_used: np.ndarray | None = None
     rest: np.ndarray | None = None
+    profile: str = "general"
+    switch_index: int | None = None
+    hull_test: HullTest | None = None
 
 
 # ------------------------------------------------------------------------------ rotations
@@ -1645,6 +1717,13 @@ def _initial_attitude(imu: ImuData, cfg: MekfConfig):
 def run_mekf(imu: ImuData, config: MekfConfig | None = None, name: str = "mekf") -> MekfEstimate:
     """Run the multiplicative quaternion EKF (module docstring) over a record.
 
+    With ``config.hull_switch`` (the default) the output is the general model's until the end of
+    the first ``hull_window`` seconds and, from the first sample after it, the hull model's
+    (:meth:`MekfConfig.hull_config`, run from the first sample) when the hull test
+    (:mod:`shipekf.filters.motion_profile`) passes on that window, else still the general
+    model's.  Each output uses samples up to its own time; at the switch the estimate steps
+    from one model's to the other's (on the book's hulls by a few hundredths of a degree).
+
     Parameters
     ----------
     imu : ImuData
@@ -1663,7 +1742,9 @@ def run_mekf(imu: ImuData, config: MekfConfig | None = None, name: str = "mekf")
         ``zero_mean="displacement"`` (else None), ``mag_used`` (N,) bool with a magnetometer
         (else None) and ``rest`` (N,) bool, the samples detected at rest.  The innovation
         fields hold the zero-mean innovations (m/s, or m with ``zero_mean="displacement"``)
-        and their covariances at the samples where that update ran (NaN elsewhere).
+        and their covariances at the samples where that update ran (NaN elsewhere; with the
+        hull model chosen, NaN before ``switch_index``, since the general model's are in m/s).
+        ``profile``, ``switch_index`` and ``hull_test`` say which model the output is.
 
     Raises
     ------
@@ -1677,6 +1758,67 @@ def run_mekf(imu: ImuData, config: MekfConfig | None = None, name: str = "mekf")
     cfg = MekfConfig() if config is None else config
     if not isinstance(cfg, MekfConfig):
         raise ValueError(f"config must be a MekfConfig, got {type(cfg).__name__}")
+    if not cfg.hull_switch:
+        return _run_model(imu, cfg, name)
+    general = replace(cfg, hull_switch=False)
+    head = _head(imu, cfg, name)
+    if head is None:
+        return _run_model(imu, general, name)
+    n_w, est, test = head
+    if not test.hull:
+        return replace(_run_model(imu, general, name), hull_test=test)
+    return _splice(est, _run_model(imu, cfg.hull_config(), name), n_w, test)
+
+
+def hull_test_of(imu: ImuData, config: MekfConfig | None = None) -> HullTest | None:
+    """What the hull switch of :func:`shipekf.run_mekf` reads on ``imu`` with ``config`` (default
+    ``MekfConfig()``), without running the rest of the record: the general model over the
+    first ``hull_window`` seconds and :func:`shipekf.filters.motion_profile.hull_test` on it;
+    None for a record no longer than the window.  ``hull_switch`` itself is not consulted."""
+    if not isinstance(imu, ImuData):
+        raise ValueError(f"imu must be an ImuData, got {type(imu).__name__}")
+    cfg = MekfConfig() if config is None else config
+    if not isinstance(cfg, MekfConfig):
+        raise ValueError(f"config must be a MekfConfig, got {type(cfg).__name__}")
+    if cfg.zero_mean != "velocity":
+        raise ValueError(f"hull_test_of needs the general model (zero_mean = 'velocity'), got zero_mean = "
+                         f"{cfg.zero_mean!r}")
+    head = _head(imu, cfg, "mekf")
+    return None if head is None else head[2]
+
+
+def _head(imu: ImuData, cfg: MekfConfig, name: str):
+    """(n_w, the general model's estimate over the first n_w samples, its hull test), or None
+    when the record is no longer than the window."""
+    n_w = int(np.searchsorted(imu.t, imu.t[0] + cfg.hull_window))
+    if n_w >= len(imu):
+        return None
+    est = _run_model(imu.slice(0, n_w), replace(cfg, hull_switch=False), name)
+    return n_w, est, hull_test(imu.gyro[:n_w], est.quat, est.rest, cfg.hull_rate_limit, cfg.hull_tilt_limit)
+
+
+def _splice(head: MekfEstimate, hull: MekfEstimate, n_w: int, test: HullTest) -> MekfEstimate:
+    """The general model's estimate before sample ``n_w`` and the hull model's from it on; the
+    fields only one model has (the displacement, the innovations, whose units differ) are the
+    hull model's from ``n_w`` on and NaN before."""
+    def cat(a, b):
+        return np.concatenate([a, b[n_w:]])
+
+    def after(b):
+        out = b.copy()
+        out[:n_w] = np.nan
+        return out
+
+    return MekfEstimate(t=hull.t, euler=cat(head.euler, hull.euler), gyro_bias=cat(head.gyro_bias, hull.gyro_bias),
+                        P=cat(head.P, hull.P), innovation=after(hull.innovation),
+                        innovation_cov=after(hull.innovation_cov), name=hull.name, quat=cat(head.quat, hull.quat),
+                        velocity=cat(head.velocity, hull.velocity), displacement=after(hull.displacement),
+                        mag_used=None if hull.mag_used is None else cat(head.mag_used, hull.mag_used),
+                        rest=cat(head.rest, hull.rest), profile="hull", switch_index=n_w, hull_test=test)
+
+
+def _run_model(imu: ImuData, cfg: MekfConfig, name: str) -> MekfEstimate:
+    """One model (``cfg.hull_switch`` off) over the whole record."""
     q0, m_ref = _initial_attitude(imu, cfg)
     use_mag = imu.mag is not None
     disp = cfg.zero_mean == "displacement"
@@ -1714,4 +1856,4 @@ def run_mekf(imu: ImuData, config: MekfConfig | None = None, name: str = "mekf")
     return MekfEstimate(t=imu.t, euler=_euler_rows(qs), gyro_bias=bs, P=Ps, innovation=ys,
                         innovation_cov=Ss, name=name, quat=qs, velocity=vs,
                         displacement=ps[:, :3] if disp else None,
-                        mag_used=used if use_mag else None, rest=rests)
+                        mag_used=used if use_mag else None, rest=rests, profile="hull" if disp else "general")

@@ -122,8 +122,11 @@ class MruConfig:
         The point whose heave is output, body frame, relative to the centre of rotation (m),
         each in [-200, 200]; ``None`` = the sensor.
     mekf : MekfConfig or None
-        The attitude filter's settings; ``None`` = ``MekfConfig(lever_arm=lever_arm)``.
-        Its lever arm is replaced by ``lever_arm``.
+        The attitude filter's settings; ``None`` = ``MekfConfig(lever_arm=lever_arm,
+        hull_switch=False)``, the general model throughout: the heave filters were designed and
+        scored (chapter *Heave*) on its attitude, before the hull switch existed; pass
+        ``MekfConfig()`` for the switch, which that chapter has not scored.  Its lever arm is
+        replaced by ``lever_arm``.
     heave_corner_ratio : float
         The heave filter's corner period over the period :math:`2\\pi\\sqrt{m_2/m_4}` of the
         heave (the mean period of its acceleration, shorter than the zero-crossing period), in
@@ -515,7 +518,7 @@ def _run(imu: ImuData, cfg: MruConfig, ratios, stacklevel: int) -> list:
     if span <= cfg.delay_s:
         raise ValueError(f"the record spans {span:g} s, no longer than mru.delay_s = {cfg.delay_s:g} s: "
                          f"it would have no delayed output; give a longer record or a shorter delay")
-    mekf_cfg = replace(cfg.mekf or MekfConfig(), lever_arm=cfg.lever_arm)
+    mekf_cfg = replace(cfg.mekf or MekfConfig(hull_switch=False), lever_arm=cfg.lever_arm)
     att = run_mekf(imu, mekf_cfg, name="mru")
     t = np.ascontiguousarray(imu.t, dtype=float)
     dt = np.r_[0.0, np.diff(t)]

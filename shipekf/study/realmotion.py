@@ -47,15 +47,23 @@ from shipekf.study.scores import broad_scores
 from shipekf.study.simulation import simulate
 
 __all__ = ["HullCase", "HullRun", "FilterSpec", "HULL_CASES", "TRAIN_SEEDS", "TEST_SEEDS", "DEV_SEEDS", "PAPER_SEEDS", "SCORE_AFTER", "FILTERS",
-           "TANKER_CASES", "TANKER_SEEDS", "RETIRED_TEST_SEEDS", "RETIRED_START_SEEDS", "RETIRED_DESIGN_SEEDS", "RETIRED_TANKER_SEEDS", "tanker_runs", "RUN_DURATION", "RUN_FS",
+           "TANKER_CASES", "TANKER_SEEDS", "RETIRED_TEST_SEEDS", "RETIRED_START_SEEDS", "RETIRED_DESIGN_SEEDS", "RETIRED_SWITCH_SEEDS", "RETIRED_TANKER_SEEDS",
+           "RETIRED_TANKER_DESIGN_SEEDS", "RETIRED_TANKER_SWITCH_SEEDS", "RETIRED_TANKER_REST_SEEDS",
+           "RETIRED_PAPER_SEEDS", "HULL_FILTERS", "PAPER_DEV_SEEDS", "TANKER_DEV_SEEDS", "tanker_runs", "RUN_DURATION", "RUN_FS",
            "TARGET_WORST_LEVER", "TARGET_WORST_NOLEVER", "TARGET_BROAD_RATIO", "TARGET_NEES_INSIDE",
            "hull_scenario", "case_seed", "hull_runs", "training_runs", "test_runs", "evaluate", "pick", "worst_axis_rmse",
            "run_filter", "tune", "score", "summary", "broad_loo", "broad_heading", "tilt_nees", "tilt_nees_runs", "ablation",
            "ABLATION", "deg"]
 
-PAPER_SEEDS = tuple(range(601, 621))
+PAPER_SEEDS = tuple(range(621, 641))
 """Twenty seeds for the comparison on the paper's own scenario, 90 s each.  One 90 s record
-says little; two test seeds put the MEKF ahead on one set of seeds and behind on another."""
+says little; two test seeds put the MEKF ahead on one set of seeds and behind on another.  They
+first ran on the MEKF with its hull switch (:data:`RETIRED_PAPER_SEEDS`)."""
+RETIRED_PAPER_SEEDS = tuple(range(601, 621))
+"""The paper scenario's former seeds, read after each change of the MEKF up to its hull switch,
+which was designed on :data:`PAPER_DEV_SEEDS` instead."""
+PAPER_DEV_SEEDS = tuple(range(3501, 3521))
+"""Development seeds of the paper's scenario, on which the hull switch's window was chosen."""
 SCORE_AFTER = 200.0
 """Seconds at the start of each hull run left out of its score (the filters' start-up)."""
 RUN_DURATION = 600.0
@@ -78,7 +86,7 @@ DEV_SEEDS = tuple(range(3301, 3313))
 """Development seeds the wave model's design (:meth:`shipekf.MekfConfig.wave_model`) was chosen
 on, looking at accuracy and NEES; neither training nor test seeds (seeds 3401-3406 then
 confirmed it once, blind).  3101-3108 were used the same way before."""
-TEST_SEEDS = (503, 504)
+TEST_SEEDS = (505, 506)
 """Seeds of the test runs (600 s each); no tuning sees them, and no design choice was made on
 them (:data:`RETIRED_TEST_SEEDS` says which seeds were retired, and why)."""
 RETIRED_START_SEEDS = (201, 202, 203, 204, 401, 402)
@@ -86,14 +94,19 @@ RETIRED_START_SEEDS = (201, 202, 203, 204, 401, 402)
 ``initial_velocity_std``) were chosen (:data:`RETIRED_TEST_SEEDS`)."""
 RETIRED_DESIGN_SEEDS = (501, 502)
 """Former test seeds, read after each later design change (:data:`RETIRED_TEST_SEEDS`)."""
-RETIRED_TEST_SEEDS = RETIRED_START_SEEDS + RETIRED_DESIGN_SEEDS
+RETIRED_SWITCH_SEEDS = (503, 504)
+"""Former test seeds, scored before the hull switch (``MekfConfig.hull_switch``) was designed
+and read while it was (:data:`RETIRED_TEST_SEEDS`)."""
+RETIRED_TEST_SEEDS = RETIRED_START_SEEDS + RETIRED_DESIGN_SEEDS + RETIRED_SWITCH_SEEDS
 """Former test seeds, not used again.  Seeds 201-204 and 401-402 were looked at while the
 MEKF's start values (``tilt_std``, ``initial_velocity_std``) were chosen.  Seeds 501 and 502
 were scored, and their scores read, after each later change of the MEKF and its wave model
 while the chapter *A filter for real motion* was written (each change was chosen on the
 development seeds, :data:`DEV_SEEDS`, but a test that is read after every change stops being
 blind), so they were retired once the design was frozen, and :data:`TEST_SEEDS` first ran on
-that design."""
+that design.  Seeds 503 and 504 then showed the default missing its target on a hull where
+the wave model met it; the hull switch that followed was designed on the development seeds,
+but the default it changed had been read on them, so they were retired too."""
 
 
 @dataclass(frozen=True)
@@ -191,11 +204,25 @@ TANKER_CASES = (
 )
 """The tanker's cases, in bow-quartering, head and beam seas, with sensors from amidships to near the bow."""
 
-TANKER_SEEDS = (704, 705, 706)
+TANKER_DEV_SEEDS = tuple(range(3411, 3422))
+"""Development seeds of the tanker, on which the rest test's stretch (``MekfConfig.rest_time``)
+was chosen."""
+TANKER_SEEDS = (710, 711, 712)
 """The tanker's test seeds (drawn through :func:`case_seed`); no tuning has seen them, and
 they first ran on the frozen design (:data:`RETIRED_TANKER_SEEDS`)."""
-RETIRED_TANKER_SEEDS = (701, 702, 703)
-"""The tanker's former test seeds, retired for the reason :data:`RETIRED_TEST_SEEDS` gives."""
+RETIRED_TANKER_DESIGN_SEEDS = (701, 702, 703)
+"""The tanker's former test seeds, retired with :data:`RETIRED_DESIGN_SEEDS`."""
+RETIRED_TANKER_SWITCH_SEEDS = (704, 705, 706)
+"""The tanker's former test seeds, retired with :data:`RETIRED_SWITCH_SEEDS`."""
+RETIRED_TANKER_REST_SEEDS = (707, 708, 709)
+"""The tanker's former test seeds that showed the rest test firing on a moving tanker.  On seed
+708 the rest updates of a few seconds left the general model, with no lever arm given, 0.285 deg
+off (0.030 with the rest test off), and kept the hull switch from choosing the hull model; the
+longer rest stretch that followed (``MekfConfig.rest_time``, 2 s to 5 s) was chosen on
+development runs of the tanker, which showed the same, but these seeds had been read."""
+RETIRED_TANKER_SEEDS = RETIRED_TANKER_DESIGN_SEEDS + RETIRED_TANKER_SWITCH_SEEDS + RETIRED_TANKER_REST_SEEDS
+"""The tanker's former test seeds, retired for the reasons :data:`RETIRED_TEST_SEEDS` and
+:data:`RETIRED_TANKER_REST_SEEDS` give."""
 
 
 def tanker_runs(cases: Sequence[HullCase] = TANKER_CASES, seeds: Sequence[int] = TANKER_SEEDS) -> list:
@@ -216,8 +243,12 @@ def worst_axis_rmse(euler, truth, t, after: float = SCORE_AFTER) -> float:
 def _mekf(lever: bool):
     def run(imu, value, lever_arm):
         r = lever_arm if lever else (0.0, 0.0, 0.0)
-        return run_mekf(imu, MekfConfig(lever_arm=r, velocity_gain=value)).euler
+        return run_mekf(imu, MekfConfig(lever_arm=r, wave_residual_gain=value)).euler
     return run
+
+
+def _mekf_general(imu, value, lever_arm):
+    return run_mekf(imu, MekfConfig(lever_arm=lever_arm, velocity_gain=value, hull_switch=False)).euler
 
 
 def _mekf_wave(imu, value, lever_arm):
@@ -271,15 +302,24 @@ FILTERS = {
     "madgwick": FilterSpec("Madgwick", "beta (rad/s)", peers.BROAD_MADGWICK_BETA,
                            (0.003, 0.01, 0.03, 0.12), run=_madgwick),
     "vqf": FilterSpec("VQF", "tauAcc (s)", 3.0, (1.0, 3.0, 10.0, 30.0, 100.0), run=_vqf),
-    "mekf-nolever": FilterSpec("MEKF, lever arm not given", "velocity_gain", 1.0,
-                               (0.1, 0.3, 1.0, 3.0, 10.0), run=_mekf(False)),
-    "mekf": FilterSpec("MEKF, lever arm given", "velocity_gain", 1.0, (0.1, 0.3, 1.0, 3.0, 10.0),
-                       run=_mekf(True)),
-    "mekf-wave": FilterSpec("MEKF, wave model", "wave_residual_gain", 0.5, (0.5, 1.0, 2.0), run=_mekf_wave),
+    "mekf-nolever": FilterSpec("MEKF, lever arm not given", "wave_residual_gain", 0.5, (0.5, 1.0, 2.0),
+                               run=_mekf(False)),
+    "mekf": FilterSpec("MEKF, lever arm given", "wave_residual_gain", 0.5, (0.5, 1.0, 2.0), run=_mekf(True)),
+    "mekf-general": FilterSpec("MEKF's general model, lever arm given", "velocity_gain", 1.0,
+                               (0.1, 0.3, 1.0, 3.0, 10.0), run=_mekf_general),
+    "mekf-wave": FilterSpec("MEKF's hull model", "wave_residual_gain", 0.5, (0.5, 1.0, 2.0), run=_mekf_wave),
 }
-"""The compared filters, by key.  The wave model's grid (:meth:`shipekf.MekfConfig.wave_model`)
-starts at 0.5: below it, on the development seeds its design was chosen on (:data:`DEV_SEEDS`),
-the Beaufort 4 runs became over-confident, which one training run per case does not show."""
+"""The compared filters, by key.  ``"mekf"`` and ``"mekf-nolever"`` are the default, with its
+hull switch (``MekfConfig.hull_switch``): on a hull its output after the first 20 s is the hull
+model's, so their free parameter is that model's ``wave_residual_gain``.  ``"mekf-general"`` is
+the general model throughout (the default before the switch existed, with ``velocity_gain``),
+``"mekf-wave"`` the hull model throughout (:meth:`shipekf.MekfConfig.wave_model`), scored on
+BROAD only (:data:`HULL_FILTERS`).  The hull model's grid starts at 0.5: below it, on the
+development seeds its design was chosen on (:data:`DEV_SEEDS`), the Beaufort 4 runs became
+over-confident, which one training run per case does not show."""
+HULL_FILTERS = tuple(k for k in FILTERS if k != "mekf-wave")
+"""The filters of the hull comparison, all but ``"mekf-wave"``, since on a hull the default's
+output is the hull model's and that row would repeat it."""
 
 
 def _spec(key) -> FilterSpec:
@@ -377,6 +417,7 @@ def _broad_run(key, rec, value):
 
 
 ABLATION = {
+    "default: switching to the hull model": {"hull_switch": True},
     "full": {},
     "lever arm not given": {"lever_arm": (0.0, 0.0, 0.0)},
     "accelerometer average (leak 3 s) instead of zero-mean velocity": {"velocity_leak": 3.0},
@@ -385,8 +426,10 @@ ABLATION = {
     "no rest detection": {"rest_detect": False},
     "no bias states (bias frozen at 0)": {"gyro_bias_std": 1e-12, "gyro_bias_walk": 0.0},
 }
-"""The MEKF variants of the ablation, each of which changes one thing of the default (with the
-lever arm given, unless the change is to drop it)."""
+"""The MEKF variants of the ablation, each of which changes one thing of the general model
+(``"full"``: ``hull_switch=False``, the default's model off a hull; with the lever arm given,
+unless the change is to drop it); the first row switches the hull switch back on, which is the
+default."""
 
 
 def ablation(runs: Sequence[HullRun], trials: dict, variants: dict = ABLATION) -> pd.DataFrame:
@@ -396,11 +439,11 @@ def ablation(runs: Sequence[HullRun], trials: dict, variants: dict = ABLATION) -
     for label, change in variants.items():
         s = []
         for r in runs:
-            kw = {"lever_arm": r.case.lever_arm, **change}
+            kw = {"lever_arm": r.case.lever_arm, "hull_switch": False, **change}
             s.append(worst_axis_rmse(run_mekf(r.imu, MekfConfig(**kw)).euler, r.euler, r.imu.t, r.after))
         m, lo, hi = mean_ci(np.degrees(s))
         row = {"hull_mean_deg": m, "hull_lo_deg": lo, "hull_hi_deg": hi, "hull_max_deg": float(np.degrees(max(s)))}
-        bchange = {k: v for k, v in change.items() if k != "lever_arm"}
+        bchange = {"hull_switch": False, **{k: v for k, v in change.items() if k != "lever_arm"}}
         for name, rec in trials.items():
             imu6 = rec.imu.without_mag()
             row[name[:2]] = deg(broad_scores(run_mekf(imu6, MekfConfig(**bchange)), rec)["inclination"])
