@@ -9,7 +9,7 @@ the repeats), the rest by the wall clock.  Nothing is asserted.
   ``--quick``), in microseconds per sample and as a ratio to VQF's C++ on those samples: the
   filterpy loop (:func:`shipekf.run_ekf`, on the first tenth of them), its compiled twin
   (``engine="compiled"``), the batched engine with B = 1, the complementary filter, the
-  MEKF (and its wave model), Madgwick (compiled) and VQF.
+  MEKF (its default, its general model and its hull model), Madgwick (compiled) and VQF.
 * Batched throughput: :func:`shipekf.filters.batch.ekf_batch_metrics` and
   :func:`shipekf.run_ekf_batch` on B runs at once, in microseconds per filter-step (one
   predict + update of one run), against VQF per sample; and the whole machine, two

@@ -148,6 +148,9 @@ def _cmd_filter(args) -> int:
     note = model_note(est)
     if note:
         print(note)
+    elif args.heave:
+        print("mekf: general model throughout (--heave: run_mru's attitude filter, on which the heave was scored; "
+              "without --heave, mekf switches to its hull model on a hull's record)")
     print(f"wrote estimates to {args.output}")
     return 0
 
@@ -202,7 +205,7 @@ def run_filter(imu, kind: str = "mekf", lever_arm=None):
 
         r = (0.0, 0.0, 0.0) if lever_arm is None else tuple(lever_arm)
         if kind == "mekf-wave":
-            return run_mekf(imu, MekfConfig.wave_model(lever_arm=r), name="mekf, wave model")
+            return run_mekf(imu, MekfConfig.wave_model(lever_arm=r), name="mekf, hull model")
         if kind == "mekf-general":
             return run_mekf(imu, MekfConfig(lever_arm=r, hull_switch=False), name="mekf, general model")
         return run_mekf(imu, MekfConfig(lever_arm=r))
@@ -233,7 +236,10 @@ def filter_log(log, output, plot=None, kind: str = "mekf", lever_arm=None, heave
 
     The log is read by :func:`shipekf.read_log` and filtered by
     :func:`run_filter` (default: the recommended filter, :func:`shipekf.run_mekf`), or, with
-    ``heave``, by :func:`shipekf.run_mru` (which runs the same filter).
+    ``heave``, by :func:`shipekf.run_mru`, whose attitude filter is the MEKF's general model
+    throughout (``MruConfig.mekf``; chapter *Heave* scored the heave on it): on a hull record its
+    attitude columns are not the hull model that plain ``mekf`` switches to, and the command
+    says so.
 
     Parameters
     ----------
@@ -244,8 +250,9 @@ def filter_log(log, output, plot=None, kind: str = "mekf", lever_arm=None, heave
         ``bias_p_rad_s``.., the standard deviations ``roll_std_rad``.. ``bias_r_std_rad_s``
         when the filter has a covariance, ``q_w``..``q_z`` when it has a quaternion, and
         ``singular`` (1 where pitch was near +-90 deg) for the paper's Euler-angle EKF.
-        With ``heave`` the mekf's columns (the attitude filter of ``run_mru``, so the same
-        values as without ``heave`` for the same lever arm) and then :data:`HEAVE_COLUMNS`:
+        With ``heave`` the mekf's columns (the attitude filter of ``run_mru``: the general model
+        throughout, the same values as ``--filter mekf-general`` for the same lever arm) and then
+        :data:`HEAVE_COLUMNS`:
         ``heave_m`` (real-time heave at ``point``, m, positive up), ``heave_delayed_m`` (m),
         ``roll_delayed_rad``, ``pitch_delayed_rad``, ``yaw_delayed_rad`` (the delayed
         attitude, rad) and ``heave_settled`` (1 after the heave filter's settling time, else

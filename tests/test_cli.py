@@ -236,4 +236,38 @@ def test_filter_mekf_wave_is_the_wave_model_with_the_lever_arm(tmp_path):
     ref = run_mekf(sim.imu, MekfConfig.wave_model(lever_arm=lever))
     np.testing.assert_array_equal(got["roll_rad"], ref.euler[:, 0])
     np.testing.assert_array_equal(got["pitch_std_rad"], ref.std[:, 1])
-    assert not np.array_equal(got["roll_rad"], run_mekf(sim.imu, MekfConfig(lever_arm=lever)).euler[:, 0])
+    assert not np.array_equal(got["roll_rad"], run_mekf(sim.imu, MekfConfig(lever_arm=lever, hull_switch=False)).euler[:, 0])
+
+
+def test_filter_mekf_says_which_model_and_heave_keeps_the_general_one(tmp_path, capsys):
+    """On a hull's log plain mekf switches to the hull model at 20 s and says so; mekf-general
+    and --heave keep the general model throughout, and --heave says that too."""
+    from shipekf.filters.mekf import MekfConfig, run_mekf
+    from shipekf.logs.broad import Recording, save_broad
+
+    lever = (5.0, 2.0, -10.0)
+    sc = Scenario.paper().replace(duration=200.0, fs=50.0, **{"ship.model": "rao", "sensor.accel_model": "rigid-body",
+                                                               "sensor.lever_arm": lever})
+    sim = simulate(sc, 8)
+    n = len(sim.t)
+    log = save_broad(Recording(imu=sim.imu, quat_ref=np.full((n, 4), np.nan), movement=np.ones(n, bool),
+                               fs=50.0, name="hull"), tmp_path / "hull.npz")
+    lever_args = ["--lever-arm", *map(str, lever)]
+    out = {}
+    for kind, extra in (("mekf", []), ("mekf-general", []), ("heave", ["--heave"])):
+        path = tmp_path / f"{kind}.npz"
+        args = ["filter", str(log), "-o", str(path), *lever_args, *extra]
+        if kind == "mekf-general":
+            args += ["--filter", "mekf-general"]
+        capsys.readouterr()
+        assert main(args) == 0
+        out[kind] = (np.load(path)["roll_rad"], capsys.readouterr().out)
+    default = run_mekf(sim.imu, MekfConfig(lever_arm=lever))
+    general = run_mekf(sim.imu, MekfConfig(lever_arm=lever, hull_switch=False))
+    assert default.profile == "hull"
+    np.testing.assert_array_equal(out["mekf"][0], default.euler[:, 0])
+    assert "mekf: hull model from t = 20.00 s" in out["mekf"][1]
+    np.testing.assert_array_equal(out["mekf-general"][0], general.euler[:, 0])
+    assert "mekf:" not in out["mekf-general"][1]
+    np.testing.assert_array_equal(out["heave"][0], general.euler[:, 0])
+    assert "mekf: general model throughout (--heave" in out["heave"][1]

@@ -323,7 +323,8 @@ def test_a_magnetometer_on_a_hull_in_waves_waits_for_the_tilt_and_does_not_diver
                                     "sensor.mag_model": "earth"})
     sim = se.simulate(sc, 9301)
     late = sim.t >= 90.0
-    for cfg in (MekfConfig(lever_arm=lever), MekfConfig.wave_model(lever_arm=lever)):
+    for cfg in (MekfConfig(lever_arm=lever, hull_switch=False), MekfConfig.wave_model(lever_arm=lever),
+                MekfConfig(lever_arm=lever)):           # the general model, the hull model, the switch
         est = run_mekf(sim.imu, cfg)
         err = np.degrees(wrap_angle(est.euler[late] - sim.euler[late]))
         rms = np.sqrt((err**2).mean(axis=0))
@@ -365,7 +366,7 @@ def test_at_rest_all_three_gyro_biases_are_measured():
     assert est.rest.mean() > 0.9 and not est.rest[:int(1.5 * imu.fs)].any()   # needs rest_time
     # the zero-rate update sees the vertical axis too, which the tilt alone cannot
     np.testing.assert_allclose(est.gyro_bias[-1], bias, atol=3e-5)
-    off = run_mekf(imu, MekfConfig(rest_detect=False))
+    off = run_mekf(imu, MekfConfig(rest_detect=False, hull_switch=False))
     assert not off.rest.any()
     vertical = rotation_matrix(np.radians([12.0, -7.0, 0.0]))[2]
     assert abs(vertical @ (off.gyro_bias[-1] - bias)) > 10 * abs(vertical @ (est.gyro_bias[-1] - bias))
@@ -377,6 +378,8 @@ def test_a_hull_in_a_moderate_sea_is_never_called_at_rest():
                                      "sensor.accel_model": "rigid-body", "sensor.lever_arm": (10.0, 0.0, 0.0)})
     sim = se.simulate(sc, 11)
     assert not run_mekf(sim.imu).rest.any()
+    assert not run_mekf(sim.imu, MekfConfig(hull_switch=False)).rest.any()
+    assert not run_mekf(sim.imu, MekfConfig(hull_switch=False, rest_time=2.0)).rest.any()   # nor with 2 s
     # with VQF's looser thresholds (2 deg/s, 0.5 m/s^2) it would be, much of the time
     loose = run_mekf(sim.imu, MekfConfig(rest_gyro_th=math.radians(2.0), rest_accel_th=0.5, rest_time=1.5))
     assert loose.rest.mean() > 0.1

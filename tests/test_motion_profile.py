@@ -68,11 +68,42 @@ def test_on_a_hull_the_default_is_the_general_model_then_the_hull_model_to_the_b
     np.testing.assert_array_equal(est.quat[n:], hull.quat[n:])
     np.testing.assert_array_equal(est.P[n:], hull.P[n:])
     np.testing.assert_array_equal(est.gyro_bias[n:], hull.gyro_bias[n:])
+    for name in ("euler", "gyro_bias", "velocity", "rest", "std"):      # every per-sample field, both sides
+        np.testing.assert_array_equal(getattr(est, name)[:n], getattr(general, name)[:n], err_msg=name)
+        np.testing.assert_array_equal(getattr(est, name)[n:], getattr(hull, name)[n:], err_msg=name)
+    assert np.isnan(est.innovation_cov[:n]).all()
+    np.testing.assert_array_equal(est.innovation_cov[n:], hull.innovation_cov[n:])
     # the fields only the hull model has, or whose units differ, start at the switch
     assert np.isnan(est.displacement[:n]).all() and np.array_equal(est.displacement[n:], hull.displacement[n:])
     assert np.isnan(est.innovation[:n]).all()
     np.testing.assert_array_equal(est.innovation[n:], hull.innovation[n:])
     assert "hull model from t = 20.00 s" in model_note(est) and model_note(general) is None
+
+
+def test_with_a_magnetometer_the_heading_fields_are_spliced_too():
+    lever = (5.0, 2.0, -10.0)
+    sc = se.Scenario.paper().at_beaufort(6).replace(
+        fs=50.0, duration=60.0, **{"ship.model": "rao", "sensor.accel_model": "rigid-body", "sensor.lever_arm": lever,
+                                   "sensor.mag_model": "earth"})
+    imu = se.simulate(sc, 6).imu
+    est = run_mekf(imu, MekfConfig(lever_arm=lever))
+    general = run_mekf(imu, MekfConfig(lever_arm=lever, hull_switch=False))
+    hull = run_mekf(imu, MekfConfig.wave_model(lever_arm=lever))
+    n = est.switch_index
+    assert est.profile == "hull" and n == 1000
+    np.testing.assert_array_equal(est.mag_used, np.r_[general.mag_used[:n], hull.mag_used[n:]])
+    np.testing.assert_array_equal(est.quat, np.r_[general.quat[:n], hull.quat[n:]])
+    assert est.mag_used[n:].any()
+
+
+def test_a_record_that_spans_just_the_window_keeps_the_general_model():
+    sim, lever = _hull(duration=30.0)
+    cfg = MekfConfig(lever_arm=lever)
+    exact = sim.imu.slice(0, 2001)                  # 0 to 20.00 s: no sample after the window
+    assert exact.t[-1] - exact.t[0] == pytest.approx(cfg.hull_window)
+    est = run_mekf(exact, cfg)
+    assert est.profile == "general" and est.switch_index is None and est.hull_test is None
+    assert run_mekf(sim.imu.slice(0, 2002), cfg).switch_index == 2000
 
 
 def test_the_switch_is_causal_and_deterministic():
@@ -124,6 +155,13 @@ def test_a_hand_held_trial_keeps_the_general_model_from_its_start_and_from_its_f
     (lambda: MekfConfig(hull_rate_limit=20.0), r"mekf\.hull_rate_limit = 20"),
     (lambda: MekfConfig(hull_tilt_limit=2.0), r"mekf\.hull_tilt_limit = 2"),
     (lambda: MekfConfig(hull_switch="yes"), r"mekf\.hull_switch = 'yes' must be True or False"),
+    (lambda: MekfConfig(velocity_adapt=False), "hull_switch = True needs velocity_adapt = True"),
+    (lambda: MekfConfig(rest_detect=False), "hull_switch = True needs rest_detect = True"),
+    (lambda: MekfConfig(rest_time=15.0), r"hull_window = 20\.0 s must be at least twice rest_time = 15\.0"),
+    (lambda: MekfConfig(mag_reference_s=30.0), r"hull_window = 20\.0 s must be at least mag_reference_s = 30\.0"),
+    (lambda: run_mekf(se.ImuData(np.arange(50) / 10.0, np.zeros((50, 3)), np.tile([0.0, 0.0, 9.81], (50, 1))),
+                      MekfConfig(hull_window=0.05, rest_time=0.01, mag_reference_s=0.01)),
+     r"mekf\.hull_window = 0\.05 s holds 1 sample"),
     (lambda: hull_test_of(se.ImuData(np.arange(5.0), np.zeros((5, 3)), np.zeros((5, 3))),
                           MekfConfig.wave_model()), "needs the general model"),
 ])

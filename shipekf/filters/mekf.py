@@ -254,7 +254,7 @@ tilt columns of size :math:`\tan I` (1.7 at an inclination of 60 deg): a tilt er
   for independent at every sample: on the development hulls (the six cases, seeds
   3301-3308, two sets of 24 runs) the wave model's yaw NEES averaged 1.9 and 2.9 (9.9 in one
   Beaufort 8 case) and its yaw RMSE 0.052 and 0.060 deg; with the consider update 0.55 and
-  0.64, and 0.035 and 0.039 deg (the default MEKF's yaw RMSE 0.064 and 0.063 deg, then 0.046
+  0.64, and 0.035 and 0.039 deg (the general model's yaw RMSE 0.064 and 0.063 deg, then 0.046
   and 0.050, with the earlier per-axis period of *The level of the velocity error*).  And the full :math:`H` in an optimal update made the magnetometer a tilt
   sensor: on BROAD's real magnetometer, whose errors are correlated in time and not the 2 deg
   white noise the filter assumes, the inclination error went from under 1.1 deg without it
@@ -290,8 +290,8 @@ filter that does not know it trusts its gyro during a fast turn and is then slow
 velocity model correct it.  It is modelled as attitude process noise of density
 :math:`s_g|\hat{\boldsymbol\omega}|` (``gyro_scale_noise``): small on a hull (a few deg/s),
 dominant in a hand.  Small is not nothing: on the simulated hulls, whose gyro has no scale-factor
-or misalignment error, it still changes the default's results (the chapter *A filter for real
-motion*, its ablation), as extra process noise that the velocity model's coloured error calls for,
+or misalignment error, it still changes the general model's results (the chapter *A filter for
+real motion*, its ablation), as extra process noise that the velocity model's coloured error calls for,
 not as a model of an error that is there.
 
 Rest
@@ -314,7 +314,9 @@ development runs (seeds 3411-3421, its four cases), and on one a sensor 50 m fro
 rotation, with no lever arm given, took those zero-velocity updates for a tilt error and was
 0.2 deg off for minutes; with 4 s and 5 s no run had a rest sample.  On BROAD's trials the
 longer stretch moved the inclination error by a few per cent of VQF's.  A hull in a flat calm
-may still be called at rest, where the error of doing so is as small as the motion.
+may still be called at rest, where the error of doing so is as small as the motion, and so may a
+hull in a long swell, whose lulls outlast the stretch: the 30 s swell runs of the chapter
+*Heave* are, for a few seconds of most runs (and the hull switch then keeps the general model).
 
 Two models and the hull switch
 ------------------------------
@@ -341,7 +343,9 @@ reset Jacobian :math:`I + \tfrac12[\delta\boldsymbol\theta]_\times` is a second-
 correction that is valid only for small errors, and with an unobserved yaw (variance up to
 :math:`\pi^2`) it would pour the yaw variance into roll and pitch at every reset, where the
 velocity update would then "measure" it, a false heading information (tested).  Every output at :math:`t_k` uses samples up to
-:math:`t_k` only.
+:math:`t_k` only, with two exceptions at the start: the magnetometer's reference field is the
+median over the first ``mag_reference_s`` seconds, and the update rate is capped at the
+record's median sample rate.
 """
 from __future__ import annotations
 
@@ -505,10 +509,14 @@ class MekfConfig:
         Decide from the data whether the record is a hull's, and if so output the hull model
         (:meth:`hull_config`) from the end of the first ``hull_window`` seconds on
         (:mod:`shipekf.filters.motion_profile`); False keeps the model these fields describe
-        throughout.  Only with ``zero_mean="velocity"`` (the general model).
+        throughout.  Needs the general model (``zero_mean="velocity"``, ``velocity_adapt``),
+        ``rest_detect``, and a ``hull_window`` of at least twice ``rest_time`` and at least
+        ``mag_reference_s``.  On a record that passes the test, the fields :meth:`hull_config`
+        sets are the hull model's whatever this config says, and ``velocity_gain`` and
+        ``velocity_std`` act only on the window.
     hull_window : float
-        Seconds at the start the hull test reads, in (0, 1e4]; a record no longer than that
-        keeps the general model.
+        Seconds at the start the hull test reads, in (0, 1e4]; a record whose span is no longer
+        than that keeps the general model.
     hull_rate_limit : float
         99th percentile of the gyro's magnitude (rad/s) below which the window may be a hull's,
         in (0, 10]; default 30 deg/s.
@@ -521,8 +529,9 @@ class MekfConfig:
         bias about the vertical (module docstring, *Bias at the mean attitude*); the running
         mean is then not used, and ``bias_attitude_tau`` only switches the columns on.  The
         heading is the ZYX yaw of the estimate, which is undefined at pitch +-90 deg: this
-        variant, unlike the default, is for a hull, not for a sensor that may point straight
-        up.
+        variant, unlike the general model, is for a hull, not for a sensor that may point
+        straight up (the hull switch uses it only on a record that stays within 30 deg of
+        upright over its window).
     """
 
     lever_arm: tuple = (0.0, 0.0, 0.0)
@@ -605,10 +614,27 @@ class MekfConfig:
                              f"got zero_mean = {self.zero_mean!r}, velocity_adapt = {self.velocity_adapt!r}")
         if self.bias_upright and not self.bias_attitude_tau > 0.0:
             raise ValueError(f"mekf.bias_upright = True needs bias_attitude_tau > 0, got {self.bias_attitude_tau!r}")
-        if self.hull_switch and self.zero_mean != "velocity":
+        if self.hull_switch:
+            self._check_switch()
+
+    def _check_switch(self) -> None:
+        """What ``hull_switch`` needs of the other fields, each a one-line ValueError."""
+        off = "pass hull_switch=False to run this model throughout"
+        if self.zero_mean != "velocity":
             raise ValueError(f"mekf.hull_switch = True needs zero_mean = 'velocity' (it switches from the general "
-                             f"model to the hull model); got zero_mean = {self.zero_mean!r}: pass hull_switch=False "
-                             f"to run this model throughout")
+                             f"model to the hull model); got zero_mean = {self.zero_mean!r}: {off}")
+        if not self.velocity_adapt:
+            raise ValueError(f"mekf.hull_switch = True needs velocity_adapt = True (the hull model takes its period "
+                             f"and level from the data); got velocity_adapt = False: {off}")
+        if not self.rest_detect:
+            raise ValueError(f"mekf.hull_switch = True needs rest_detect = True (the hull test reads the rest "
+                             f"flags); got rest_detect = False: {off}")
+        if self.hull_window < 2.0 * self.rest_time:
+            raise ValueError(f"mekf.hull_window = {self.hull_window!r} s must be at least twice rest_time = "
+                             f"{self.rest_time!r} s, so that a sensor at rest shows as rest within the window")
+        if self.hull_window < self.mag_reference_s:
+            raise ValueError(f"mekf.hull_window = {self.hull_window!r} s must be at least mag_reference_s = "
+                             f"{self.mag_reference_s!r} s, so that the window's output is the whole record's")
 
     @classmethod
     def from_spec(cls, spec, **changes) -> "MekfConfig":
@@ -621,7 +647,7 @@ class MekfConfig:
     def displacement_model(cls, **changes) -> "MekfConfig":
         """A zero-mean displacement (module docstring, *A zero-mean displacement*), a 30 s
         velocity leak and no rate-proportional gyro error below 0.2 rad/s, plus ``changes``: the
-        step from the default to :meth:`wave_model`, which builds on it.  The book no longer
+        step from the general model to :meth:`wave_model`, which builds on it.  The book no longer
         scores it (its tilt NEES per degree of freedom was 0.82 on an earlier set of hull test
         runs, with the period estimator of that time)."""
         return cls(**{"zero_mean": "displacement", "velocity_leak": 30.0, "gyro_scale_knee": 0.2,
@@ -677,11 +703,11 @@ class MekfEstimate(Estimate):
         Samples whose magnetometer yaw updated the filter (None without a magnetometer).
     rest : ndarray of bool, shape (N,)
         Samples the rest test called rest (module docstring, *Rest*).
-    profile : {"general", "hull"}
-        The model of the output (from ``switch_index`` on, when there is one): ``"hull"`` for a
-        zero-mean displacement (:meth:`MekfConfig.hull_config`, :meth:`MekfConfig.wave_model`,
-        :meth:`MekfConfig.displacement_model`), ``"general"`` for the zero-mean velocity, which is
-        also the model before ``switch_index``.
+    profile : {"general", "hull", "displacement"}
+        The model of the output (from ``switch_index`` on, when there is one): ``"hull"`` for the
+        wave model (:meth:`MekfConfig.hull_config`, :meth:`MekfConfig.wave_model`),
+        ``"displacement"`` for :meth:`MekfConfig.displacement_model`, ``"general"`` for the
+        zero-mean velocity, which is also the model before ``switch_index``.
     switch_index : int or None
         First sample of the hull model's output (the first after the hull window), or None
         when the output is one model's throughout.
@@ -1721,8 +1747,9 @@ def run_mekf(imu: ImuData, config: MekfConfig | None = None, name: str = "mekf")
     the first ``hull_window`` seconds and, from the first sample after it, the hull model's
     (:meth:`MekfConfig.hull_config`, run from the first sample) when the hull test
     (:mod:`shipekf.filters.motion_profile`) passes on that window, else still the general
-    model's.  Each output uses samples up to its own time; at the switch the estimate steps
-    from one model's to the other's (on the book's hulls by a few hundredths of a degree).
+    model's.  Each output uses samples up to its own time (but for two start values: the
+    module docstring, *Update and reset*); at the switch the estimate steps from one model's to
+    the other's (:mod:`shipekf.filters.motion_profile` gives its size).
 
     Parameters
     ----------
@@ -1790,9 +1817,12 @@ def hull_test_of(imu: ImuData, config: MekfConfig | None = None) -> HullTest | N
 def _head(imu: ImuData, cfg: MekfConfig, name: str):
     """(n_w, the general model's estimate over the first n_w samples, its hull test), or None
     when the record is no longer than the window."""
-    n_w = int(np.searchsorted(imu.t, imu.t[0] + cfg.hull_window))
-    if n_w >= len(imu):
+    if imu.t[-1] - imu.t[0] <= cfg.hull_window:
         return None
+    n_w = int(np.searchsorted(imu.t, imu.t[0] + cfg.hull_window))
+    if n_w < 2:
+        raise ValueError(f"mekf.hull_window = {cfg.hull_window!r} s holds {n_w} sample of this record "
+                         f"(t[1] - t[0] = {imu.t[1] - imu.t[0]:g} s); it needs at least 2")
     est = _run_model(imu.slice(0, n_w), replace(cfg, hull_switch=False), name)
     return n_w, est, hull_test(imu.gyro[:n_w], est.quat, est.rest, cfg.hull_rate_limit, cfg.hull_tilt_limit)
 
@@ -1856,4 +1886,5 @@ def _run_model(imu: ImuData, cfg: MekfConfig, name: str) -> MekfEstimate:
     return MekfEstimate(t=imu.t, euler=_euler_rows(qs), gyro_bias=bs, P=Ps, innovation=ys,
                         innovation_cov=Ss, name=name, quat=qs, velocity=vs,
                         displacement=ps[:, :3] if disp else None,
-                        mag_used=used if use_mag else None, rest=rests, profile="hull" if disp else "general")
+                        mag_used=used if use_mag else None, rest=rests,
+                        profile=("hull" if wave else "displacement") if disp else "general")

@@ -13,24 +13,28 @@ the estimate's tilt and its rest flags.
 The test: a hull in a seaway is never at rest, turns slowly and stays near upright.  Over the
 window,
 
-- no sample was detected at rest (the rest test of :mod:`shipekf.filters.mekf`, which a
-  hull in a seaway never passes: its docstring, *Rest*);
+- no sample was detected at rest (the rest test of :mod:`shipekf.filters.mekf`, which a hull in
+  a wind sea does not pass and a long swell can: its docstring, *Rest*);
 - the 99th percentile of the gyro's magnitude is below ``hull_rate_limit`` (default 30 deg/s:
   a roll of 30 deg amplitude at a 6.3 s period, beyond the motion of a ship);
 - the estimate's largest tilt (the angle between its body z axis and the vertical) over the
   window's second half is below ``hull_tilt_limit`` (default 30 deg), since the hull model's
   bias columns assume a hull upright on average.
 
-On 90 development records (the book's six simulated hull cases, Beaufort 4 to 9 with sensors
-up to 40 m from the centre of rotation, at seeds 3301-3312; the tanker's three cases at seeds
-3401-3402; the paper's scenario at seeds 3501-3510) the test passed on all 90, with a largest
-99th-percentile rate of 12.3 deg/s and a largest tilt of 16.7 deg over the 20 s window; on
-BROAD's four hand-held trials every 20 s window, taken every 5 s, either held rest (their
-records start at rest) or had a 99th-percentile rate of 69 deg/s or more (chapter *A filter for
-real motion* shows the test on every record it scores).  At the switch the output steps from one
-model's estimate to the other's: on 24 of those hull records by a median of 1.0 deg (3.5 deg at
-most) at 20 s, the size of both models' error then, while they still converge from the first
-sample's tilt (the book scores from 200 s).  A wrong "general" costs
+On 90 development records (72 of the book's six simulated hull cases, Beaufort 4 to 9 with
+sensors up to 42 m from the centre of rotation, at seeds 3301-3312; 8 of the tanker's four cases
+at seeds 3401-3402; 10 of the paper's scenario at seeds 3501-3510) the test passed on all 90,
+with a largest 99th-percentile rate of 12.3 deg/s and a largest tilt of 16.7 deg over the 20 s
+window (with the rest stretch of 2 s of that time); on BROAD's four hand-held trials every 20 s
+window, taken every 5 s, either held rest (their records start at rest) or had a
+99th-percentile rate of 69 deg/s or more (chapter *A filter for real motion* shows the test on
+every record it scores).  Those trials were the only hand-held records looked at, so the limits
+are not blind to them; the rate limit was set from a ship's motion, with a margin on both sides.
+At the switch the output steps from one model's estimate to the other's: on the 72 simulated
+hull records the worst of the roll and pitch steps had a median of 1.0 deg and was 6.9 deg at
+most (Beaufort 9), of the size of both models' errors at 20 s, while they still converge from
+the first sample's tilt (the book scores from 200 s; its chapter glues the steps on its test
+runs).  A wrong "general" costs
 accuracy on a hull (the general model is the default's old self); a wrong "hull" puts a hand
 under the hull model, whose BROAD errors that chapter also shows.
 """
@@ -42,7 +46,7 @@ import numpy as np
 
 __all__ = ["HullTest", "hull_test", "PROFILES"]
 
-PROFILES = ("general", "hull")
+PROFILES = ("general", "hull", "displacement")
 """The values of ``MekfEstimate.profile``."""
 
 
@@ -95,10 +99,10 @@ def hull_test(gyro, quat, rest, rate_limit: float, tilt_limit: float) -> HullTes
         For an empty window or mismatched lengths.
     """
     gyro, quat, rest = np.asarray(gyro, dtype=float), np.asarray(quat, dtype=float), np.asarray(rest, dtype=bool)
-    n = gyro.shape[0]
-    if n == 0 or quat.shape[0] != n or rest.shape[0] != n:
-        raise ValueError(f"hull_test needs a non-empty window of equal lengths, got gyro {gyro.shape}, "
-                         f"quat {quat.shape}, rest {rest.shape}")
+    n = gyro.shape[0] if gyro.ndim == 2 else 0
+    if (n == 0 or gyro.shape != (n, 3) or quat.shape != (n, 4) or rest.shape != (n,)):
+        raise ValueError(f"hull_test needs a non-empty window, gyro (N, 3), quat (N, 4), rest (N,); got gyro "
+                         f"{gyro.shape}, quat {quat.shape}, rest {rest.shape}")
     rate_p99 = float(np.percentile(np.linalg.norm(gyro, axis=1), 99.0))
     x, y = quat[n // 2:, 1], quat[n // 2:, 2]
     cos_tilt = 1.0 - 2.0 * (x * x + y * y) / np.einsum("ij,ij->i", quat[n // 2:], quat[n // 2:])
