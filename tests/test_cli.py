@@ -219,17 +219,27 @@ def test_filter_command_writes_vqf_9d_columns_from_a_log_with_a_magnetometer(tmp
     np.testing.assert_allclose(euler_from_quat(q)[:, 2], yaw, atol=1e-8)
 
 
-def test_filter_mekf_wave_is_the_wave_model_with_the_lever_arm(tmp_path):
-    from shipekf.filters.mekf import MekfConfig, run_mekf
+HULL_LEVER = (5.0, 2.0, -10.0)
+
+
+def _hull_log(tmp_path, duration, fs):
+    """A simulated hull's record (RAO motion, rigid-body specific force at HULL_LEVER) saved as
+    a BROAD-format log: (simulation, path)."""
     from shipekf.logs.broad import Recording, save_broad
 
-    lever = (5.0, 2.0, -10.0)
-    sc = Scenario.paper().replace(duration=30.0, fs=100.0, **{"ship.model": "rao", "sensor.accel_model": "rigid-body",
-                                                              "sensor.lever_arm": lever})
+    sc = Scenario.paper().replace(duration=duration, fs=fs, **{"ship.model": "rao", "sensor.accel_model": "rigid-body",
+                                                               "sensor.lever_arm": HULL_LEVER})
     sim = simulate(sc, 8)
     n = len(sim.t)
-    log = save_broad(Recording(imu=sim.imu, quat_ref=np.full((n, 4), np.nan), movement=np.ones(n, bool),
-                               fs=100.0, name="hull"), tmp_path / "hull.npz")
+    return sim, save_broad(Recording(imu=sim.imu, quat_ref=np.full((n, 4), np.nan), movement=np.ones(n, bool),
+                                     fs=fs, name="hull"), tmp_path / "hull.npz")
+
+
+def test_filter_mekf_wave_is_the_wave_model_with_the_lever_arm(tmp_path):
+    from shipekf.filters.mekf import MekfConfig, run_mekf
+
+    lever = HULL_LEVER
+    sim, log = _hull_log(tmp_path, 30.0, 100.0)
     out = tmp_path / "wave.npz"
     assert main(["filter", str(log), "-o", str(out), "--filter", "mekf-wave", "--lever-arm", *map(str, lever)]) == 0
     got = np.load(out)
@@ -243,15 +253,9 @@ def test_filter_mekf_says_which_model_and_heave_keeps_the_general_one(tmp_path, 
     """On a hull's log plain mekf switches to the hull model at 20 s and says so; mekf-general
     and --heave keep the general model throughout, and --heave says that too."""
     from shipekf.filters.mekf import MekfConfig, run_mekf
-    from shipekf.logs.broad import Recording, save_broad
 
-    lever = (5.0, 2.0, -10.0)
-    sc = Scenario.paper().replace(duration=200.0, fs=50.0, **{"ship.model": "rao", "sensor.accel_model": "rigid-body",
-                                                               "sensor.lever_arm": lever})
-    sim = simulate(sc, 8)
-    n = len(sim.t)
-    log = save_broad(Recording(imu=sim.imu, quat_ref=np.full((n, 4), np.nan), movement=np.ones(n, bool),
-                               fs=50.0, name="hull"), tmp_path / "hull.npz")
+    lever = HULL_LEVER
+    sim, log = _hull_log(tmp_path, 200.0, 50.0)
     lever_args = ["--lever-arm", *map(str, lever)]
     out = {}
     for kind, extra in (("mekf", []), ("mekf-general", []), ("heave", ["--heave"])):

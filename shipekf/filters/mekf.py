@@ -1830,21 +1830,15 @@ def _head(imu: ImuData, cfg: MekfConfig, name: str):
 def _splice(head: MekfEstimate, hull: MekfEstimate, n_w: int, test: HullTest) -> MekfEstimate:
     """The general model's estimate before sample ``n_w`` and the hull model's from it on; the
     fields only one model has (the displacement, the innovations, whose units differ) are the
-    hull model's from ``n_w`` on and NaN before."""
-    def cat(a, b):
-        return np.concatenate([a, b[n_w:]])
-
-    def after(b):
-        out = b.copy()
-        out[:n_w] = np.nan
-        return out
-
-    return MekfEstimate(t=hull.t, euler=cat(head.euler, hull.euler), gyro_bias=cat(head.gyro_bias, hull.gyro_bias),
-                        P=cat(head.P, hull.P), innovation=after(hull.innovation),
-                        innovation_cov=after(hull.innovation_cov), name=hull.name, quat=cat(head.quat, hull.quat),
-                        velocity=cat(head.velocity, hull.velocity), displacement=after(hull.displacement),
-                        mag_used=None if hull.mag_used is None else cat(head.mag_used, hull.mag_used),
-                        rest=cat(head.rest, hull.rest), profile="hull", switch_index=n_w, hull_test=test)
+    hull model's from ``n_w`` on and NaN before.  Written into ``hull``'s own arrays, which
+    nothing else holds, so that a long record's covariances are not copied again."""
+    for name in ("euler", "gyro_bias", "P", "quat", "velocity", "rest", "mag_used"):
+        part = getattr(hull, name)
+        if part is not None:
+            part[:n_w] = getattr(head, name)
+    for name in ("innovation", "innovation_cov", "displacement"):
+        getattr(hull, name)[:n_w] = np.nan
+    return replace(hull, profile="hull", switch_index=n_w, hull_test=test)
 
 
 def _run_model(imu: ImuData, cfg: MekfConfig, name: str) -> MekfEstimate:
