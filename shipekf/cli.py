@@ -151,6 +151,8 @@ def _cmd_filter(args) -> int:
     elif args.heave:
         print("mekf: general model throughout (--heave: run_mru's attitude filter, on which the heave was scored; "
               "without --heave, mekf switches to its hull model on a hull's record)")
+    elif args.filter == "mekf":
+        print("mekf: general model throughout (the record is no longer than the hull test's window)")
     print(f"wrote estimates to {args.output}")
     return 0
 
@@ -169,8 +171,9 @@ def model_note(est) -> str | None:
                 f"a hull's: never at rest, 99th-percentile rate {math.degrees(test.rate_p99):.1f} deg/s, "
                 f"tilt up to {math.degrees(test.tilt_max):.1f} deg)")
     window = float(est.t[test.n_window] - est.t[0])
+    n_rest = int(round(test.rest_fraction * test.n_window))
     return (f"mekf: general model throughout (the first {window:.0f} s did not look like a hull's: "
-            f"{100 * test.rest_fraction:.0f} % at rest, 99th-percentile rate {math.degrees(test.rate_p99):.1f} "
+            f"{n_rest} of {test.n_window} samples at rest, 99th-percentile rate {math.degrees(test.rate_p99):.1f} "
             f"deg/s, tilt up to {math.degrees(test.tilt_max):.1f} deg)")
 
 
@@ -266,7 +269,8 @@ def filter_log(log, output, plot=None, kind: str = "mekf", lever_arm=None, heave
         Also save :func:`shipekf.book.plots.recorded_estimate_figure` (``.png``, ``.pdf`` or
         ``.svg``), atomically; with ``heave``, of the attitude.
     kind : str
-        One of :data:`FILTERS`; ``"mekf"`` when ``heave`` is on.
+        One of :data:`FILTERS`; ``"mekf"`` or ``"mekf-general"`` (the same then) when ``heave``
+        is on.
     lever_arm : 3 floats, optional
         Sensor position relative to the centre of rotation (m, body frame), each in
         [-200, 200], for ``"mekf"``; ``None`` = (0, 0, 0).
@@ -290,7 +294,7 @@ def filter_log(log, output, plot=None, kind: str = "mekf", lever_arm=None, heave
     ------
     ValueError
         For a missing or malformed log, a bad filter name, lever arm or point, ``point``
-        without ``heave``, ``heave`` with a filter other than ``"mekf"``, or a bad output
+        without ``heave``, ``heave`` with a filter other than ``"mekf"`` or ``"mekf-general"``, or a bad output
         path (before any work is done); with ``heave``, for a record no longer than the
         delay (from ``run_mru``, after reading the log; nothing is written).
     """
@@ -306,9 +310,9 @@ def filter_log(log, output, plot=None, kind: str = "mekf", lever_arm=None, heave
         if not heave:
             raise ValueError("--point is the point whose heave is output; it needs --heave")
         point = check_vector("--point", point, 3, -200.0, 200.0)
-    if heave and kind != "mekf":
-        raise ValueError(f"--heave uses the attitude of --filter mekf only, not of {kind!r}; "
-                         "drop --filter or give --filter mekf")
+    if heave and kind not in ("mekf", "mekf-general"):
+        raise ValueError(f"--heave uses the MEKF's general model (run_mru's attitude filter), not {kind!r}; "
+                         "drop --filter or give --filter mekf or mekf-general")
     if plot is not None:
         plot = Path(plot)
         if plot.suffix.lower() not in PLOT_FORMATS:
@@ -420,8 +424,8 @@ def build_parser() -> argparse.ArgumentParser:
                         "three mekf filters only)")
     f.add_argument("--heave", action="store_true",
                    help="also write real-time heave (m, positive up), heave and attitude delayed by 150 s, "
-                        "and a settled flag (shipekf.filters.mru.run_mru; mekf only; the record must be "
-                        "longer than 150 s)")
+                        "and a settled flag (shipekf.filters.mru.run_mru, whose attitude is the MEKF's general model "
+                        "throughout; with mekf or mekf-general only; the record must be longer than 150 s)")
     f.add_argument("--point", nargs=3, type=float, metavar=("X", "Y", "Z"),
                    help="the point whose heave is output, body frame relative to the centre of rotation, "
                         "m, each in [-200, 200] (default: the sensor; needs --heave)")

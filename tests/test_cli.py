@@ -275,3 +275,15 @@ def test_filter_mekf_says_which_model_and_heave_keeps_the_general_one(tmp_path, 
     assert "mekf:" not in out["mekf-general"][1]
     np.testing.assert_array_equal(out["heave"][0], general.euler[:, 0])
     assert "mekf: general model throughout (--heave" in out["heave"][1]
+    # --heave with --filter mekf-general is the same run
+    path = tmp_path / "heave-general.npz"
+    assert main(["filter", str(log), "-o", str(path), *lever_args, "--heave", "--filter", "mekf-general"]) == 0
+    np.testing.assert_array_equal(np.load(path)["roll_rad"], general.euler[:, 0])
+
+
+def test_filter_mekf_on_a_record_shorter_than_the_window_says_so(tmp_path, capsys):
+    _, log = _hull_log(tmp_path, 15.0, 50.0)
+    capsys.readouterr()
+    assert main(["filter", str(log), "-o", str(tmp_path / "short.csv")]) == 0
+    assert "mekf: general model throughout (the record is no longer than the hull test's window)" in \
+        capsys.readouterr().out

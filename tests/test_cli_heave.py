@@ -174,7 +174,7 @@ def short_log(tmp_path_factory):
 
 BAD = [
     (["--point", "1", "2", "3"], r"--point .*needs --heave"),
-    (["--heave", "--filter", "vqf"], r"--heave .*--filter mekf only, not of 'vqf'"),
+    (["--heave", "--filter", "vqf"], r"--heave uses the MEKF's general model .*, not 'vqf'"),
     (["--heave", "--filter", "paper-ekf", "--point", "0", "0", "0"], r"--heave .*'paper-ekf'"),
     (["--heave", "--point", "0", "0", "900"], r"--point\[2\] = 900.* allowed: \[-200, 200\]"),
     (["--heave", "--point", "nan", "0", "0"], r"--point\[0\] = nan .*\[-200, 200\]"),

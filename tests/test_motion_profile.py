@@ -94,6 +94,10 @@ def test_with_a_magnetometer_the_heading_fields_are_spliced_too():
     np.testing.assert_array_equal(est.mag_used, np.r_[general.mag_used[:n], hull.mag_used[n:]])
     np.testing.assert_array_equal(est.quat, np.r_[general.quat[:n], hull.quat[n:]])
     assert est.mag_used[n:].any()
+    # the window's run is the record's, even when the reference field takes longer than the window
+    late_ref = run_mekf(imu, MekfConfig(lever_arm=lever, mag_reference_s=30.0))
+    np.testing.assert_array_equal(late_ref.quat[:n], run_mekf(imu, MekfConfig(lever_arm=lever, mag_reference_s=30.0,
+                                                                               hull_switch=False)).quat[:n])
 
 
 def test_a_record_that_spans_just_the_window_keeps_the_general_model():
@@ -158,7 +162,6 @@ def test_a_hand_held_trial_keeps_the_general_model_from_its_start_and_from_its_f
     (lambda: MekfConfig(velocity_adapt=False), "hull_switch = True needs velocity_adapt = True"),
     (lambda: MekfConfig(rest_detect=False), "hull_switch = True needs rest_detect = True"),
     (lambda: MekfConfig(rest_time=15.0), r"hull_window = 20\.0 s must be at least twice rest_time = 15\.0"),
-    (lambda: MekfConfig(mag_reference_s=30.0), r"hull_window = 20\.0 s must be at least mag_reference_s = 30\.0"),
     (lambda: run_mekf(se.ImuData(np.arange(50) / 10.0, np.zeros((50, 3)), np.tile([0.0, 0.0, 9.81], (50, 1))),
                       MekfConfig(hull_window=0.05, rest_time=0.01, mag_reference_s=0.01)),
      r"mekf\.hull_window = 0\.05 s holds 1 sample"),

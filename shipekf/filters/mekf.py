@@ -316,7 +316,8 @@ rotation, with no lever arm given, took those zero-velocity updates for a tilt e
 longer stretch moved the inclination error by a few per cent of VQF's.  A hull in a flat calm
 may still be called at rest, where the error of doing so is as small as the motion, and so may a
 hull in a long swell, whose lulls outlast the stretch: the 30 s swell runs of the chapter
-*Heave* are, for a few seconds of most runs (and the hull switch then keeps the general model).
+*Heave* are, for a few seconds of most runs (when that happens within the hull test's window,
+the switch keeps the general model; on most of those runs it happened later).
 
 Two models and the hull switch
 ------------------------------
@@ -510,8 +511,7 @@ class MekfConfig:
         (:meth:`hull_config`) from the end of the first ``hull_window`` seconds on
         (:mod:`shipekf.filters.motion_profile`); False keeps the model these fields describe
         throughout.  Needs the general model (``zero_mean="velocity"``, ``velocity_adapt``),
-        ``rest_detect``, and a ``hull_window`` of at least twice ``rest_time`` and at least
-        ``mag_reference_s``.  On a record that passes the test, the fields :meth:`hull_config`
+        ``rest_detect``, and a ``hull_window`` of at least twice ``rest_time``.  On a record that passes the test, the fields :meth:`hull_config`
         sets are the hull model's whatever this config says, and ``velocity_gain`` and
         ``velocity_std`` act only on the window.
     hull_window : float
@@ -631,10 +631,8 @@ class MekfConfig:
                              f"flags); got rest_detect = False: {off}")
         if self.hull_window < 2.0 * self.rest_time:
             raise ValueError(f"mekf.hull_window = {self.hull_window!r} s must be at least twice rest_time = "
-                             f"{self.rest_time!r} s, so that a sensor at rest shows as rest within the window")
-        if self.hull_window < self.mag_reference_s:
-            raise ValueError(f"mekf.hull_window = {self.hull_window!r} s must be at least mag_reference_s = "
-                             f"{self.mag_reference_s!r} s, so that the window's output is the whole record's")
+                             f"{self.rest_time!r} s (that is, rest_time <= {0.5 * self.hull_window:g} s with this "
+                             f"window), so that a sensor at rest shows as rest within the window; or {off}")
 
     @classmethod
     def from_spec(cls, spec, **changes) -> "MekfConfig":
@@ -1823,7 +1821,8 @@ def _head(imu: ImuData, cfg: MekfConfig, name: str):
     if n_w < 2:
         raise ValueError(f"mekf.hull_window = {cfg.hull_window!r} s holds {n_w} sample of this record "
                          f"(t[1] - t[0] = {imu.t[1] - imu.t[0]:g} s); it needs at least 2")
-    est = _run_model(imu.slice(0, n_w), replace(cfg, hull_switch=False), name)
+    general = replace(cfg, hull_switch=False)
+    est = _run_model(imu.slice(0, n_w), general, name, start=(*_initial_attitude(imu, general), imu.fs))
     return n_w, est, hull_test(imu.gyro[:n_w], est.quat, est.rest, cfg.hull_rate_limit, cfg.hull_tilt_limit)
 
 
@@ -1841,9 +1840,12 @@ def _splice(head: MekfEstimate, hull: MekfEstimate, n_w: int, test: HullTest) ->
     return replace(hull, profile="hull", switch_index=n_w, hull_test=test)
 
 
-def _run_model(imu: ImuData, cfg: MekfConfig, name: str) -> MekfEstimate:
-    """One model (``cfg.hull_switch`` off) over the whole record."""
-    q0, m_ref = _initial_attitude(imu, cfg)
+def _run_model(imu: ImuData, cfg: MekfConfig, name: str, start=None) -> MekfEstimate:
+    """One model (``cfg.hull_switch`` off) over the whole of ``imu``; ``start`` = (q0, the
+    reference field, the sample rate) of a longer record ``imu`` begins, so that a run over its
+    first samples is that record's run over them."""
+    q0, m_ref = _initial_attitude(imu, cfg) if start is None else start[:2]
+    fs = imu.fs if start is None else start[2]
     use_mag = imu.mag is not None
     disp = cfg.zero_mean == "displacement"
     wave = disp and cfg.displacement_spectrum == "wave"
@@ -1854,7 +1856,7 @@ def _run_model(imu: ImuData, cfg: MekfConfig, name: str) -> MekfEstimate:
                        np.full(3, cfg.gyro_bias_std**2), np.full(3, cfg.initial_velocity_std**2), extra_p0])
     q_white = np.r_[np.full(3, cfg.gyro_noise_density**2), np.full(3, cfg.gyro_bias_walk**2),
                     np.full(3, cfg.accel_noise_density**2), np.zeros(extra_p0.size)]
-    rate = min(cfg.velocity_rate, imu.fs)
+    rate = min(cfg.velocity_rate, fs)
     level_std = cfg.displacement_std if disp else cfg.velocity_std
     rv = 2.0 * level_std**2 * cfg.velocity_time * rate
     mag = imu.mag if use_mag else np.zeros((1, 3))

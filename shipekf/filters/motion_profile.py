@@ -30,11 +30,14 @@ window, taken every 5 s, either held rest (their records start at rest) or had a
 99th-percentile rate of 69 deg/s or more (chapter *A filter for real motion* shows the test on
 every record it scores).  Those trials were the only hand-held records looked at, so the limits
 are not blind to them; the rate limit was set from a ship's motion, with a margin on both sides.
-At the switch the output steps from one model's estimate to the other's: on the 72 simulated
-hull records the worst of the roll and pitch steps had a median of 1.0 deg and was 6.9 deg at
-most (Beaufort 9), of the size of both models' errors at 20 s, while they still converge from
-the first sample's tilt (the book scores from 200 s; its chapter glues the steps on its test
-runs).  A wrong "general" costs
+At the switch the output steps from the general model's estimate to the hull model's: on the 72
+simulated hull records the worst of the roll and pitch steps had a median of 1.0 deg and was
+6.9 deg at most (Beaufort 9).  The large steps are the hull model's own error: in beam seas it
+converges from the first sample's tilt more slowly than the general model, is still degrees off
+at 20 s, and its reported tilt standard deviation then under-states that error, for some tens of
+seconds (the book scores from 200 s; its chapter glues the steps, and the worst one's error and
+standard deviation, on its test runs).  A switch deferred until the two models agree would avoid
+the step; it is not tried here.  A wrong "general" costs
 accuracy on a hull (the general model is the default's old self); a wrong "hull" puts a hand
 under the hull model, whose BROAD errors that chapter also shows.
 """

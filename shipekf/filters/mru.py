@@ -125,7 +125,9 @@ class MruConfig:
         The attitude filter's settings; ``None`` = ``MekfConfig(lever_arm=lever_arm,
         hull_switch=False)``, the general model throughout: the heave filters were designed and
         scored (chapter *Heave*) on its attitude, before the hull switch existed; pass
-        ``MekfConfig()`` for the switch, which that chapter has not scored.  Its lever arm is
+        ``MekfConfig()`` for the switch, which that chapter has not scored.  A config passed
+        here keeps its own ``hull_switch``, which is on by default: ``MekfConfig(rest_time=3.0)``
+        switches, ``MekfConfig(rest_time=3.0, hull_switch=False)`` does not.  Its lever arm is
         replaced by ``lever_arm``.
     heave_corner_ratio : float
         The heave filter's corner period over the period :math:`2\\pi\\sqrt{m_2/m_4}` of the
