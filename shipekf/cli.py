@@ -145,23 +145,25 @@ def _cmd_filter(args) -> int:
     for w in caught:
         text = str(w.message).strip()
         print(f"shipekf: warning: {text.splitlines()[0] if text else w.category.__name__}", file=sys.stderr)
-    note = model_note(est)
+    note = model_note(est, args.filter, args.heave)
     if note:
         print(note)
-    elif args.heave:
-        print("mekf: general model throughout (--heave: run_mru's attitude filter, on which the heave was scored; "
-              "without --heave, mekf switches to its hull model on a hull's record)")
-    elif args.filter == "mekf":
-        print("mekf: general model throughout (the record is no longer than the hull test's window)")
     print(f"wrote estimates to {args.output}")
     return 0
 
 
-def model_note(est) -> str | None:
+def model_note(est, kind: str | None = None, heave: bool = False) -> str | None:
     """One line saying which model the default MEKF's hull switch chose, or None for an
-    estimate without one (another filter, a fixed model, a record no longer than the window)."""
+    estimate without one (another filter, a fixed model), unless ``kind`` (the ``--filter``)
+    says it was the default's: then a record no longer than the window, or ``heave`` (whose
+    attitude is the general model's), gets its line too."""
     test = getattr(est, "hull_test", None)
     if test is None:
+        if heave:
+            return ("mekf: general model throughout (--heave: run_mru's attitude filter, on which the heave was "
+                    "scored; without --heave, mekf switches to its hull model on a hull's record)")
+        if kind == "mekf":
+            return "mekf: general model throughout (the record is no longer than the hull test's window)"
         return None
     import math
 

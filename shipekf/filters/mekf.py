@@ -667,7 +667,7 @@ class MekfConfig:
         the default's consider update (module docstring, *Heading*): on the development hulls
         there its yaw NEES averaged 0.55 and 0.64 on two sets of 24 runs, and its yaw RMSE
         0.035 and 0.039 deg."""
-        return cls(**{**_HULL_MODEL, "wave_residual_gain": 0.5, **changes})
+        return cls(**{**_HULL_MODEL, **changes})
 
     def hull_config(self) -> "MekfConfig":
         """The model ``hull_switch`` switches to: this config with the fields that make
@@ -1778,15 +1778,11 @@ def run_mekf(imu: ImuData, config: MekfConfig | None = None, name: str = "mekf")
         (``ImuData`` itself rejects non-finite samples, wrong shapes and non-increasing
         times), or a state that became non-finite.
     """
-    if not isinstance(imu, ImuData):
-        raise ValueError(f"imu must be an ImuData, got {type(imu).__name__}")
-    cfg = MekfConfig() if config is None else config
-    if not isinstance(cfg, MekfConfig):
-        raise ValueError(f"config must be a MekfConfig, got {type(cfg).__name__}")
+    cfg = _checked(imu, config)
     if not cfg.hull_switch:
         return _run_model(imu, cfg, name)
     general = replace(cfg, hull_switch=False)
-    head = _head(imu, cfg, name)
+    head = _head(imu, general, name)
     if head is None:
         return _run_model(imu, general, name)
     n_w, est, test = head
@@ -1800,30 +1796,36 @@ def hull_test_of(imu: ImuData, config: MekfConfig | None = None) -> HullTest | N
     ``MekfConfig()``), without running the rest of the record: the general model over the
     first ``hull_window`` seconds and :func:`shipekf.filters.motion_profile.hull_test` on it;
     None for a record no longer than the window.  ``hull_switch`` itself is not consulted."""
+    cfg = _checked(imu, config)
+    if cfg.zero_mean != "velocity":
+        raise ValueError(f"hull_test_of needs the general model (zero_mean = 'velocity'), got zero_mean = "
+                         f"{cfg.zero_mean!r}")
+    head = _head(imu, replace(cfg, hull_switch=False), "mekf")
+    return None if head is None else head[2]
+
+
+def _checked(imu, config) -> MekfConfig:
+    """The config (default ``MekfConfig()``), after the types of both arguments are checked."""
     if not isinstance(imu, ImuData):
         raise ValueError(f"imu must be an ImuData, got {type(imu).__name__}")
     cfg = MekfConfig() if config is None else config
     if not isinstance(cfg, MekfConfig):
         raise ValueError(f"config must be a MekfConfig, got {type(cfg).__name__}")
-    if cfg.zero_mean != "velocity":
-        raise ValueError(f"hull_test_of needs the general model (zero_mean = 'velocity'), got zero_mean = "
-                         f"{cfg.zero_mean!r}")
-    head = _head(imu, cfg, "mekf")
-    return None if head is None else head[2]
+    return cfg
 
 
-def _head(imu: ImuData, cfg: MekfConfig, name: str):
+def _head(imu: ImuData, general: MekfConfig, name: str):
     """(n_w, the general model's estimate over the first n_w samples, its hull test), or None
-    when the record is no longer than the window."""
-    if imu.t[-1] - imu.t[0] <= cfg.hull_window:
+    when the record is no longer than the window; ``general`` has ``hull_switch`` off and the
+    switch's window and limits."""
+    if imu.t[-1] - imu.t[0] <= general.hull_window:
         return None
-    n_w = int(np.searchsorted(imu.t, imu.t[0] + cfg.hull_window))
+    n_w = int(np.searchsorted(imu.t, imu.t[0] + general.hull_window))
     if n_w < 2:
-        raise ValueError(f"mekf.hull_window = {cfg.hull_window!r} s holds {n_w} sample of this record "
+        raise ValueError(f"mekf.hull_window = {general.hull_window!r} s holds {n_w} sample of this record "
                          f"(t[1] - t[0] = {imu.t[1] - imu.t[0]:g} s); it needs at least 2")
-    general = replace(cfg, hull_switch=False)
     est = _run_model(imu.slice(0, n_w), general, name, start=(*_initial_attitude(imu, general), imu.fs))
-    return n_w, est, hull_test(imu.gyro[:n_w], est.quat, est.rest, cfg.hull_rate_limit, cfg.hull_tilt_limit)
+    return n_w, est, hull_test(imu.gyro[:n_w], est.quat, est.rest, general.hull_rate_limit, general.hull_tilt_limit)
 
 
 def _splice(head: MekfEstimate, hull: MekfEstimate, n_w: int, test: HullTest) -> MekfEstimate:
