@@ -72,3 +72,13 @@ def test_a_second_setting_of_an_estimator_is_hatched_in_grouped_bars():
     assert hatches[:2] == [None, None] and hatches[2:4] == ["///", "///"] and hatches[4:] == [None, None]
     assert bars[0].get_facecolor() == bars[2].get_facecolor()
     plots.close_all()
+
+
+def test_a_third_setting_of_an_estimator_gets_a_hatch_of_its_own():
+    import pandas as pd
+    from shipekf.book import plots
+    t = pd.DataFrame({"MEKF, a": [1.0], "MEKF, b": [2.0], "MEKF, c": [3.0]}, index=["g"])
+    fig = plots.grouped_bar_figure(t, "x")
+    hatches = [b.get_hatch() for b in fig.axes[0].patches]
+    assert hatches[0] is None and hatches[1] == "///" and hatches[2] not in (None, "///")
+    plots.close_all()

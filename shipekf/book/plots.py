@@ -908,12 +908,17 @@ def peer_error_figure(sim, estimates: dict, skip_s: float = 0.0, window_s: float
     return fig
 
 
+_BAR_HATCHES = (None, "///", "xx", "...")
+"""The hatches of the first, second, ... setting of one estimator in :func:`grouped_bar_figure`."""
+
+
 def grouped_bar_figure(table, ylabel: str, title: str | None = None, log: bool = False,
                        height: float = 3.8, fmt: str = "{:.2f}", legend_below: bool = False):
     """Grouped bars: one group per row of ``table`` (a DataFrame), one bar per column.
 
     Columns named in :data:`ESTIMATOR_COLORS` get their colours; a column whose colour an
-    earlier one already has (another setting of the same estimator) is hatched.  Each bar is
+    earlier one already has (another setting of the same estimator) is hatched, each further
+    setting with another hatch.  Each bar is
     labelled with its value (``fmt``).  ``log`` draws a logarithmic value axis;
     ``legend_below`` puts the legend under the axes (for long or many labels).
     """
@@ -921,13 +926,14 @@ def grouped_bar_figure(table, ylabel: str, title: str | None = None, log: bool =
     groups, names = list(table.index), list(table.columns)
     width = 0.8 / len(names)
     x = np.arange(len(groups))
-    seen = set()
+    seen = {}                                     # colour -> settings drawn in it so far
     for k, name in enumerate(names):
         v = table[name].to_numpy(dtype=float)
         color = estimator_color(name, k)
+        n_seen = seen.get(color, 0)
         bars = ax.bar(x + (k - (len(names) - 1) / 2) * width, v, width * 0.92, label=name,
-                      color=color, hatch="///" if color in seen else None, edgecolor="white", lw=0)
-        seen.add(color)
+                      color=color, hatch=_BAR_HATCHES[n_seen % len(_BAR_HATCHES)], edgecolor="white", lw=0)
+        seen[color] = n_seen + 1
         for b_, val in zip(bars, v):
             if np.isfinite(val):
                 ax.text(b_.get_x() + b_.get_width() / 2, val, fmt.format(val), ha="center",
