@@ -458,6 +458,99 @@ def test_the_general_sparse_covariance_prediction_equals_the_dense_product(n):
     np.testing.assert_array_equal(P, P.T)
 
 
+def _propagate_in_python(P, F, h, qw):
+    """The general prediction entry by entry in plain Python floats, each sum in the order
+    _propagate_general's docstring keeps (that of the row-by-row code before it)."""
+    n = P.shape[0]
+    A = [[0.0] * n for _ in range(n)]
+    for i in range(n):
+        for j in range(n):
+            if i < 3:
+                A[i][j] = P[i, j] + h * (F[i, 3] * P[3, j] + F[i, 4] * P[4, j] + F[i, 5] * P[5, j])
+            elif i < 6:
+                A[i][j] = P[i, j]
+            elif i < 9:
+                A[i][j] = P[i, j] + h * (F[i, 0] * P[0, j] + F[i, 1] * P[1, j] + F[i, i] * P[i, j])
+            elif i < 12:
+                A[i][j] = P[i, j] + h * (F[i, 0] * P[0, j] + F[i, 1] * P[1, j] + F[i, 3] * P[3, j]
+                                         + F[i, 4] * P[4, j] + F[i, 5] * P[5, j] + P[i - 3, j] + F[i, i] * P[i, j])
+            elif i % 2 == 0:
+                A[i][j] = P[i, j] + h * P[i + 1, j]
+            else:
+                A[i][j] = P[i, j] + h * (F[i, i - 1] * P[i - 1, j] + F[i, i] * P[i, j])
+    out = np.empty((n, n))
+    for i in range(n):
+        a = A[i]
+        for j in range(i, n):
+            if j < 3:
+                v = a[j] + h * (a[3] * F[j, 3] + a[4] * F[j, 4] + a[5] * F[j, 5])
+            elif j < 6:
+                v = a[j] + 0.0
+            elif j < 9:
+                v = a[j] + h * (a[0] * F[j, 0] + a[1] * F[j, 1] + a[j] * F[j, j])
+            elif j < 12:
+                v = a[j] + h * (a[0] * F[j, 0] + a[1] * F[j, 1] + a[3] * F[j, 3] + a[4] * F[j, 4]
+                                + a[5] * F[j, 5] + a[j - 3] + a[j] * F[j, j])
+            elif j % 2 == 0:
+                v = a[j] + h * a[j + 1]
+            else:
+                v = a[j] + h * (F[j, j - 1] * a[j - 1] + F[j, j] * a[j])
+            out[i, j] = out[j, i] = v
+        out[i, i] += qw[i] * h
+    return out
+
+
+@pytest.mark.parametrize("n", [9, 12, 16])
+def test_the_general_prediction_keeps_its_sums_to_the_bit(n):
+    """_propagate_general's column order gives each entry the same sum, in the same order, as
+    the plain-Python evaluation: the speed-up changed no result."""
+    from shipekf.filters.mekf import _propagate_general
+
+    q = quat_from_euler(RNG.uniform(-1.0, 1.0, 3))
+    F, _ = mekf_jacobians(q, RNG.normal(0, 0.3, 3), RNG.normal(0, 2.0, 3) + [0, 0, G], (1.0, 2.0, 3.0), 45.0,
+                          displacement_leak=20.0 if n >= 12 else None, wave=(0.7, 0.3) if n == 16 else None)
+    F[:3, 3:6] = -rotation_matrix(RNG.uniform(-0.2, 0.2, 3))   # the bias columns at another attitude
+    M = RNG.normal(size=(n, n))
+    P = M @ M.T + np.eye(n)
+    qw, h = RNG.uniform(1e-8, 1e-4, n), 0.01
+    expected = _propagate_in_python(P, F, h, qw)
+    _propagate_general(P, F, h, qw, np.empty((n, n)))
+    assert P.tobytes() == expected.tobytes()
+
+
+def test_the_unrolled_update_products_keep_their_sums_to_the_bit():
+    """_times and _joseph_tail unroll the kernels' three measurements; each entry is still the
+    sum of the general loops, in their order (plain Python floats, which round as they do)."""
+    from shipekf.filters.mekf import _joseph_tail, _times
+
+    n = 16
+    A, C = RNG.normal(size=(n, 3)), RNG.normal(size=(3, 3))
+    out = np.empty((n, 3))
+    _times(A, C, out, n, 3, 3)
+    want = np.empty((n, 3))
+    for i in range(n):
+        for a in range(3):
+            s = 0.0
+            for c in range(3):
+                s += A[i, c] * C[c, a]
+            want[i, a] = s
+    assert out.tobytes() == want.tobytes()
+    M = RNG.normal(size=(n, n))
+    P = M @ M.T + np.eye(n)
+    K, U, KR, G_ = (RNG.normal(size=(n, 3)) for _ in range(4))
+    want = P.copy()
+    for i in range(n):
+        for j in range(i, n):
+            s = P[i, j]
+            for a in range(3):
+                s -= K[i, a] * U[j, a]
+            for a in range(3):
+                s += (KR[i, a] - G_[i, a]) * K[j, a]
+            want[i, j] = want[j, i] = s
+    _joseph_tail(P, K, U, KR, G_, n, 3)
+    assert P.tobytes() == want.tobytes()
+
+
 def test_the_displacement_variant_reports_the_covariance_of_its_error_on_a_hull():
     """The default's tilt covariance is several times its error on a hull; the displacement
     variant's matches it (run-average NEES per dof near 1), at an accuracy as good."""

@@ -354,7 +354,7 @@ import math
 from dataclasses import dataclass, replace
 
 import numpy as np
-from numba import njit
+from numba import njit   # error_model="numpy": a zero pivot gives inf/NaN (then reported), not an exception
 
 from shipekf.core.conventions import G, quat_from_euler
 from shipekf.core.validate import check_range, check_vector
@@ -725,7 +725,7 @@ class MekfEstimate(Estimate):
 
 
 # ------------------------------------------------------------------------------ rotations
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _skew(v, out):
     out[0, 0] = 0.0
     out[0, 1] = -v[2]
@@ -738,7 +738,7 @@ def _skew(v, out):
     out[2, 2] = 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _qexp(phi):
     a = math.sqrt(phi[0] * phi[0] + phi[1] * phi[1] + phi[2] * phi[2])
     out = np.empty(4)
@@ -754,7 +754,7 @@ def _qexp(phi):
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _qmul(p, q):
     out = np.empty(4)
     out[0] = p[0] * q[0] - p[1] * q[1] - p[2] * q[2] - p[3] * q[3]
@@ -765,7 +765,7 @@ def _qmul(p, q):
     return out / n
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _integrate(q, phi):
     """``q <- q (x) Exp(phi)`` in place: :func:`_qmul` of :func:`_qexp`, the same arithmetic
     without the two temporary arrays (this runs at every sample)."""
@@ -788,7 +788,7 @@ def _integrate(q, phi):
     q[3] = z / n
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _rot(q, R):
     w, x, y, z = q[0], q[1], q[2], q[3]
     R[0, 0] = 1 - 2 * (y * y + z * z)
@@ -802,7 +802,7 @@ def _rot(q, R):
     R[2, 2] = 1 - 2 * (x * x + y * y)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _euler(q):
     """ZYX Euler angles of a unit quaternion (as shipekf.core.conventions.euler_from_quat)."""
     w, x, y, z = q[0], q[1], q[2], q[3]
@@ -813,7 +813,7 @@ def _euler(q):
     return roll, pitch, yaw
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _euler_rows(qs):
     """:func:`_euler` of every row of ``qs`` (N, 4) into (N, 3): the same formulas as
     :func:`shipekf.core.conventions.euler_from_quat`, without its temporary arrays (the rows
@@ -825,7 +825,7 @@ def _euler_rows(qs):
 
 
 # ------------------------------------------------------------------------------ the model
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _jac_F(R, force, leak, F):
     """Continuous-time error dynamics F (9, 9) into ``F`` (module docstring)."""
     # only the entries below are ever non-zero: F must come in zeroed once (np.zeros)
@@ -843,7 +843,7 @@ def _jac_F(R, force, leak, F):
     F[8, 1] = -ax
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _jac_F_displacement(R, force, leak, F, omega_hat, r, leak_p):
     """:func:`_jac_F` with the rows of the three displacement states, F (12, 12) (module
     docstring, *A zero-mean displacement*)."""
@@ -864,7 +864,7 @@ def _jac_F_displacement(R, force, leak, F, omega_hat, r, leak_p):
         F[9 + i, 9 + i] = -1.0 / leak_p
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _jac_F_wave(F, omega0, zeta):
     r"""The rows of the wave-motion states (16 x 16 F): per horizontal axis a, the displacement
     :math:`x_a` and its rate :math:`u_a` of the resonator :math:`\ddot x + 2\zeta\omega_0\dot x
@@ -876,7 +876,7 @@ def _jac_F_wave(F, omega0, zeta):
         F[i + 1, i + 1] = -2.0 * zeta * omega0
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _jac_H(R, omega_hat, r, H):
     r"""Jacobian of the centre-of-rotation velocity into ``H`` (3, n >= 9: every column is zeroed,
     the first nine filled) (module docstring):
@@ -898,7 +898,7 @@ def _jac_H(R, omega_hat, r, H):
         H[i, 6 + i] = 1.0
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _propagate(P, F, h, q_white, A):
     """``P <- (I + h F) P (I + h F)^T + diag(q_white) h`` in place (``A`` is work space).
 
@@ -927,7 +927,7 @@ def _propagate(P, F, h, q_white, A):
         P[i, i] += q_white[i] * h
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _propagate_general(P, F, h, q_white, A):
     """:func:`_propagate` for 9, 12 or 16 error states (the displacement and wave rows too), for
     :func:`_kernel_general`.
@@ -935,11 +935,12 @@ def _propagate_general(P, F, h, q_white, A):
     Written out for the sparsity of :func:`_jac_F` (attitude rows: bias columns only; velocity
     rows: roll/pitch columns and the diagonal; displacement rows: roll/pitch, bias, velocity
     and the diagonal; the wave rows couple only among themselves), about a tenth of the dense
-    product's work and no BLAS calls, ``A`` row by row and ``P`` by blocks of columns, so that
-    no inner loop branches (1.5-1.7 times faster at 12 and 16 states than the column order
-    :func:`_propagate` keeps: in the default kernel, whose 9 states are a compile-time constant,
-    that order is the faster one, this function there ran at 0.84-0.89 times its speed);
-    ``tests/test_mekf.py`` checks it against the dense product."""
+    product's work and no BLAS calls: ``A`` row by row, then ``P``'s upper triangle column by
+    column, so that each block of columns loads its row of F once and no inner loop branches
+    (the row-by-row order with blocks of columns it replaced gave the same numbers, to the bit,
+    in about 1.6 times the time; in the default kernel, whose 9 states are a compile-time constant,
+    :func:`_propagate`'s order is the faster one); ``tests/test_mekf.py`` checks it against the
+    dense product."""
     n = P.shape[0]
     for i in range(3):                            # A = (I + h F) P
         f3, f4, f5 = F[i, 3], F[i, 4], F[i, 5]
@@ -962,38 +963,45 @@ def _propagate_general(P, F, h, q_white, A):
         for j in range(n):
             A[i, j] = P[i, j] + h * P[i + 1, j]
             A[i + 1, j] = P[i + 1, j] + h * (fx * P[i, j] + fu * P[i + 1, j])
-    for i in range(n):                            # P = A (I + h F)^T, symmetric
-        a0, a1, a3, a4, a5 = A[i, 0], A[i, 1], A[i, 3], A[i, 4], A[i, 5]
-        for j in range(i, 3):
-            v = A[i, j] + h * (a3 * F[j, 3] + a4 * F[j, 4] + a5 * F[j, 5])
+    for j in range(3):                            # P = A (I + h F)^T: upper triangle by columns, mirrored
+        f3, f4, f5 = F[j, 3], F[j, 4], F[j, 5]
+        for i in range(j + 1):
+            v = A[i, j] + h * (A[i, 3] * f3 + A[i, 4] * f4 + A[i, 5] * f5)
             P[i, j] = v
             P[j, i] = v
-        for j in range(max(i, 3), 6):
+    for j in range(3, 6):
+        for i in range(j + 1):
             v = A[i, j] + 0.0                     # no F terms; + 0.0 as the sum it replaced
             P[i, j] = v
             P[j, i] = v
-        for j in range(max(i, 6), 9):
-            v = A[i, j] + h * (a0 * F[j, 0] + a1 * F[j, 1] + A[i, j] * F[j, j])
+    for j in range(6, 9):
+        f0, f1, fj = F[j, 0], F[j, 1], F[j, j]
+        for i in range(j + 1):
+            v = A[i, j] + h * (A[i, 0] * f0 + A[i, 1] * f1 + A[i, j] * fj)
             P[i, j] = v
             P[j, i] = v
-        for j in range(max(i, 9), min(n, 12)):
-            v = A[i, j] + h * (a0 * F[j, 0] + a1 * F[j, 1] + a3 * F[j, 3] + a4 * F[j, 4]
-                               + a5 * F[j, 5] + A[i, j - 3] + A[i, j] * F[j, j])
+    for j in range(9, min(n, 12)):
+        f0, f1, f3, f4, f5, fj = F[j, 0], F[j, 1], F[j, 3], F[j, 4], F[j, 5], F[j, j]
+        for i in range(j + 1):
+            v = A[i, j] + h * (A[i, 0] * f0 + A[i, 1] * f1 + A[i, 3] * f3 + A[i, 4] * f4
+                               + A[i, 5] * f5 + A[i, j - 3] + A[i, j] * fj)
             P[i, j] = v
             P[j, i] = v
-        for c in range(12, n, 2):
-            if c >= i:
-                v = A[i, c] + h * A[i, c + 1]
-                P[i, c] = v
-                P[c, i] = v
-            if c + 1 >= i:
-                v = A[i, c + 1] + h * (F[c + 1, c] * A[i, c] + F[c + 1, c + 1] * A[i, c + 1])
-                P[i, c + 1] = v
-                P[c + 1, i] = v
+    for c in range(12, n, 2):
+        fx, fu = F[c + 1, c], F[c + 1, c + 1]
+        for i in range(c + 1):
+            v = A[i, c] + h * A[i, c + 1]
+            P[i, c] = v
+            P[c, i] = v
+        for i in range(c + 2):
+            v = A[i, c + 1] + h * (fx * A[i, c] + fu * A[i, c + 1])
+            P[i, c + 1] = v
+            P[c + 1, i] = v
+    for i in range(n):
         P[i, i] += q_white[i] * h
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _workspace(n):
     """Work space of :func:`_update` and :func:`_update_sparse` for ``n`` error states: P H^T,
     K, (I - K H) P H^T, K R (each (n, 3)), (I - K H) P (n, n); S, its Cholesky factor L, L^-1
@@ -1003,7 +1011,7 @@ def _workspace(n):
             np.zeros((3, n), dtype=np.int64), np.zeros(3, dtype=np.int64))
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _gain(U, S, Rm, n, m, W):
     """K = U S^-1, through the Cholesky factor of S (m, m), and K R, into ``W``: the part
     :func:`_update` and :func:`_update_sparse` share."""
@@ -1032,9 +1040,18 @@ def _gain(U, S, Rm, n, m, W):
     _times(K, Rm, KR, n, m, m)                    # K R
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _times(A, C, out, n, k, m):
     """``out[:n, :m] = A[:n, :k] C[:k, :m]``, each sum in order, without a BLAS call."""
+    if k == 3 and m == 3:                         # the kernels' case: the same sums, unrolled
+        c00, c01, c02, c10, c11, c12 = C[0, 0], C[0, 1], C[0, 2], C[1, 0], C[1, 1], C[1, 2]
+        c20, c21, c22 = C[2, 0], C[2, 1], C[2, 2]
+        for i in range(n):
+            a0, a1, a2 = A[i, 0], A[i, 1], A[i, 2]
+            out[i, 0] = 0.0 + a0 * c00 + a1 * c10 + a2 * c20
+            out[i, 1] = 0.0 + a0 * c01 + a1 * c11 + a2 * c21
+            out[i, 2] = 0.0 + a0 * c02 + a1 * c12 + a2 * c22
+        return
     for i in range(n):
         for a in range(m):
             s = 0.0
@@ -1043,12 +1060,21 @@ def _times(A, C, out, n, k, m):
             out[i, a] = s
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _joseph_tail(P, K, U, KR, G, n, m):
     r"""The last step of :func:`_update` and :func:`_update_sparse`, in place:
     :math:`P \leftarrow B - GK^T + (KR)K^T` on the upper triangle, mirrored, with
     :math:`B = P - KU^T` formed entry by entry as it is used (P is read at ``[i, j]``, j >= i,
     before it is written)."""
+    if m == 3:                                    # every update of the kernels: the same sums, unrolled
+        for i in range(n):
+            k0, k1, k2 = K[i, 0], K[i, 1], K[i, 2]
+            d0, d1, d2 = KR[i, 0] - G[i, 0], KR[i, 1] - G[i, 1], KR[i, 2] - G[i, 2]
+            for j in range(i, n):
+                s = P[i, j] - k0 * U[j, 0] - k1 * U[j, 1] - k2 * U[j, 2] + d0 * K[j, 0] + d1 * K[j, 1] + d2 * K[j, 2]
+                P[i, j] = s
+                P[j, i] = s
+        return
     for i in range(n):
         for j in range(i, n):
             s = P[i, j]
@@ -1060,7 +1086,7 @@ def _joseph_tail(P, K, U, KR, G, n, m):
             P[j, i] = s
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _update(P, dx, H, Rm, y, W):
     """Joseph-form update of the error state ``dx`` (n,) and ``P`` (n, n) in place, for
     ``m <= 3`` measurements; returns the innovation covariance S (m, m), a view into the work
@@ -1089,17 +1115,21 @@ def _update(P, dx, H, Rm, y, W):
         for a in range(m):
             dx[i] += K[i, a] * G[0, a]
     for i in range(n):                            # B = P - K U^T
+        k0, k1, k2 = K[i, 0], K[i, min(1, m - 1)], K[i, min(2, m - 1)]
         for j in range(n):
-            s = P[i, j]
-            for a in range(m):
-                s -= K[i, a] * U[j, a]
-            B[i, j] = s
+            if m == 3:                            # the kernels' case: the same sum, unrolled
+                B[i, j] = P[i, j] - k0 * U[j, 0] - k1 * U[j, 1] - k2 * U[j, 2]
+            else:
+                s = P[i, j]
+                for a in range(m):
+                    s -= K[i, a] * U[j, a]
+                B[i, j] = s
     _times(B, H.T, G, n, n, m)                    # G = B H^T
     _joseph_tail(P, K, U, KR, G, n, m)
     return S[:m, :m]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _update_sparse(P, dx, H, Rm, y, W):
     """:func:`_update` for an ``H`` that is mostly zeros (the displacement's and the rest's
     pseudo-measurements, a few ones per row): the products with H run over its non-zeros only,
@@ -1142,20 +1172,24 @@ def _update_sparse(P, dx, H, Rm, y, W):
         for a in range(m):
             dx[i] += K[i, a] * G[0, a]
     for i in range(n):                            # G = B H^T (B at H's columns)
+        k0, k1, k2 = K[i, 0], K[i, min(1, m - 1)], K[i, min(2, m - 1)]
         for a in range(m):
             s = 0.0
             for e in range(cnt[a]):
                 l = nz[a, e]
-                bl = P[i, l]
-                for c in range(m):
-                    bl -= K[i, c] * U[l, c]
+                if m == 3:                        # the kernels' case: the same sum, unrolled
+                    bl = P[i, l] - k0 * U[l, 0] - k1 * U[l, 1] - k2 * U[l, 2]
+                else:
+                    bl = P[i, l]
+                    for c in range(m):
+                        bl -= K[i, c] * U[l, c]
                 s += bl * H[a, l]
             G[i, a] = s
     _joseph_tail(P, K, U, KR, G, n, m)
     return S[:m, :m]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _reset(q, b, v, p, dx):
     """Fold ``dx`` into the nominal state (P is kept: module docstring); returns q."""
     q = _qmul(_qexp(dx[0:3]), q)
@@ -1168,7 +1202,7 @@ def _reset(q, b, v, p, dx):
     return q
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _centre(R, v, w, r, out):
     """``out = v - R (w x r)``: the earth-frame velocity of the centre of rotation (m/s), from
     the sensor's velocity ``v``, the rate ``w`` and the lever arm ``r`` (no temporary arrays)."""
@@ -1179,7 +1213,7 @@ def _centre(R, v, w, r, out):
         out[i] = v[i] - (R[i, 0] * c0 + R[i, 1] * c1 + R[i, 2] * c2)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _mag_yaw(q, mk, decl, R, Hm, yy):
     r"""The tilt-compensated magnetometer yaw's innovation into ``yy[0]`` (rad, wrapped) and its
     Jacobian with respect to the attitude error into ``Hm[0, :3]`` (module docstring,
@@ -1205,7 +1239,7 @@ def _mag_yaw(q, mk, decl, R, Hm, yy):
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _update_heading(P, dx, H, r, y, gate, U, K, R):
     r"""The magnetometer's heading update (module docstring, *Heading*): a consider update
     that corrects only the yaw error :math:`\delta\theta_z` and the gyro bias along the body
@@ -1238,7 +1272,7 @@ def _update_heading(P, dx, H, r, y, gate, U, K, R):
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _period_step(z0, z1, tk, a, zc, tp):
     """One step of the running period estimate (module docstring, *The level of the velocity
     error*) from the horizontal vector ``(z0, z1)`` at time ``tk``, with the running mean's
@@ -1266,14 +1300,14 @@ def _period_step(z0, z1, tk, a, zc, tp):
     return tp
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _period_state(ms0):
     """The state ``zc`` (7,) of :func:`_period_step` at the start: second moment ``ms0`` per
     axis, axis east, no sign and no crossing yet."""
     return np.array([ms0, ms0, 0.0, 1.0, 0.0, 0.0, np.nan])
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _kernel(t, gyro, accel, mag, use_mag, r, q0, P0, q_white, leak, rv, vel_dt, mag_var, decl, mag_tol,
             m_ref, mag_tilt_var, mag_gate, adapt, gain, adapt_time, ms0, prior_n, scale_q, rest_par):
     n = t.shape[0]
@@ -1402,7 +1436,7 @@ def _kernel(t, gyro, accel, mag, use_mag, r, q0, P0, q_white, leak, rv, vel_dt, 
     return qs, bs, vs, Ps, ys, Ss, used, rests
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _kernel_general(t, gyro, accel, mag, use_mag, r, q0, P0, q_white, leak, rv, vel_dt, mag_var, decl, mag_tol,
             m_ref, mag_tilt_var, mag_gate, adapt, gain, adapt_time, ms0, prior_n, scale_q, rest_par, disp_par):
     """:func:`_kernel` with, in addition, the displacement states (``zero_mean="displacement"``,
@@ -1417,7 +1451,7 @@ def _kernel_general(t, gyro, accel, mag, use_mag, r, q0, P0, q_white, leak, rv, 
     tau_rb = disp_par[5]                          # the bias columns' attitude: running mean (0: none)
     upright = disp_par[6] > 0.0
     Rbar = np.empty((3, 3))
-    Rtb = np.zeros((3, 3))                        # running mean of the yaw-free attitude Rz(-psi) R
+    Rtb = np.eye(3) if upright else np.zeros((3, 3))  # running mean of the yaw-free attitude Rz(-psi) R
     Rt = np.empty((3, 3))
     n_rb = 0
     arb = 0.0
@@ -1514,15 +1548,13 @@ def _kernel_general(t, gyro, accel, mag, use_mag, r, q0, P0, q_white, leak, rv, 
                 a_rb = max(arb, 1.0 / n_rb)
                 ps_ = math.atan2(R[1, 0], R[0, 0])            # the current yaw, kept as it is
                 cy, sy = math.cos(ps_), math.sin(ps_)
-                for j in range(3):
-                    Rt[0, j] = cy * R[0, j] + sy * R[1, j]
-                    Rt[1, j] = -sy * R[0, j] + cy * R[1, j]
-                    Rt[2, j] = R[2, j]
-                for i in range(3):
+                if not upright:                   # upright: Rtb stays I, Rbar = Rz(psi)
                     for j in range(3):
-                        if upright:               # the hull upright on average: Rbar = Rz(psi)
-                            Rtb[i, j] = 1.0 if i == j else 0.0
-                        else:
+                        Rt[0, j] = cy * R[0, j] + sy * R[1, j]
+                        Rt[1, j] = -sy * R[0, j] + cy * R[1, j]
+                        Rt[2, j] = R[2, j]
+                    for i in range(3):
+                        for j in range(3):
                             Rtb[i, j] += a_rb * (Rt[i, j] - Rtb[i, j])
                 for j in range(3):                # Rbar = Rz(psi) mean(Rz(-psi) R)
                     Rbar[0, j] = cy * Rtb[0, j] - sy * Rtb[1, j]
