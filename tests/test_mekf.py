@@ -99,21 +99,6 @@ def _perturb_vals(q, b, v, dx, gyro):
     return qt, vt, gyro - bt
 
 
-def test_the_sparse_covariance_prediction_equals_the_dense_product():
-    from shipekf.filters.mekf import _propagate
-
-    q = quat_from_euler(RNG.uniform(-1.0, 1.0, 3))
-    F, _ = mekf_jacobians(q, RNG.normal(0, 0.3, 3), RNG.normal(0, 2.0, 3) + [0, 0, G], (1.0, 2.0, 3.0), 45.0)
-    M = RNG.normal(size=(9, 9))
-    P = M @ M.T + np.eye(9)
-    qw, h = RNG.uniform(1e-8, 1e-4, 9), 0.01
-    Phi = np.eye(9) + h * F
-    expected = Phi @ P @ Phi.T + np.diag(qw * h)
-    _propagate(P, F, h, qw, np.empty((9, 9)))
-    np.testing.assert_allclose(P, expected, rtol=1e-13, atol=1e-13)
-    np.testing.assert_array_equal(P, P.T)
-
-
 @pytest.mark.parametrize("n", [9, 12])
 def test_the_update_is_the_joseph_form(n):
     """_update against the textbook Joseph form in dense NumPy: the same P, dx and S, P exactly
@@ -442,8 +427,8 @@ def test_F_of_the_displacement_states_is_the_derivative_of_their_dynamics(trial)
 
 
 @pytest.mark.parametrize("n", [9, 12, 16])
-def test_the_general_sparse_covariance_prediction_equals_the_dense_product(n):
-    from shipekf.filters.mekf import _propagate_general
+def test_the_sparse_covariance_prediction_equals_the_dense_product(n):
+    from shipekf.filters.mekf import _propagate
 
     q = quat_from_euler(RNG.uniform(-1.0, 1.0, 3))
     F, _ = mekf_jacobians(q, RNG.normal(0, 0.3, 3), RNG.normal(0, 2.0, 3) + [0, 0, G], (1.0, 2.0, 3.0), 45.0,
@@ -453,14 +438,14 @@ def test_the_general_sparse_covariance_prediction_equals_the_dense_product(n):
     qw, h = RNG.uniform(1e-8, 1e-4, n), 0.01
     Phi = np.eye(n) + h * F
     expected = Phi @ P @ Phi.T + np.diag(qw * h)
-    _propagate_general(P, F, h, qw, np.empty((n, n)))
+    _propagate(P, F, h, qw, np.empty((n, n)))
     np.testing.assert_allclose(P, expected, rtol=1e-13, atol=1e-13)
     np.testing.assert_array_equal(P, P.T)
 
 
 def _propagate_in_python(P, F, h, qw):
-    """The general prediction entry by entry in plain Python floats, each sum in the order
-    _propagate_general's docstring keeps (that of the row-by-row code before it)."""
+    """The prediction entry by entry in plain Python floats, each sum in the order
+    _propagate's docstring keeps (that of the row-by-row code before it)."""
     n = P.shape[0]
     A = [[0.0] * n for _ in range(n)]
     for i in range(n):
@@ -502,9 +487,9 @@ def _propagate_in_python(P, F, h, qw):
 
 @pytest.mark.parametrize("n", [9, 12, 16])
 def test_the_general_prediction_keeps_its_sums_to_the_bit(n):
-    """_propagate_general's column order gives each entry the same sum, in the same order, as
+    """_propagate's column order gives each entry the same sum, in the same order, as
     the plain-Python evaluation: the speed-up changed no result."""
-    from shipekf.filters.mekf import _propagate_general
+    from shipekf.filters.mekf import _propagate
 
     q = quat_from_euler(RNG.uniform(-1.0, 1.0, 3))
     F, _ = mekf_jacobians(q, RNG.normal(0, 0.3, 3), RNG.normal(0, 2.0, 3) + [0, 0, G], (1.0, 2.0, 3.0), 45.0,
@@ -514,7 +499,7 @@ def test_the_general_prediction_keeps_its_sums_to_the_bit(n):
     P = M @ M.T + np.eye(n)
     qw, h = RNG.uniform(1e-8, 1e-4, n), 0.01
     expected = _propagate_in_python(P, F, h, qw)
-    _propagate_general(P, F, h, qw, np.empty((n, n)))
+    _propagate(P, F, h, qw, np.empty((n, n)))
     assert P.tobytes() == expected.tobytes()
 
 

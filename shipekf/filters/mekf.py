@@ -900,47 +900,18 @@ def _jac_H(R, omega_hat, r, H):
 
 @njit(cache=True, error_model="numpy")
 def _propagate(P, F, h, q_white, A):
-    """``P <- (I + h F) P (I + h F)^T + diag(q_white) h`` in place (``A`` is work space).
-
-    Written out for the sparsity of :func:`_jac_F` (attitude rows: bias columns only; velocity
-    rows: roll/pitch columns and the diagonal), about a tenth of the dense product's work and
-    no BLAS calls; ``tests/test_mekf.py`` checks it against the dense product."""
-    n = N_ERR
-    for j in range(n):                            # A = (I + h F) P
-        for i in range(3):
-            A[i, j] = P[i, j] + h * (F[i, 3] * P[3, j] + F[i, 4] * P[4, j] + F[i, 5] * P[5, j])
-        for i in range(3, 6):
-            A[i, j] = P[i, j]
-        for i in range(6, 9):
-            A[i, j] = P[i, j] + h * (F[i, 0] * P[0, j] + F[i, 1] * P[1, j] + F[i, i] * P[i, j])
-    for i in range(n):                            # P = A (I + h F)^T, symmetric
-        for j in range(i, n):
-            if j < 3:
-                s = A[i, 3] * F[j, 3] + A[i, 4] * F[j, 4] + A[i, 5] * F[j, 5]
-            elif j < 6:
-                s = 0.0
-            else:
-                s = A[i, 0] * F[j, 0] + A[i, 1] * F[j, 1] + A[i, j] * F[j, j]
-            v = A[i, j] + h * s
-            P[i, j] = v
-            P[j, i] = v
-        P[i, i] += q_white[i] * h
-
-
-@njit(cache=True, error_model="numpy")
-def _propagate_general(P, F, h, q_white, A):
-    """:func:`_propagate` for 9, 12 or 16 error states (the displacement and wave rows too), for
-    :func:`_kernel_general`.
+    """``P <- (I + h F) P (I + h F)^T + diag(q_white) h`` in place for 9, 12 or 16 error states
+    (the displacement and wave rows too; ``A`` is work space), for both kernels.
 
     Written out for the sparsity of :func:`_jac_F` (attitude rows: bias columns only; velocity
     rows: roll/pitch columns and the diagonal; displacement rows: roll/pitch, bias, velocity
     and the diagonal; the wave rows couple only among themselves), about a tenth of the dense
     product's work and no BLAS calls: ``A`` row by row, then ``P``'s upper triangle column by
-    column, so that each block of columns loads its row of F once and no inner loop branches
-    (the row-by-row order with blocks of columns it replaced gave the same numbers, to the bit,
-    in about 1.6 times the time; in the default kernel, whose 9 states are a compile-time constant,
-    :func:`_propagate`'s order is the faster one); ``tests/test_mekf.py`` checks it against the
-    dense product."""
+    column, so that each block of columns loads its row of F once and no inner loop branches.
+    The two orders it replaced (row by row with blocks of columns here, and column by column
+    for the default kernel's 9 states) gave the same numbers, to the bit, in about 1.6 and 1.5
+    times the time; ``tests/test_mekf.py`` checks it against the dense product, and each
+    entry's sum against plain Python."""
     n = P.shape[0]
     for i in range(3):                            # A = (I + h F) P
         f3, f4, f5 = F[i, 3], F[i, 4], F[i, 5]
@@ -1566,7 +1537,7 @@ def _kernel_general(t, gyro, accel, mag, use_mag, r, q0, P0, q_white, leak, rv, 
                         if disp:
                             F[9 + i, 3 + j] = (Rbar[i, (j + 2) % 3] * r[(j + 1) % 3]
                                                - Rbar[i, (j + 1) % 3] * r[(j + 2) % 3])
-            _propagate_general(P, F, h, qw, A)
+            _propagate(P, F, h, qw, A)
             if wave:                              # the driving noise's cross term (x, y)
                 P[13, 15] += q_xy * h
                 P[15, 13] += q_xy * h
