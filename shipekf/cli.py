@@ -167,12 +167,16 @@ def model_note(est, kind: str | None = None, heave: bool = False) -> str | None:
         return None
     import math
 
+    window = float(est.t[test.n_window] - est.t[0])
+    looked = (f"never at rest, 99th-percentile rate {math.degrees(test.rate_p99):.1f} deg/s, "
+              f"tilt up to {math.degrees(test.tilt_max):.1f} deg")
     if est.profile == "hull":
         start = float(est.t[est.switch_index])
-        return (f"mekf: hull model from t = {start:.2f} s (the samples before it looked like "
-                f"a hull's: never at rest, 99th-percentile rate {math.degrees(test.rate_p99):.1f} deg/s, "
-                f"tilt up to {math.degrees(test.tilt_max):.1f} deg)")
-    window = float(est.t[test.n_window] - est.t[0])
+        return (f"mekf: hull model from t = {start:.2f} s (the first {window:.0f} s looked like a hull's: "
+                f"{looked}; by then the two models' tilts agreed)")
+    if test.hull:
+        return (f"mekf: general model throughout (the first {window:.0f} s looked like a hull's: {looked}; but "
+                f"the hull model's tilt never agreed with the general model's for long enough)")
     n_rest = int(round(test.rest_fraction * test.n_window))
     return (f"mekf: general model throughout (the first {window:.0f} s did not look like a hull's: "
             f"{n_rest} of {test.n_window} samples at rest, 99th-percentile rate {math.degrees(test.rate_p99):.1f} "
@@ -188,8 +192,8 @@ def run_filter(imu, kind: str = "mekf", lever_arm=None):
     """Run the filter ``kind`` (one of :data:`FILTERS`) on ``imu`` with its defaults.
 
     ``"mekf"``: :func:`shipekf.run_mekf` (with ``lever_arm``, m, body frame, when given), which
-    switches to its hull model when the first 20 s look like a hull's
-    (:mod:`shipekf.filters.motion_profile`); ``"mekf-wave"``: the hull model throughout
+    switches to its hull model when the first 20 s look like a hull's, once the two models' tilts
+    agree (:mod:`shipekf.filters.motion_profile`); ``"mekf-wave"``: the hull model throughout
     (:meth:`shipekf.MekfConfig.wave_model`); ``"mekf-general"``: the general model throughout
     (``hull_switch=False``);
     ``"paper-ekf"``: :func:`shipekf.run_ekf` with no configuration, so its defaults follow the
@@ -418,7 +422,7 @@ def build_parser() -> argparse.ArgumentParser:
     f.add_argument("--plot", metavar="OUT.png", help="also save a plot of the estimates")
     f.add_argument("--filter", choices=FILTERS, default=FILTERS[0],
                    help="mekf: the recommended quaternion error-state EKF (default; it switches to its "
-                        "hull model when the first 20 s look like a hull's); mekf-wave: the hull model "
+                        "hull model when the first 20 s look like a hull's, once the two agree); mekf-wave: the hull model "
                         "throughout; mekf-general: the general model throughout; paper-ekf: the paper's Euler-angle EKF; vqf, madgwick: peer "
                         "filters; cf: complementary filter")
     f.add_argument("--lever-arm", nargs=3, type=float, metavar=("X", "Y", "Z"),

@@ -10,7 +10,7 @@ import shipekf as se
 from shipekf.cli import model_note
 from shipekf.core.conventions import quat_from_euler
 from shipekf.filters.mekf import MekfConfig, hull_test_of, run_mekf
-from shipekf.filters.motion_profile import hull_test
+from shipekf.filters.motion_profile import SETTLE_LEVEL, hull_test, settle_index, tilt_agreement
 from shipekf.logs.broad import shipped_broad
 
 DEG = math.pi / 180.0
@@ -90,7 +90,7 @@ def test_with_a_magnetometer_the_heading_fields_are_spliced_too():
     general = run_mekf(imu, MekfConfig(lever_arm=lever, hull_switch=False))
     hull = run_mekf(imu, MekfConfig.wave_model(lever_arm=lever))
     n = est.switch_index
-    assert est.profile == "hull" and n == 1000
+    assert est.profile == "hull" and n >= 1000      # at the window's end or once the two models agree
     np.testing.assert_array_equal(est.mag_used, np.r_[general.mag_used[:n], hull.mag_used[n:]])
     np.testing.assert_array_equal(est.quat, np.r_[general.quat[:n], hull.quat[n:]])
     assert est.mag_used[n:].any()
@@ -153,11 +153,90 @@ def test_a_hand_held_trial_keeps_the_general_model_from_its_start_and_from_its_f
     assert not moving.hull and moving.rate_p99 > 2 * MekfConfig().hull_rate_limit, math.degrees(moving.rate_p99)
 
 
+def test_tilt_agreement_is_the_tilt_difference_in_units_of_the_first_covariance():
+    n = 3
+    qb = _quats(0.0, 0.0, n)
+    qa = np.array([quat_from_euler(np.array([e, 0.0, 0.3])) for e in (0.0, 0.01, -0.02)])
+    sig = 0.005
+    P = np.tile(np.diag([sig**2, (2 * sig)**2]), (n, 1, 1))
+    got = tilt_agreement(qa, qb, P)
+    # a roll at yaw 0.3: the earth-frame error is the roll turned by the yaw, (e cos y, e sin y)
+    e = np.array([0.0, 0.01, -0.02])
+    want = ((e * math.cos(0.3) / sig) ** 2 + (e * math.sin(0.3) / (2 * sig)) ** 2) / 2
+    np.testing.assert_allclose(got, want, rtol=1e-6, atol=1e-12)
+    np.testing.assert_allclose(tilt_agreement(qa, qa, P), 0.0, atol=1e-20)
+    with pytest.raises(ValueError, match="tilt_agreement needs"):
+        tilt_agreement(qa, qb[:2], P)
+
+
+def test_settle_index_is_the_first_sample_after_hold_seconds_of_agreement():
+    t = np.arange(10.0)
+    a = np.array([0, 0, 5, 0, 0, 0, 0, 5, 0, 0.0])
+    assert settle_index(a, t, 1, 0.0) == 1            # sample 0 agrees: the switch may take sample 1
+    assert settle_index(a, t, 1, 2.0) == 6            # samples 3-5 span 2 s
+    assert settle_index(a, t, 5, 3.0) == 7            # samples 3-6, begun before start
+    assert settle_index(a, t, 8, 3.0) is None         # samples 8-9 span 1 s only
+    assert settle_index(a, t, 10, 0.0) == 10          # one past the last sample
+    assert settle_index(np.where(a > 0, np.nan, 0.0), t, 1, 2.0) == 6      # a NaN does not agree
+    assert settle_index(a, t, 1, 2.0, level=5.0) == 3
+    with pytest.raises(ValueError, match="settle_index needs"):
+        settle_index(a, t, 0, 1.0)
+
+
+def _beam_sea(seed, duration=90.0):
+    from shipekf.study import realmotion as rm
+
+    case = rm.HULL_CASES[5]                         # Beaufort 9, beam sea: the hull model settles late
+    return se.simulate(rm.hull_scenario(case, duration=duration, fs=50.0), seed).imu, case.lever_arm
+
+
+@pytest.mark.parametrize("seed", [6, 1])
+def test_the_switch_waits_until_the_two_models_tilts_have_agreed(seed):
+    imu, lever = _beam_sea(seed)
+    cfg = MekfConfig(lever_arm=lever)
+    est = run_mekf(imu, cfg)
+    general = run_mekf(imu, cfg.replace(hull_switch=False))
+    hull = run_mekf(imu, MekfConfig.wave_model(lever_arm=lever))
+    n_w = int(np.searchsorted(imu.t, imu.t[0] + cfg.hull_window))
+    k = est.switch_index
+    assert est.profile == "hull" and k > n_w + 5 * imu.fs      # later than the window, past a longer head
+    # before: the general model (its runs over longer heads are the record's run), after: the hull model
+    for name in ("quat", "P", "gyro_bias", "velocity", "rest"):
+        np.testing.assert_array_equal(getattr(est, name)[:k], getattr(general, name)[:k], err_msg=name)
+        np.testing.assert_array_equal(getattr(est, name)[k:], getattr(hull, name)[k:], err_msg=name)
+    agree = tilt_agreement(hull.quat, general.quat, hull.P[:, :2, :2])
+    held = imu.t[k - 1] - imu.t[: k][agree[:k] > SETTLE_LEVEL].max()
+    assert agree[k - 1] <= SETTLE_LEVEL and cfg.hull_settle <= held < cfg.hull_settle + 1.5 / imu.fs
+    assert settle_index(agree, imu.t, n_w, cfg.hull_settle) == k
+    # the step at the switch is bounded by the agreement, not by the hull model's error at 20 s
+    step = np.abs(est.euler[k, :2] - est.euler[k - 1, :2]).max()
+    step_at_window = np.abs(hull.euler[n_w, :2] - general.euler[n_w - 1, :2]).max()
+    assert step < step_at_window
+    now = run_mekf(imu, cfg.replace(hull_settle=None))
+    assert now.switch_index == n_w
+    np.testing.assert_array_equal(now.quat[n_w:], hull.quat[n_w:])
+    assert f"hull model from t = {imu.t[k]:.2f} s" in model_note(est)
+    part = run_mekf(imu.slice(0, k + 10), cfg)              # causal: a record cut after the switch switches there
+    assert part.switch_index == k
+    np.testing.assert_array_equal(part.quat, est.quat[: k + 10])
+
+
+def test_a_record_on_which_the_models_never_agree_keeps_the_general_model():
+    imu, lever = _beam_sea(2)
+    cfg = MekfConfig(lever_arm=lever)
+    est = run_mekf(imu, cfg)
+    assert est.profile == "general" and est.switch_index is None and est.hull_test.hull
+    np.testing.assert_array_equal(est.quat, run_mekf(imu, cfg.replace(hull_switch=False)).quat)
+    assert "never agreed" in model_note(est)
+    assert run_mekf(imu, cfg.replace(hull_settle=0.0)).switch_index is not None
+
+
 @pytest.mark.parametrize("make, message", [
     (lambda: MekfConfig(zero_mean="displacement"), "hull_switch = True needs zero_mean = 'velocity'"),
     (lambda: MekfConfig(hull_window=0.0), r"mekf\.hull_window = 0"),
     (lambda: MekfConfig(hull_rate_limit=20.0), r"mekf\.hull_rate_limit = 20"),
     (lambda: MekfConfig(hull_tilt_limit=2.0), r"mekf\.hull_tilt_limit = 2"),
+    (lambda: MekfConfig(hull_settle=-1.0), r"mekf\.hull_settle = -1"),
     (lambda: MekfConfig(hull_switch="yes"), r"mekf\.hull_switch = 'yes' must be True or False"),
     (lambda: MekfConfig(velocity_adapt=False), "hull_switch = True needs velocity_adapt = True"),
     (lambda: MekfConfig(rest_detect=False), "hull_switch = True needs rest_detect = True"),

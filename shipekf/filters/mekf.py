@@ -328,11 +328,13 @@ calibrated on a hull and made for one.  With ``hull_switch`` (the default) :func
 chooses between them from the data: the general model's estimate over the first
 ``hull_window`` seconds, and the gyro over them, go through the hull test of
 :mod:`shipekf.filters.motion_profile` (never at rest, slow turns, near upright); when it passes,
-the output from the next sample on is the hull model's (:meth:`shipekf.MekfConfig.hull_config`, run from
-the first sample), otherwise the general model's throughout.  The output before the switch
-cannot depend on it, so it is the general model's either way; each output still uses samples
-up to its own time only.  On a hull the cost is the hull model's plus the general model's over
-the window.
+the output is the hull model's (:meth:`shipekf.MekfConfig.hull_config`, run from the first
+sample) from the first sample after the window before which the two models' tilts have agreed
+for ``hull_settle`` seconds, otherwise the general model's throughout.  The output before the
+switch cannot depend on it, so it is the general model's either way; each output still uses
+samples up to its own time only.  On a hull the cost is the hull model's plus the general
+model's over the window (over a longer head, up to twice the switch's time, when the two agree
+later).
 
 Update and reset
 ----------------
@@ -359,7 +361,7 @@ from numba import njit   # error_model="numpy": a zero pivot gives inf/NaN (then
 from shipekf.core.conventions import G, quat_from_euler
 from shipekf.core.validate import check_range, check_vector
 from shipekf.filters.estimate import Estimate
-from shipekf.filters.motion_profile import HullTest, hull_test
+from shipekf.filters.motion_profile import HullTest, hull_test, settle_index, tilt_agreement
 from shipekf.sensors.datasheet import DEG, si
 from shipekf.sensors.imu_data import ImuData
 from shipekf.sensors.magnetometer import tilt_compensated_yaw
@@ -508,7 +510,8 @@ class MekfConfig:
         samples, not seconds.  With ``bias_upright`` the mean is not used.
     hull_switch : bool
         Decide from the data whether the record is a hull's, and if so output the hull model
-        (:meth:`hull_config`) from the end of the first ``hull_window`` seconds on
+        (:meth:`hull_config`) after the first ``hull_window`` seconds, once its tilt has
+        agreed with the general model's for ``hull_settle`` seconds
         (:mod:`shipekf.filters.motion_profile`); False keeps the model these fields describe
         throughout.  Needs the general model (``zero_mean="velocity"``, ``velocity_adapt``),
         ``rest_detect``, and a ``hull_window`` of at least twice ``rest_time``.  On a record that passes the test, the fields :meth:`hull_config`
@@ -517,6 +520,12 @@ class MekfConfig:
     hull_window : float
         Seconds at the start the hull test reads, in (0, 1e4]; a record whose span is no longer
         than that keeps the general model.
+    hull_settle : float or None
+        Seconds, in [0, 1e4], for which the hull model's tilt must have agreed with the general
+        model's (their difference within the hull model's own tilt covariance,
+        :data:`shipekf.filters.motion_profile.SETTLE_LEVEL`) before the output switches, at the
+        end of the window or later; None switches at the end of the window whatever the two
+        say.  A record on which they never agree that long keeps the general model.
     hull_rate_limit : float
         99th percentile of the gyro's magnitude (rad/s) below which the window may be a hull's,
         in (0, 10]; default 30 deg/s.
@@ -575,6 +584,7 @@ class MekfConfig:
     bias_upright: bool = False
     hull_switch: bool = True
     hull_window: float = 20.0
+    hull_settle: float | None = 5.0
     hull_rate_limit: float = 30.0 * DEG
     hull_tilt_limit: float = 30.0 * DEG
 
@@ -605,6 +615,8 @@ class MekfConfig:
         for flag in ("velocity_adapt", "rest_detect", "bias_upright", "hull_switch"):
             if not isinstance(getattr(self, flag), (bool, np.bool_)):
                 raise ValueError(f"mekf.{flag} = {getattr(self, flag)!r} must be True or False")
+        if self.hull_settle is not None:
+            ranges["hull_settle"] = (0.0, 1e4, False)
         for name, (lo, hi, lo_open) in ranges.items():
             object.__setattr__(self, name, check_range(f"mekf.{name}", getattr(self, name), lo, hi,
                                                        lo_open=lo_open))
@@ -707,8 +719,8 @@ class MekfEstimate(Estimate):
         ``"displacement"`` for :meth:`MekfConfig.displacement_model`, ``"general"`` for the
         zero-mean velocity, which is also the model before ``switch_index``.
     switch_index : int or None
-        First sample of the hull model's output (the first after the hull window), or None
-        when the output is one model's throughout.
+        First sample of the hull model's output (the first after the hull window, or later with
+        ``hull_settle``), or None when the output is one model's throughout.
     hull_test : shipekf.filters.motion_profile.HullTest or None
         What the hull test read (:func:`shipekf.filters.motion_profile.hull_test`); None
         without ``hull_switch`` or for a record no longer than the window.
@@ -1745,12 +1757,15 @@ def run_mekf(imu: ImuData, config: MekfConfig | None = None, name: str = "mekf")
     """Run the multiplicative quaternion EKF (module docstring) over a record.
 
     With ``config.hull_switch`` (the default) the output is the general model's until the end of
-    the first ``hull_window`` seconds and, from the first sample after it, the hull model's
-    (:meth:`MekfConfig.hull_config`, run from the first sample) when the hull test
-    (:mod:`shipekf.filters.motion_profile`) passes on that window, else still the general
-    model's.  Each output uses samples up to its own time (but for two start values: the
-    module docstring, *Update and reset*); at the switch the estimate steps from one model's to
-    the other's (:mod:`shipekf.filters.motion_profile` gives its size).
+    the first ``hull_window`` seconds and, when the hull test
+    (:mod:`shipekf.filters.motion_profile`) passes on that window, the hull model's
+    (:meth:`MekfConfig.hull_config`, run from the first sample) from the first sample after it
+    at which the two models' tilts have agreed for ``hull_settle`` seconds; else still the
+    general model's.  Each output uses samples up to its own time (but for two start values:
+    the module docstring, *Update and reset*); at the switch the estimate steps from one
+    model's to the other's, by no more than their agreement allows
+    (:mod:`shipekf.filters.motion_profile`).  The general model runs over the window, and
+    over twice as many samples each time the two have not yet agreed, up to the whole record.
 
     Parameters
     ----------
@@ -1791,7 +1806,20 @@ def run_mekf(imu: ImuData, config: MekfConfig | None = None, name: str = "mekf")
     n_w, est, test = head
     if not test.hull:
         return replace(_run_model(imu, general, name), hull_test=test)
-    return _splice(est, _run_model(imu, cfg.hull_config(), name), n_w, test)
+    hull = _run_model(imu, cfg.hull_config(), name)
+    if cfg.hull_settle is None:
+        return _splice(est, hull, n_w, test)
+    start, n = (*_initial_attitude(imu, general), imu.fs), len(imu)
+    while True:                                   # the general model over twice the samples each time
+        n_h = len(est)
+        agree = tilt_agreement(hull.quat[:n_h], est.quat, hull.P[:n_h, :2, :2])
+        k = settle_index(agree, imu.t[:n_h], n_w, cfg.hull_settle)
+        if k is not None and k < n:
+            return _splice(est, hull, k, test)
+        if n_h == n:
+            return replace(est, hull_test=test)   # never settled: the general model throughout
+        n_h = min(n, 2 * n_h)
+        est = _run_model(imu, general, name) if n_h == n else _run_model(imu.slice(0, n_h), general, name, start=start)
 
 
 def hull_test_of(imu: ImuData, config: MekfConfig | None = None) -> HullTest | None:
@@ -1832,14 +1860,15 @@ def _head(imu: ImuData, general: MekfConfig, name: str):
 
 
 def _splice(head: MekfEstimate, hull: MekfEstimate, n_w: int, test: HullTest) -> MekfEstimate:
-    """The general model's estimate before sample ``n_w`` and the hull model's from it on; the
+    """The general model's estimate (``head``, at least ``n_w`` samples) before sample ``n_w``
+    and the hull model's from it on; the
     fields only one model has (the displacement, the innovations, whose units differ) are the
     hull model's from ``n_w`` on and NaN before.  Written into ``hull``'s own arrays, which
     nothing else holds, so that a long record's covariances are not copied again."""
     for name in ("euler", "gyro_bias", "P", "quat", "velocity", "rest", "mag_used"):
         part = getattr(hull, name)
         if part is not None:
-            part[:n_w] = getattr(head, name)
+            part[:n_w] = getattr(head, name)[:n_w]
     for name in ("innovation", "innovation_cov", "displacement"):
         getattr(hull, name)[:n_w] = np.nan
     return replace(hull, profile="hull", switch_index=n_w, hull_test=test)
