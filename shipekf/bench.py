@@ -82,7 +82,7 @@ def per_sample(duration: float, repeat: int = 3) -> tuple[dict, int, float]:
         "EKF, compiled (run_ekf engine='compiled')": (lambda: run_ekf(imu, sc.ekf, engine="compiled"), n),
         "EKF, batched engine, B = 1": (lambda: run_ekf_batch([imu], sc.ekf, store="full"), n),
         "complementary filter (compiled)": (lambda: run_complementary(imu, sc.cf), n),
-        "MEKF, default (here the hull model after 20 s)": (lambda: run_mekf(imu), n),
+        "MEKF, default (here the hull model after its switch)": (lambda: run_mekf(imu), n),
         "MEKF, general model (hull_switch=False)": (lambda: run_mekf(imu, general), n),
         "MEKF, hull model (wave_model())": (lambda: run_mekf(imu, wave), n),
         "Madgwick (compiled)": (lambda: run_madgwick(imu, engine="numba"), n),
@@ -288,7 +288,7 @@ def main(argv=None) -> int:
         print(f"  {label:<44s} {1e6 * s:>9.3f} us/sample  {s / vqf:>8.2f}x VQF")
     loop, compiled = sr["EKF, filterpy loop (run_ekf)"], sr["EKF, compiled (run_ekf engine='compiled')"]
     print(f"ratio compiled EKF / filterpy loop: {loop / compiled:.0f}x faster; "
-          f"default MEKF / VQF's C++ per sample: {sr['MEKF, default (here the hull model after 20 s)'] / vqf:.2f}x "
+          f"default MEKF / VQF's C++ per sample: {sr['MEKF, default (here the hull model after its switch)'] / vqf:.2f}x "
           f"(general model {sr['MEKF, general model (hull_switch=False)'] / vqf:.2f}x)")
 
     tp = throughput(batch, duration, repeat)

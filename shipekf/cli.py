@@ -172,11 +172,11 @@ def model_note(est, kind: str | None = None, heave: bool = False) -> str | None:
               f"tilt up to {math.degrees(test.tilt_max):.1f} deg")
     if est.profile == "hull":
         start = float(est.t[est.switch_index])
-        return (f"mekf: hull model from t = {start:.2f} s (the first {window:.0f} s looked like a hull's: "
-                f"{looked}; by then the two models' tilts agreed)")
+        return f"mekf: hull model from t = {start:.2f} s (the first {window:.0f} s looked like a hull's: {looked})"
     if test.hull:
         return (f"mekf: general model throughout (the first {window:.0f} s looked like a hull's: {looked}; but "
-                f"the hull model's tilt never agreed with the general model's for long enough)")
+                f"the hull model's tilt had not agreed with the general model's for long enough before the "
+                f"record ended)")
     n_rest = int(round(test.rest_fraction * test.n_window))
     return (f"mekf: general model throughout (the first {window:.0f} s did not look like a hull's: "
             f"{n_rest} of {test.n_window} samples at rest, 99th-percentile rate {math.degrees(test.rate_p99):.1f} "

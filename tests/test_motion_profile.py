@@ -90,7 +90,8 @@ def test_with_a_magnetometer_the_heading_fields_are_spliced_too():
     general = run_mekf(imu, MekfConfig(lever_arm=lever, hull_switch=False))
     hull = run_mekf(imu, MekfConfig.wave_model(lever_arm=lever))
     n = est.switch_index
-    assert est.profile == "hull" and n >= 1000      # at the window's end or once the two models agree
+    assert est.profile == "hull" and n == settle_index(tilt_agreement(hull.quat, general.quat, hull.P[:, :2, :2]),
+                                                       imu.t, 1000, MekfConfig().hull_settle)
     np.testing.assert_array_equal(est.mag_used, np.r_[general.mag_used[:n], hull.mag_used[n:]])
     np.testing.assert_array_equal(est.quat, np.r_[general.quat[:n], hull.quat[n:]])
     assert est.mag_used[n:].any()
@@ -165,6 +166,14 @@ def test_tilt_agreement_is_the_tilt_difference_in_units_of_the_first_covariance(
     want = ((e * math.cos(0.3) / sig) ** 2 + (e * math.sin(0.3) / (2 * sig)) ** 2) / 2
     np.testing.assert_allclose(got, want, rtol=1e-6, atol=1e-12)
     np.testing.assert_allclose(tilt_agreement(qa, qa, P), 0.0, atol=1e-20)
+    np.testing.assert_allclose(tilt_agreement(-qa, qb, P), want, rtol=1e-6, atol=1e-12)   # q and -q: one attitude
+    # a full covariance: the quadratic form with its inverse
+    rng = np.random.default_rng(3)
+    M = rng.normal(size=(n, 2, 2)) * sig
+    Pf = M @ M.transpose(0, 2, 1) + np.eye(2) * sig**2
+    d = np.stack([e * math.cos(0.3), e * math.sin(0.3)], axis=1)
+    want_full = np.einsum("ni,nij,nj->n", d, np.linalg.inv(Pf), d) / 2
+    np.testing.assert_allclose(tilt_agreement(qa, qb, Pf), want_full, rtol=1e-6, atol=1e-12)
     with pytest.raises(ValueError, match="tilt_agreement needs"):
         tilt_agreement(qa, qb[:2], P)
 
@@ -216,6 +225,8 @@ def test_the_switch_waits_until_the_two_models_tilts_have_agreed(seed):
     assert now.switch_index == n_w
     np.testing.assert_array_equal(now.quat[n_w:], hull.quat[n_w:])
     assert f"hull model from t = {imu.t[k]:.2f} s" in model_note(est)
+    assert f"hull model from t = {imu.t[n_w]:.2f} s" in model_note(now)
+    assert run_mekf(imu.slice(0, k), cfg).switch_index is None     # a record that ends at the switch: not yet
     part = run_mekf(imu.slice(0, k + 10), cfg)              # causal: a record cut after the switch switches there
     assert part.switch_index == k
     np.testing.assert_array_equal(part.quat, est.quat[: k + 10])
@@ -227,7 +238,7 @@ def test_a_record_on_which_the_models_never_agree_keeps_the_general_model():
     est = run_mekf(imu, cfg)
     assert est.profile == "general" and est.switch_index is None and est.hull_test.hull
     np.testing.assert_array_equal(est.quat, run_mekf(imu, cfg.replace(hull_switch=False)).quat)
-    assert "never agreed" in model_note(est)
+    assert "had not agreed" in model_note(est)
     assert run_mekf(imu, cfg.replace(hull_settle=0.0)).switch_index is not None
 
 
@@ -237,6 +248,10 @@ def test_a_record_on_which_the_models_never_agree_keeps_the_general_model():
     (lambda: MekfConfig(hull_rate_limit=20.0), r"mekf\.hull_rate_limit = 20"),
     (lambda: MekfConfig(hull_tilt_limit=2.0), r"mekf\.hull_tilt_limit = 2"),
     (lambda: MekfConfig(hull_settle=-1.0), r"mekf\.hull_settle = -1"),
+    (lambda: MekfConfig(hull_settle=1e4 + 1), r"mekf\.hull_settle = 10001"),
+    (lambda: MekfConfig(hull_settle="5"), r"mekf\.hull_settle = '5'"),
+    (lambda: MekfConfig(hull_settle=True), r"mekf\.hull_settle = True"),
+    (lambda: MekfConfig(hull_settle=float("nan")), r"mekf\.hull_settle = nan"),
     (lambda: MekfConfig(hull_switch="yes"), r"mekf\.hull_switch = 'yes' must be True or False"),
     (lambda: MekfConfig(velocity_adapt=False), "hull_switch = True needs velocity_adapt = True"),
     (lambda: MekfConfig(rest_detect=False), "hull_switch = True needs rest_detect = True"),

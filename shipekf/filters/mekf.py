@@ -333,8 +333,9 @@ sample) from the first sample after the window before which the two models' tilt
 for ``hull_settle`` seconds, otherwise the general model's throughout.  The output before the
 switch cannot depend on it, so it is the general model's either way; each output still uses
 samples up to its own time only.  On a hull the cost is the hull model's plus the general
-model's over the window (over a longer head, up to twice the switch's time, when the two agree
-later).
+model's over the window; when the two agree later, the general model's over heads twice as long
+each time (in all less than four times the switch's samples), and on a record where they never
+agree, the general model's over the whole record as well, after heads of less than its length.
 
 Update and reset
 ----------------
@@ -525,7 +526,8 @@ class MekfConfig:
         model's (their difference within the hull model's own tilt covariance,
         :data:`shipekf.filters.motion_profile.SETTLE_LEVEL`) before the output switches, at the
         end of the window or later; None switches at the end of the window whatever the two
-        say.  A record on which they never agree that long keeps the general model.
+        say.  A record on which they never agree that long keeps the general model.  Default
+        5 s, chosen on development records (:mod:`shipekf.filters.motion_profile`).
     hull_rate_limit : float
         99th percentile of the gyro's magnitude (rad/s) below which the window may be a hull's,
         in (0, 10]; default 30 deg/s.
@@ -616,7 +618,10 @@ class MekfConfig:
             if not isinstance(getattr(self, flag), (bool, np.bool_)):
                 raise ValueError(f"mekf.{flag} = {getattr(self, flag)!r} must be True or False")
         if self.hull_settle is not None:
-            ranges["hull_settle"] = (0.0, 1e4, False)
+            try:
+                object.__setattr__(self, "hull_settle", check_range("mekf.hull_settle", self.hull_settle, 0.0, 1e4))
+            except ValueError as err:
+                raise ValueError(f"{err} or None (switch at the end of the window)") from None
         for name, (lo, hi, lo_open) in ranges.items():
             object.__setattr__(self, name, check_range(f"mekf.{name}", getattr(self, name), lo, hi,
                                                        lo_open=lo_open))
@@ -1760,7 +1765,7 @@ def run_mekf(imu: ImuData, config: MekfConfig | None = None, name: str = "mekf")
     the first ``hull_window`` seconds and, when the hull test
     (:mod:`shipekf.filters.motion_profile`) passes on that window, the hull model's
     (:meth:`MekfConfig.hull_config`, run from the first sample) from the first sample after it
-    at which the two models' tilts have agreed for ``hull_settle`` seconds; else still the
+    before which the two models' tilts have agreed for ``hull_settle`` seconds; else still the
     general model's.  Each output uses samples up to its own time (but for two start values:
     the module docstring, *Update and reset*); at the switch the estimate steps from one
     model's to the other's, by no more than their agreement allows

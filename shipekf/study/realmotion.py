@@ -310,8 +310,8 @@ FILTERS = {
     "mekf-wave": FilterSpec("MEKF's hull model", "wave_residual_gain", 0.5, (0.5, 1.0, 2.0), run=_mekf_wave),
 }
 """The compared filters, by key.  ``"mekf"`` and ``"mekf-nolever"`` are the default, with its
-hull switch (``MekfConfig.hull_switch``): on a hull its output after the first 20 s is the hull
-model's, so their free parameter is that model's ``wave_residual_gain``.  ``"mekf-general"`` is
+hull switch (``MekfConfig.hull_switch``): on a hull its output after its switch (at the end of the
+first 20 s, or once the two models agree) is the hull model's, so their free parameter is that model's ``wave_residual_gain``.  ``"mekf-general"`` is
 the general model throughout (the default before the switch existed, with ``velocity_gain``),
 ``"mekf-wave"`` the hull model throughout (:meth:`shipekf.MekfConfig.wave_model`), scored on
 BROAD only (:data:`HULL_FILTERS`).  The hull model's grid starts at 0.5: below it, on the
