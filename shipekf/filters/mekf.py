@@ -1808,13 +1808,13 @@ def run_mekf(imu: ImuData, config: MekfConfig | None = None, name: str = "mekf")
     head = _head(imu, general, name)
     if head is None:
         return _run_model(imu, general, name)
-    n_w, est, test = head
+    n_w, est, test, start = head
     if not test.hull:
         return replace(_run_model(imu, general, name), hull_test=test)
     hull = _run_model(imu, cfg.hull_config(), name)
     if cfg.hull_settle is None:
         return _splice(est, hull, n_w, test)
-    start, n = (*_initial_attitude(imu, general), imu.fs), len(imu)
+    n = len(imu)
     while True:                                   # the general model over twice the samples each time
         n_h = len(est)
         agree = tilt_agreement(hull.quat[:n_h], est.quat, hull.P[:n_h, :2, :2])
@@ -1851,7 +1851,8 @@ def _checked(imu, config) -> MekfConfig:
 
 
 def _head(imu: ImuData, general: MekfConfig, name: str):
-    """(n_w, the general model's estimate over the first n_w samples, its hull test), or None
+    """(n_w, the general model's estimate over the first n_w samples, its hull test, the
+    record's start values that run took: :func:`_run_model`'s ``start``), or None
     when the record is no longer than the window; ``general`` has ``hull_switch`` off and the
     switch's window and limits."""
     if imu.t[-1] - imu.t[0] <= general.hull_window:
@@ -1860,8 +1861,10 @@ def _head(imu: ImuData, general: MekfConfig, name: str):
     if n_w < 2:
         raise ValueError(f"mekf.hull_window = {general.hull_window!r} s holds {n_w} sample of this record "
                          f"(t[1] - t[0] = {imu.t[1] - imu.t[0]:g} s); it needs at least 2")
-    est = _run_model(imu.slice(0, n_w), general, name, start=(*_initial_attitude(imu, general), imu.fs))
-    return n_w, est, hull_test(imu.gyro[:n_w], est.quat, est.rest, general.hull_rate_limit, general.hull_tilt_limit)
+    start = (*_initial_attitude(imu, general), imu.fs)
+    est = _run_model(imu.slice(0, n_w), general, name, start=start)
+    return n_w, est, hull_test(imu.gyro[:n_w], est.quat, est.rest, general.hull_rate_limit,
+                               general.hull_tilt_limit), start
 
 
 def _splice(head: MekfEstimate, hull: MekfEstimate, n_w: int, test: HullTest) -> MekfEstimate:

@@ -32,12 +32,13 @@ from typing import Callable, Sequence
 import numpy as np
 import pandas as pd
 
-from shipekf.core.conventions import quat_conj, quat_from_euler, quat_mult
+from shipekf.core.conventions import quat_from_euler
 from shipekf.filters.batch import run_ekf_batch
 from shipekf.filters.complementary import complementary_angles, run_complementary
 from shipekf.filters.config import CfConfig, EkfConfig
 from shipekf.filters.measurements import accel_angles
 from shipekf.filters.mekf import MekfConfig, run_mekf
+from shipekf.filters.motion_profile import tilt_agreement
 from shipekf.filters import peers
 from shipekf.sensors.datasheet import MARINE_MRU
 from shipekf.sensors.imu_data import ImuData
@@ -503,18 +504,8 @@ def tilt_nees(est, truth_euler) -> np.ndarray:
     definition), its horizontal part against the 2x2 block of ``est.P``; chi-square with 2
     degrees of freedom for a consistent filter.  Yaw is left out: without a heading sensor its
     variance only grows, and its NEES says nothing."""
-    qt = quat_from_euler(np.asarray(truth_euler))
-    d = quat_mult(qt, quat_conj(est.quat))
-    d = d * np.sign(d[:, :1] + (d[:, :1] == 0))
-    s = np.linalg.norm(d[:, 1:], axis=1)
-    angle = 2.0 * np.arctan2(s, d[:, 0])
-    with np.errstate(invalid="ignore", divide="ignore"):
-        k = np.where(s > 1e-15, angle / s, 2.0)
-    dth = d[:, 1:3] * k[:, None]
-    P = est.P[:, :2, :2]
-    det = P[:, 0, 0] * P[:, 1, 1] - P[:, 0, 1] ** 2
-    a, b, c = dth[:, 0], dth[:, 1], P
-    return (a * a * c[:, 1, 1] - 2 * a * b * c[:, 0, 1] + b * b * c[:, 0, 0]) / det
+    # the truth's agreement with the estimate, in its covariance (per degree of freedom)
+    return 2.0 * tilt_agreement(quat_from_euler(np.asarray(truth_euler)), est.quat, est.P[:, :2, :2])
 
 
 def deg(x) -> float:
