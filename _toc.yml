@@ -18,6 +18,7 @@ parts:
       - file: notebooks/08-real-data
       - file: notebooks/09-real-motion
       - file: notebooks/10-heave
+      - file: notebooks/11-mekf-design
   - caption: Results
     chapters:
       - file: book/claims

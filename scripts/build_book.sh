@@ -10,8 +10,8 @@
 #   BOOK_ROOT  folder holding _config.yml and _toc.yml (default: the repository root);
 #              BUILD_DIR is then relative to it (used by tests/test_book_failure.py)
 #   SHIPEKF_BOOK_JOBS  notebooks executed at once (default: the number of cores)
-#   SHIPEKF_BOOK_FORK  0: start each notebook's kernel as a new program instead of forking it
-#              from a worker that has imported the libraries (shipekf.book.forked_kernels)
+#   SHIPEKF_BOOK_TIMEOUT  seconds one notebook may run in all (default: shipekf.book.execute's
+#              NOTEBOOK_TIMEOUT); a notebook still running then fails the build, by name
 # Every notebook is executed from scratch (shipekf.book.execute, in parallel, into the
 # build's emptied jupyter-cache, which Sphinx reads meanwhile, each notebook once it is
 # cached); any cell error or Sphinx warning (-W, with -n nitpicky references) makes the

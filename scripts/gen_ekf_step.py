@@ -35,7 +35,7 @@ def _load_upper(lines, indent="    "):
 
 def propagate() -> list[str]:
     args = ", ".join(f"d{i}{k}" for i in range(3) for k in D_COLS)
-    out = ["@njit(cache=True, error_model=\"numpy\", inline=\"always\")",
+    out = ["@njit(error_model=\"numpy\", inline=\"always\")",
            f"def propagate(P, {args}, q, dt):",
            '    """In place on the symmetric (6, 6) ``P``: P + DP + (DP)^T + D P D^T + diag(q) dt, with',
            '    ``dIK`` = D[I, K] of D = dt J (3, 6; column 2 zero)."""']
@@ -62,7 +62,7 @@ def propagate() -> list[str]:
 def update(m: int) -> list[str]:
     ys = ", ".join(f"y{i}" for i in range(m))
     rs = ", ".join(f"r{i}" for i in range(m))
-    out = ["@njit(cache=True, error_model=\"numpy\", inline=\"always\")",
+    out = ["@njit(error_model=\"numpy\", inline=\"always\")",
            f"def update{m}(x, P, {ys}, {rs}, S, v):",
            f'    """One update with H = [I_{m} 0]: innovation ``y`` and variances ``r`` (R diagonal), in place on',
            f'    ``x`` (6,) and ``P`` (6, 6); ``S`` ({m}, {m}) receives the innovation covariance, ``v`` ({m},)',
@@ -98,7 +98,7 @@ def update(m: int) -> list[str]:
 
 def quad_forms() -> list[str]:
     es = ", ".join(f"e{i}" for i in range(N))
-    out = ["@njit(cache=True, error_model=\"numpy\", inline=\"always\")",
+    out = ["@njit(error_model=\"numpy\", inline=\"always\")",
            f"def quad_forms(P, {es}):",
            '    """``(e^T P^-1 e, e_2^T P_2^-1 e_2)`` for SPD ``P`` (6, 6), by one Cholesky factorisation',
            '    (the factor of the leading 2 x 2 block is the leading block of the factor)."""']
@@ -127,7 +127,7 @@ def source() -> str:
             'not edit; edit the script and run it (tests/test_batch.py checks that this file is what it',
             'writes).  The loops these unroll, and what each computes, are in',
             ':mod:`shipekf.filters.batch_kernel`; the operations are in the loops\' order."""',
-            "import math", "", "from numba import njit", ""]
+            "import math", "", "from shipekf.core.jit import njit", ""]
     body = []
     for part in (propagate(), update(2), update(3), quad_forms()):
         body += ["", *part, ""]

@@ -66,8 +66,8 @@ def per_sample(duration: float, repeat: int = 3) -> tuple[dict, int, float]:
     from shipekf.study.scenario import Scenario
     from shipekf.study.simulation import simulate
 
-    wave = MekfConfig.wave_model()
-    general = MekfConfig(hull_switch=False)
+    wave = MekfConfig(model="hull")
+    general = MekfConfig(model="general")
     sc = Scenario.paper().replace(duration=duration)
     imu = simulate(sc, 0).imu
     n = len(imu)
@@ -83,8 +83,8 @@ def per_sample(duration: float, repeat: int = 3) -> tuple[dict, int, float]:
         "EKF, batched engine, B = 1": (lambda: run_ekf_batch([imu], sc.ekf, store="full"), n),
         "complementary filter (compiled)": (lambda: run_complementary(imu, sc.cf), n),
         "MEKF, default (here the hull model after its switch)": (lambda: run_mekf(imu), n),
-        "MEKF, general model (hull_switch=False)": (lambda: run_mekf(imu, general), n),
-        "MEKF, hull model (wave_model())": (lambda: run_mekf(imu, wave), n),
+        "MEKF, general model": (lambda: run_mekf(imu, general), n),
+        "MEKF, hull model": (lambda: run_mekf(imu, wave), n),
         "Madgwick (compiled)": (lambda: run_madgwick(imu, engine="numba"), n),
         "VQF (C++)": (lambda: run_vqf(imu), n),
     }
@@ -289,7 +289,7 @@ def main(argv=None) -> int:
     loop, compiled = sr["EKF, filterpy loop (run_ekf)"], sr["EKF, compiled (run_ekf engine='compiled')"]
     print(f"ratio compiled EKF / filterpy loop: {loop / compiled:.0f}x faster; "
           f"default MEKF / VQF's C++ per sample: {sr['MEKF, default (here the hull model after its switch)'] / vqf:.2f}x "
-          f"(general model {sr['MEKF, general model (hull_switch=False)'] / vqf:.2f}x)")
+          f"(general model {sr['MEKF, general model'] / vqf:.2f}x)")
 
     tp = throughput(batch, duration, repeat)
     print(f"\nBatched EKF (paper scenario, B = {tp['batch']} runs of {tp['duration']:g} s = "

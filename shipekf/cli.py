@@ -192,10 +192,10 @@ def run_filter(imu, kind: str = "mekf", lever_arm=None):
     """Run the filter ``kind`` (one of :data:`FILTERS`) on ``imu`` with its defaults.
 
     ``"mekf"``: :func:`shipekf.run_mekf` (with ``lever_arm``, m, body frame, when given), which
-    switches to its hull model when the first 20 s look like a hull's, once the two models' tilts
-    agree (:mod:`shipekf.filters.motion_profile`); ``"mekf-wave"``: the hull model throughout
-    (:meth:`shipekf.MekfConfig.wave_model`); ``"mekf-general"``: the general model throughout
-    (``hull_switch=False``);
+    switches to its hull model when the record's first seconds look like a hull's, once the two
+    models' tilts agree (:mod:`shipekf.filters.mekf.switch`); ``"mekf-wave"``: the hull model
+    throughout (``MekfConfig(model="hull")``); ``"mekf-general"``: the general model throughout
+    (``MekfConfig(model="general")``);
     ``"paper-ekf"``: :func:`shipekf.run_ekf` with no configuration, so its defaults follow the
     data (:func:`shipekf.filters.ekf_rules.default_config`: the accelerometer low-pass at
     min(5 Hz, 0.4 fs)), on the compiled engine (:func:`shipekf.filters.batch.run_one`, equal to
@@ -214,9 +214,9 @@ def run_filter(imu, kind: str = "mekf", lever_arm=None):
 
         r = (0.0, 0.0, 0.0) if lever_arm is None else tuple(lever_arm)
         if kind == "mekf-wave":
-            return run_mekf(imu, MekfConfig.wave_model(lever_arm=r), name="mekf, hull model")
+            return run_mekf(imu, MekfConfig(model="hull", lever_arm=r), name="mekf, hull model")
         if kind == "mekf-general":
-            return run_mekf(imu, MekfConfig(lever_arm=r, hull_switch=False), name="mekf, general model")
+            return run_mekf(imu, MekfConfig(lever_arm=r, model="general"), name="mekf, general model")
         return run_mekf(imu, MekfConfig(lever_arm=r))
     if kind == "paper-ekf":
         from shipekf.filters.batch import run_one

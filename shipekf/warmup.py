@@ -9,7 +9,7 @@ on a short simulated hull record, through the same calls the book and the comman
 the results are thrown away.  Safe to run again: loading from the cache is quick.
 
 The kernels fall into two parts that share no compiled function (:data:`PARTS`): the MEKF's
-modules (``mekf``, and ``mru``, which runs the MEKF) and the rest (the paper EKF's twin and
+modules (those of ``shipekf.filters.mekf``, and ``mru``, which runs the MEKF) and the rest (the paper EKF's twin and
 batched engine, the complementary filter, Madgwick and Mahony).  With ``--jobs 2`` (the
 default on a machine with two cores or more) the second part compiles in a child process
 beside the first.  They must stay disjoint: numba's cache index is read, extended and
@@ -26,10 +26,11 @@ import sys
 import time
 import warnings
 
-# part -> its modules; every module of the package that imports numba is in exactly one part,
+# part -> its modules; every module of the package that compiles a kernel is in exactly one part,
 # and no module of one part imports a module of the other (tests/test_warmup.py)
 PARTS = {
-    "mekf": ("shipekf.filters.mekf", "shipekf.filters.mru"),
+    "mekf": ("shipekf.filters.mekf.rotations", "shipekf.filters.mekf.model", "shipekf.filters.mekf.covariance",
+             "shipekf.filters.mekf.level", "shipekf.filters.mekf.kernel", "shipekf.filters.mru"),
     "ekf": ("shipekf.filters.batch_kernel", "shipekf.filters.batch_step", "shipekf.filters.complementary",
             "shipekf.filters.peers"),
 }
@@ -51,8 +52,7 @@ def _warm_mekf(sc, sims) -> None:
 
     imu = sims[0].imu
     for rec in (imu, imu.without_mag()):
-        run_mekf(rec)
-        run_mekf(rec, MekfConfig.displacement_model(lever_arm=(5.0, 2.0, -10.0)))
+        run_mekf(rec, MekfConfig(lever_arm=(5.0, 2.0, -10.0)))
     run_mru(imu.without_mag(), MruConfig(lever_arm=(5.0, 2.0, -10.0), point=(20.0, 0.0, 5.0), delay_s=20.0))
 
 
@@ -91,7 +91,9 @@ def warm_up(parts=tuple(PARTS)) -> float:
 
 
 def njit_modules() -> set[str]:
-    """The modules of the package that import numba (every numba kernel lives in one)."""
+    """The modules of the package that compile numba kernels: those that import the package's
+    ``njit`` (:mod:`shipekf.core.jit`) or numba itself, but for :mod:`shipekf.core.jit`, which
+    defines it."""
     import ast
     from pathlib import Path
 
@@ -101,10 +103,11 @@ def njit_modules() -> set[str]:
         for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
             names = ([a.name for a in node.names] if isinstance(node, ast.Import) else
                      [node.module or ""] if isinstance(node, ast.ImportFrom) and node.level == 0 else [])
-            if any(n == "numba" or n.startswith("numba.") for n in names):
-                out.add(".".join(("shipekf",) + path.relative_to(root).with_suffix("").parts))
+            if any(n == "numba" or n.startswith("numba.") or n == "shipekf.core.jit" for n in names):
+                parts = path.relative_to(root).with_suffix("").parts
+                out.add(".".join(("shipekf",) + (parts[:-1] if parts[-1] == "__init__" else parts)))
                 break
-    return out
+    return out - {"shipekf.core.jit"}
 
 
 def driver_modules(function) -> set[str]:

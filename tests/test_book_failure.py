@@ -225,6 +225,44 @@ def test_execution_order_is_sphinx_order_with_the_slow_last_chapters_first(tmp_p
     assert execution_order(paths[:1], tmp_path, 2) == paths[:1]
 
 
+def test_a_notebook_over_its_time_limit_fails_by_name_and_its_kernel_is_stopped(tmp_path, repo_root, monkeypatch):
+    """SHIPEKF_BOOK_TIMEOUT seconds for a whole notebook: one whose cells each finish well within
+    the per-cell timeout but that runs on past the limit is stopped there, marked failed with a
+    message naming it, and the other notebook of the book still runs; a bad limit is bad input."""
+    import time
+
+    import nbformat
+
+    from shipekf.book.execute import main
+
+    book = minimal_book(tmp_path / "slow", repo_root, "quick", [nbformat.v4.new_code_cell("print('fine')")])
+    slow = nbformat.v4.new_notebook(cells=[nbformat.v4.new_code_cell("import time\ntime.sleep(1)")
+                                           for _ in range(60)])
+    nbformat.write(slow, book / "slow.ipynb")
+    (book / "_toc.yml").write_text("format: jb-book\nroot: intro\nchapters:\n  - file: quick\n  - file: slow\n",
+                                   encoding="utf-8")
+    cache, ready = book / "_build" / ".jupyter_cache", book / "_build" / "ready"
+    monkeypatch.setenv("SHIPEKF_BOOK_TIMEOUT", "x")
+    assert main([str(cache), "--root", str(book)]) == 2 and not cache.exists()
+    import psutil
+
+    def kernels():
+        return {p.pid for p in psutil.process_iter(["cmdline"]) if "ipykernel_launcher" in " ".join(p.info["cmdline"] or [])}
+
+    before = kernels()
+    monkeypatch.setenv("SHIPEKF_BOOK_TIMEOUT", "8")
+    start = time.perf_counter()
+    assert main([str(cache), "--root", str(book), "--jobs", "2", "--ready", str(ready)]) == 1
+    assert time.perf_counter() - start < 45.0
+    message = (ready / "slow.ipynb.failed").read_text(encoding="utf-8")
+    assert "notebook slow.ipynb timed out: still running after 8 s" in message and "SHIPEKF_BOOK_TIMEOUT" in message
+    assert (ready / "quick.ipynb.ok").is_file()
+    deadline = time.perf_counter() + 10.0
+    while kernels() - before and time.perf_counter() < deadline:
+        time.sleep(0.2)
+    assert not kernels() - before, "a stopped notebook's kernel is still running"
+
+
 def test_the_executor_marks_each_notebook_and_the_end(tmp_path, repo_root):
     """--config-only writes the configuration and executes nothing; --ready marks the clean
     notebook ok, the raising one failed (with its traceback) and the run DONE."""

@@ -243,10 +243,10 @@ def test_filter_mekf_wave_is_the_wave_model_with_the_lever_arm(tmp_path):
     out = tmp_path / "wave.npz"
     assert main(["filter", str(log), "-o", str(out), "--filter", "mekf-wave", "--lever-arm", *map(str, lever)]) == 0
     got = np.load(out)
-    ref = run_mekf(sim.imu, MekfConfig.wave_model(lever_arm=lever))
+    ref = run_mekf(sim.imu, MekfConfig(model="hull", lever_arm=lever))
     np.testing.assert_array_equal(got["roll_rad"], ref.euler[:, 0])
     np.testing.assert_array_equal(got["pitch_std_rad"], ref.std[:, 1])
-    assert not np.array_equal(got["roll_rad"], run_mekf(sim.imu, MekfConfig(lever_arm=lever, hull_switch=False)).euler[:, 0])
+    assert not np.array_equal(got["roll_rad"], run_mekf(sim.imu, MekfConfig(lever_arm=lever, model="general")).euler[:, 0])
 
 
 def test_filter_mekf_says_which_model_and_heave_keeps_the_general_one(tmp_path, capsys):
@@ -267,7 +267,7 @@ def test_filter_mekf_says_which_model_and_heave_keeps_the_general_one(tmp_path, 
         assert main(args) == 0
         out[kind] = (np.load(path)["roll_rad"], capsys.readouterr().out)
     default = run_mekf(sim.imu, MekfConfig(lever_arm=lever))
-    general = run_mekf(sim.imu, MekfConfig(lever_arm=lever, hull_switch=False))
+    general = run_mekf(sim.imu, MekfConfig(lever_arm=lever, model="general"))
     assert default.profile == "hull"
     np.testing.assert_array_equal(out["mekf"][0], default.euler[:, 0])
     assert "mekf: hull model from t = 20.00 s" in out["mekf"][1]

@@ -1,4 +1,4 @@
-"""The recommended filter, shipekf.filters.mekf: its Jacobians, its behaviour, its inputs."""
+"""The recommended filter, shipekf.filters.mekf: its Jacobians, its arithmetic, its behaviour, its settings."""
 from __future__ import annotations
 
 import math
@@ -9,7 +9,10 @@ import pytest
 import shipekf as se
 from shipekf.core.conventions import (G, euler_from_quat, quat_conj, quat_from_euler, quat_mult, rotation_matrix,
                                      wrap_angle)
-from shipekf.filters.mekf import MekfConfig, centre_velocity, mekf_jacobians, quat_exp, run_mekf
+from shipekf.filters.mekf import DESIGN, MekfConfig, centre_velocity, mekf_jacobians, quat_exp, run_mekf
+from shipekf.filters.mekf.covariance import joseph_tail, propagate, times, update, update_heading, update_sparse, workspace
+from shipekf.filters.mekf.level import period_state, period_step
+from shipekf.filters.mekf.model import mag_yaw
 
 RNG = np.random.default_rng(20261215)
 
@@ -69,7 +72,7 @@ def test_F_is_the_derivative_of_the_error_dynamics(trial):
             e1 = _error(_step(true, gyro, force, leak, h), _step(nom, gyro, force, leak, h))
             cols.append((e1 - s * dx) / h)
         num[:, j] = (cols[0] - cols[1]) / (2 * eps)
-    # the filter drops the yaw column of dv/dtheta on purpose (module docstring, "Heading")
+    # the filter drops the yaw column of dv/dtheta on purpose (shipekf.filters.mekf.model)
     np.testing.assert_array_equal(F[6:9, 2], 0.0)
     num[6:9, 2] = 0.0
     np.testing.assert_allclose(F, num, atol=2e-4 * max(1.0, np.abs(F).max()))
@@ -101,11 +104,9 @@ def _perturb_vals(q, b, v, dx, gyro):
 
 @pytest.mark.parametrize("n", [9, 12])
 def test_the_update_is_the_joseph_form(n):
-    """_update against the textbook Joseph form in dense NumPy: the same P, dx and S, P exactly
+    """update against the textbook Joseph form in dense NumPy: the same P, dx and S, P exactly
     symmetric, with one work space reused by updates of 3, 1, 2 and 3 measurements in turn."""
-    from shipekf.filters.mekf import _update, _workspace
-
-    W = _workspace(n)
+    W = workspace(n)
     for m in (3, 1, 2, 3):
         M = RNG.normal(size=(n, n))
         P = M @ M.T + np.eye(n)
@@ -118,7 +119,7 @@ def test_the_update_is_the_joseph_form(n):
         A = np.eye(n) - K @ H
         P_expected = A @ P @ A.T + K @ R @ K.T
         dx_expected = dx + K @ (y - H @ dx)
-        S_got = _update(P, dx, H, R, y, W).copy()
+        S_got = update(P, dx, H, R, y, W).copy()
         np.testing.assert_allclose(S_got, S, rtol=1e-12)
         np.testing.assert_allclose(dx, dx_expected, rtol=1e-10, atol=1e-13)
         np.testing.assert_allclose(P, P_expected, rtol=1e-10, atol=1e-12)
@@ -128,10 +129,8 @@ def test_the_update_is_the_joseph_form(n):
 @pytest.mark.parametrize("n", [9, 12, 16])
 def test_the_sparse_update_is_the_dense_one_to_the_bit(n):
     """_update_sparse, on the pseudo-measurements' kind of H (a few non-zeros per row, and
-    one with a full row), gives _update's dx, P and S exactly."""
-    from shipekf.filters.mekf import _update, _update_sparse, _workspace
-
-    W1, W2 = _workspace(n), _workspace(n)
+    one with a full row), gives update's dx, P and S exactly."""
+    W1, W2 = workspace(n), workspace(n)
     for m in (3, 1, 2, 3):
         M = RNG.normal(size=(n, n))
         P = M @ M.T + np.eye(n)
@@ -144,18 +143,16 @@ def test_the_sparse_update_is_the_dense_one_to_the_bit(n):
         R = N @ N.T + 0.1 * np.eye(m)
         dx, y = RNG.normal(size=n) * 1e-3, RNG.normal(size=m)
         P2, dx2 = P.copy(), dx.copy()
-        S1 = _update(P, dx, H, R, y, W1).copy()
-        S2 = _update_sparse(P2, dx2, H, R, y, W2).copy()
+        S1 = update(P, dx, H, R, y, W1).copy()
+        S2 = update_sparse(P2, dx2, H, R, y, W2).copy()
         for got, want in ((S2, S1), (dx2, dx), (P2, P)):   # bytes: -0.0 and 0.0 differ too
             assert got.tobytes() == want.tobytes()
 
 
 def _running_period(z, t, a=0.05):
-    from shipekf.filters.mekf import _period_state, _period_step
-
-    zc, tp = _period_state(float(np.mean(z ** 2))), 5.0
+    zc, tp = period_state(float(np.mean(z ** 2))), 5.0
     for k in range(len(t)):
-        tp = _period_step(z[k, 0], z[k, 1], t[k], a, zc, tp)
+        tp = period_step(z[k, 0], z[k, 1], t[k], a, zc, tp, 0.2, 60.0)
     return tp
 
 
@@ -204,17 +201,19 @@ def test_a_static_sensor_gives_its_tilt_and_its_roll_pitch_biases():
     b_err = est.gyro_bias[-1] - np.array([0.002, -0.001, 0.0015])
     horiz = b_err - vertical * (vertical @ b_err)
     assert np.linalg.norm(horiz) < 2e-4
-    yaw_std = est.std[:, 2]
+    yaw_std = np.sqrt(est.error_cov[:, 2, 2])      # the earth-frame error about the vertical
     # yaw honestly unobserved: no yaw measurement, so its std never falls below the start
     # (the zero-rate updates at rest may take back the little the bias uncertainty added)
     assert yaw_std.min() >= yaw_std[0] * (1.0 - 1e-9) and yaw_std[-1] >= yaw_std[0]
+    # the Euler yaw's std holds the tilt's share too (tan(pitch) times it), which shrinks
+    assert est.std[0, 2] > yaw_std[0] and est.std[-1, 2] == pytest.approx(yaw_std[-1], rel=1e-6)
 
 
 def test_covariance_is_symmetric_positive_definite_at_every_step():
     est = run_mekf(_static_imu(np.radians([3.0, 2.0, 0.0]), seconds=30.0))
-    P = est.P
-    np.testing.assert_allclose(P, np.swapaxes(P, 1, 2), atol=1e-18)
-    assert (np.linalg.eigvalsh(P) > 0).all()
+    for P in (est.error_cov, est.P):
+        np.testing.assert_array_equal(P, np.swapaxes(P, 1, 2))
+        assert (np.linalg.eigvalsh(P) > 0).all()
 
 
 def test_outputs_are_causal_and_deterministic():
@@ -274,7 +273,6 @@ def test_a_disturbed_magnetometer_sample_is_skipped():
 def test_the_heading_jacobian_is_the_derivative_of_the_tilt_compensated_yaw(trial):
     """d(psi_mag - psi_hat)/d(delta theta) at the estimate: the tilt columns are the field's
     -m_x m_z / m_h^2, -m_y m_z / m_h^2 (tan of the inclination in size), the yaw column 1."""
-    from shipekf.filters.mekf import _mag_yaw
     from shipekf.sensors.magnetometer import earth_field, tilt_compensated_yaw
 
     decl = RNG.uniform(-0.3, 0.3)
@@ -288,7 +286,7 @@ def test_the_heading_jacobian_is_the_derivative_of_the_tilt_compensated_yaw(tria
 
     H, y = np.zeros((1, 3)), np.zeros(1)
     m_b0 = rotation_matrix(euler_from_quat(q_hat)).T @ m_n
-    assert _mag_yaw(q_hat, m_b0, decl, np.empty((3, 3)), H, y)
+    assert mag_yaw(q_hat, m_b0, decl, np.empty((3, 3)), H, y)
     assert abs(y[0]) < 1e-9
     eps = 1e-6
     num = [(innovation(eps * e) - innovation(-eps * e)) / (2 * eps) for e in np.eye(3)]
@@ -298,7 +296,7 @@ def test_the_heading_jacobian_is_the_derivative_of_the_tilt_compensated_yaw(tria
 def test_a_magnetometer_on_a_hull_in_waves_waits_for_the_tilt_and_does_not_diverge():
     """Beaufort 7 in head seas with the sensor 40 m forward: the first tilt is tens of degrees
     off, and so (times tan 60 deg) is the tilt-compensated heading.  Heading updates wait until
-    the tilt has converged and never correct it directly (module docstring, *Heading*); before, the
+    the tilt has converged and never correct it directly (covariance.update_heading); before, the
     ungated updates of the first seconds and then the gate let the vertical bias run away
     (several deg/s) and took the tilt 5-13 deg off."""
     lever = (40.0, 0.0, -12.0)
@@ -308,7 +306,7 @@ def test_a_magnetometer_on_a_hull_in_waves_waits_for_the_tilt_and_does_not_diver
                                     "sensor.mag_model": "earth"})
     sim = se.simulate(sc, 9301)
     late = sim.t >= 90.0
-    for cfg in (MekfConfig(lever_arm=lever, hull_switch=False), MekfConfig.wave_model(lever_arm=lever),
+    for cfg in (MekfConfig(lever_arm=lever, model="general"), MekfConfig(model="hull", lever_arm=lever),
                 MekfConfig(lever_arm=lever)):           # the general model, the hull model, the switch
         est = run_mekf(sim.imu, cfg)
         err = np.degrees(wrap_angle(est.euler[late] - sim.euler[late]))
@@ -325,7 +323,8 @@ def test_a_magnetometer_on_a_hull_in_waves_waits_for_the_tilt_and_does_not_diver
     (lambda imu: run_mekf(imu, se.EkfConfig()), "config must be a MekfConfig"),
     (lambda imu: run_mekf(imu, MekfConfig(lever_arm=(0.0, 0.0, 500.0))), r"mekf\.lever_arm\[2\] = 500"),
     (lambda imu: MekfConfig(lever_arm=(1.0, 2.0)), "must have 3 elements"),
-    (lambda imu: MekfConfig(velocity_std=0.0), r"mekf\.velocity_std = 0"),
+    (lambda imu: MekfConfig(gyro_bias_std=0.0), r"mekf\.gyro_bias_std = 0"),
+    (lambda imu: MekfConfig(velocity_gain=0.0), r"mekf\.velocity_gain = 0"),
     (lambda imu: MekfConfig(gyro_noise_density=float("nan")), "mekf.gyro_noise_density"),
     (lambda imu: se.ImuData(imu.t[::-1], imu.gyro, imu.accel), "must increase strictly"),
     (lambda imu: se.ImuData(imu.t, imu.gyro[:, :2], imu.accel), r"shape \(200, 3\)"),
@@ -351,7 +350,7 @@ def test_at_rest_all_three_gyro_biases_are_measured():
     assert est.rest.mean() > 0.9 and not est.rest[:int(1.5 * imu.fs)].any()   # needs rest_time
     # the zero-rate update sees the vertical axis too, which the tilt alone cannot
     np.testing.assert_allclose(est.gyro_bias[-1], bias, atol=3e-5)
-    off = run_mekf(imu, MekfConfig(rest_detect=False, hull_switch=False))
+    off = run_mekf(imu, MekfConfig(model="general", design=DESIGN.replace(rest_detect=False)))
     assert not off.rest.any()
     vertical = rotation_matrix(np.radians([12.0, -7.0, 0.0]))[2]
     assert abs(vertical @ (off.gyro_bias[-1] - bias)) > 10 * abs(vertical @ (est.gyro_bias[-1] - bias))
@@ -363,10 +362,11 @@ def test_a_hull_in_a_moderate_sea_is_never_called_at_rest():
                                      "sensor.accel_model": "rigid-body", "sensor.lever_arm": (10.0, 0.0, 0.0)})
     sim = se.simulate(sc, 11)
     assert not run_mekf(sim.imu).rest.any()
-    assert not run_mekf(sim.imu, MekfConfig(hull_switch=False)).rest.any()
-    assert not run_mekf(sim.imu, MekfConfig(hull_switch=False, rest_time=2.0)).rest.any()   # nor with 2 s
+    assert not run_mekf(sim.imu, MekfConfig(model="general")).rest.any()
+    assert not run_mekf(sim.imu, MekfConfig(model="general", design=DESIGN.replace(rest_time=2.0))).rest.any()
     # with VQF's looser thresholds (2 deg/s, 0.5 m/s^2) it would be, much of the time
-    loose = run_mekf(sim.imu, MekfConfig(rest_gyro_th=math.radians(2.0), rest_accel_th=0.5, rest_time=1.5))
+    loose = run_mekf(sim.imu, MekfConfig(design=DESIGN.replace(rest_gyro_th=math.radians(2.0), rest_accel_th=0.5,
+                                                               rest_time=1.5)))
     assert loose.rest.mean() > 0.1
 
 
@@ -380,7 +380,7 @@ def test_a_slow_tanker_in_a_moderate_sea_is_never_called_at_rest():
                        ship=se.Scenario.load(TANKER_SCENARIO).ship)[0]
     est = run_mekf(run.imu)
     assert not est.rest.any() and est.profile == "hull"
-    assert run_mekf(run.imu, MekfConfig(rest_time=2.0, hull_switch=False)).rest.any()
+    assert run_mekf(run.imu, MekfConfig(model="general", design=DESIGN.replace(rest_time=2.0))).rest.any()
 
 
 # ------------------------------------------------------------------------------ the displacement variant
@@ -428,8 +428,6 @@ def test_F_of_the_displacement_states_is_the_derivative_of_their_dynamics(trial)
 
 @pytest.mark.parametrize("n", [9, 12, 16])
 def test_the_sparse_covariance_prediction_equals_the_dense_product(n):
-    from shipekf.filters.mekf import _propagate
-
     q = quat_from_euler(RNG.uniform(-1.0, 1.0, 3))
     F, _ = mekf_jacobians(q, RNG.normal(0, 0.3, 3), RNG.normal(0, 2.0, 3) + [0, 0, G], (1.0, 2.0, 3.0), 45.0,
                           displacement_leak=20.0 if n >= 12 else None, wave=(0.7, 0.3) if n == 16 else None)
@@ -438,14 +436,14 @@ def test_the_sparse_covariance_prediction_equals_the_dense_product(n):
     qw, h = RNG.uniform(1e-8, 1e-4, n), 0.01
     Phi = np.eye(n) + h * F
     expected = Phi @ P @ Phi.T + np.diag(qw * h)
-    _propagate(P, F, h, qw, np.empty((n, n)))
+    propagate(P, F, h, qw, np.empty((n, n)))
     np.testing.assert_allclose(P, expected, rtol=1e-13, atol=1e-13)
     np.testing.assert_array_equal(P, P.T)
 
 
 def _propagate_in_python(P, F, h, qw):
     """The prediction entry by entry in plain Python floats, each sum in the order
-    _propagate's docstring keeps (that of the row-by-row code before it)."""
+    propagate's docstring keeps (that of the row-by-row code before it)."""
     n = P.shape[0]
     A = [[0.0] * n for _ in range(n)]
     for i in range(n):
@@ -487,10 +485,8 @@ def _propagate_in_python(P, F, h, qw):
 
 @pytest.mark.parametrize("n", [9, 12, 16])
 def test_the_general_prediction_keeps_its_sums_to_the_bit(n):
-    """_propagate's column order gives each entry the same sum, in the same order, as
+    """propagate's column order gives each entry the same sum, in the same order, as
     the plain-Python evaluation: the speed-up changed no result."""
-    from shipekf.filters.mekf import _propagate
-
     q = quat_from_euler(RNG.uniform(-1.0, 1.0, 3))
     F, _ = mekf_jacobians(q, RNG.normal(0, 0.3, 3), RNG.normal(0, 2.0, 3) + [0, 0, G], (1.0, 2.0, 3.0), 45.0,
                           displacement_leak=20.0 if n >= 12 else None, wave=(0.7, 0.3) if n == 16 else None)
@@ -499,19 +495,17 @@ def test_the_general_prediction_keeps_its_sums_to_the_bit(n):
     P = M @ M.T + np.eye(n)
     qw, h = RNG.uniform(1e-8, 1e-4, n), 0.01
     expected = _propagate_in_python(P, F, h, qw)
-    _propagate(P, F, h, qw, np.empty((n, n)))
+    propagate(P, F, h, qw, np.empty((n, n)))
     assert P.tobytes() == expected.tobytes()
 
 
 def test_the_unrolled_update_products_keep_their_sums_to_the_bit():
     """_times and _joseph_tail unroll the kernels' three measurements; each entry is still the
     sum of the general loops, in their order (plain Python floats, which round as they do)."""
-    from shipekf.filters.mekf import _joseph_tail, _times
-
     n = 16
     A, C = RNG.normal(size=(n, 3)), RNG.normal(size=(3, 3))
     out = np.empty((n, 3))
-    _times(A, C, out, n, 3, 3)
+    times(A, C, out, n, 3, 3)
     want = np.empty((n, 3))
     for i in range(n):
         for a in range(3):
@@ -532,45 +526,27 @@ def test_the_unrolled_update_products_keep_their_sums_to_the_bit():
             for a in range(3):
                 s += (KR[i, a] - G_[i, a]) * K[j, a]
             want[i, j] = want[j, i] = s
-    _joseph_tail(P, K, U, KR, G_, n, 3)
+    joseph_tail(P, K, U, KR, G_, n, 3)
     assert P.tobytes() == want.tobytes()
 
 
-def test_the_displacement_variant_reports_the_covariance_of_its_error_on_a_hull():
-    """The default's tilt covariance is several times its error on a hull; the displacement
-    variant's matches it (run-average NEES per dof near 1), at an accuracy as good."""
+def test_the_hull_model_reports_the_covariance_of_its_error_on_a_hull():
+    """The general model's tilt covariance is several times its error on a hull; the hull
+    model's matches it (run-average NEES per dof near 1), at an accuracy as good."""
     from shipekf.study.realmotion import tilt_nees
 
     lever = (5.0, 2.0, -10.0)
     sim = _hull(6, lever, seed=9106, duration=600.0)
     late = sim.t >= 200.0
     out = {}
-    for name, cfg in [("default", MekfConfig(lever_arm=lever, hull_switch=False)),
-                        ("disp", MekfConfig.displacement_model(lever_arm=lever))]:
-        est = run_mekf(sim.imu, cfg)
+    for name in ("general", "hull"):
+        est = run_mekf(sim.imu, MekfConfig(lever_arm=lever, model=name))
         e = wrap_angle(est.euler[late, :2] - sim.euler[late, :2])
         out[name] = (math.degrees(np.sqrt((e**2).mean(axis=0)).max()), tilt_nees(est, sim.euler)[late].mean() / 2)
-        assert est.displacement is None if name == "default" else est.displacement.shape == (sim.t.size, 3)
-    assert out["default"][1] < 0.3, out
-    assert 0.4 < out["disp"][1] < 2.5, out
-    assert out["disp"][0] < 0.1, out
-
-
-def test_zero_mean_must_be_one_of_the_two_models():
-    with pytest.raises(ValueError, match="zero_mean = 'position' must be one of velocity, displacement"):
-        MekfConfig(zero_mean="position")
-
-
-def test_a_knee_alone_runs_the_general_kernel_with_nine_states_and_the_same_result():
-    """gyro_scale_knee > 0 without the displacement states takes the general kernel with a
-    9 x 9 covariance; a knee of ~0 must give the default's estimate (to rounding)."""
-    sim = _hull(6, (5.0, 2.0, -10.0), seed=9107, duration=120.0)
-    cfg = MekfConfig(lever_arm=(5.0, 2.0, -10.0), hull_switch=False)
-    a = run_mekf(sim.imu, cfg)
-    b = run_mekf(sim.imu, cfg.replace(gyro_scale_knee=1e-300))
-    assert b.displacement is None
-    np.testing.assert_allclose(b.quat, a.quat, atol=1e-12)
-    np.testing.assert_allclose(b.P, a.P, rtol=1e-9, atol=1e-18)
+        assert est.displacement is None if name == "general" else est.displacement.shape == (sim.t.size, 3)
+    assert out["general"][1] < 0.3, out
+    assert 0.4 < out["hull"][1] < 2.5, out
+    assert out["hull"][0] < 0.1, out
 
 
 # ------------------------------------------------------------------------------ the wave states
@@ -599,31 +575,27 @@ def test_F_of_the_wave_states_is_the_derivative_of_the_resonator(trial):
     np.testing.assert_array_equal(F[:12, :12], F12)
 
 
-def test_the_wave_variant_runs_on_a_hull_and_its_settings_are_checked():
+def test_the_hull_model_runs_on_a_hull_and_its_constants_are_checked():
     lever = (5.0, 2.0, -10.0)
     sim = _hull(6, lever, seed=9106, duration=120.0)
-    est = run_mekf(sim.imu, MekfConfig.wave_model(lever_arm=lever))
+    est = run_mekf(sim.imu, MekfConfig(model="hull", lever_arm=lever))
     assert est.displacement.shape == (sim.t.size, 3) and np.isfinite(est.P).all()
-    assert (np.linalg.eigvalsh(est.P[::500]) > 0).all()
-    for field, value, message in [("displacement_spectrum", "pink", "must be one of white, wave"),
-                                  ("wave_damping", 0.0, r"mekf\.wave_damping = 0"),
-                                  ("wave_residual_gain", -1.0, r"mekf\.wave_residual_gain"),
-                                  ("stat_highpass", -1.0, r"mekf\.stat_highpass"),
-                                  ("bias_attitude_tau", -1.0, r"mekf\.bias_attitude_tau"),
-                                  ("bias_upright", 1, "must be True or False")]:
-        with pytest.raises(ValueError, match=message):
-            MekfConfig(**{field: value})
-    for changes, message in [({"velocity_adapt": False}, "needs zero_mean = 'displacement' and velocity_adapt"),
-                             ({"zero_mean": "velocity"}, "needs zero_mean = 'displacement'"),
-                             ({"bias_attitude_tau": 0.0}, r"bias_upright = True needs bias_attitude_tau > 0")]:
-        with pytest.raises(ValueError, match=message):
-            MekfConfig.wave_model(**changes)
+    assert (np.linalg.eigvalsh(est.error_cov[::500]) > 0).all()
+    for make, message in [(lambda: DESIGN.replace(wave_damping=0.0), r"mekf\.design\.wave_damping = 0"),
+                          (lambda: MekfConfig(wave_residual_gain=-1.0), r"mekf\.wave_residual_gain = -1"),
+                          (lambda: DESIGN.replace(stat_highpass=0.0), r"mekf\.design\.stat_highpass = 0"),
+                          (lambda: DESIGN.replace(period_start=100.0), r"mekf\.design\.period_start = 100"),
+                          (lambda: MekfConfig(bias_upright=True), r"mekf\.bias_upright is fixed by the model"),
+                          (lambda: MekfConfig(displacement_spectrum="wave"), "is fixed by the model")]:
+        with pytest.raises(ValueError, match=message) as info:
+            make()
+        assert "\n" not in str(info.value)
 
 
-def test_bias_columns_at_the_mean_attitude_remove_the_false_vertical_bias_on_a_sensor_free_hull():
+def test_bias_columns_at_the_hull_upright_remove_the_false_vertical_bias_on_a_sensor_free_hull():
     """Oblique seas, no sensor error at all: with the bias columns at the instantaneous attitude
-    the displacement variant learns a vertical bias from the wave-band motion and keeps a
-    tilt offset; at the mean attitude it does not (module docstring, *Bias at the mean attitude*)."""
+    the hull model learns a vertical bias from the wave-band motion and keeps a tilt offset;
+    with them at the hull upright it does not (shipekf.filters.mekf.model)."""
     lever = (5.0, 2.0, -10.0)
     sc = se.Scenario.paper().at_beaufort(6).replace(
         fs=100.0, duration=400.0, **{"ship.model": "rao", "ship.heading_deg": 135.0, "sensor.accel_model": "rigid-body",
@@ -638,30 +610,29 @@ def test_bias_columns_at_the_mean_attitude_remove_the_false_vertical_bias_on_a_s
         e = wrap_angle(est.euler[late, :2] - sim.euler[late, :2])
         return math.degrees(np.sqrt((e**2).mean()))
 
-    plain = tilt_rms(MekfConfig.displacement_model(lever_arm=lever))
-    mean_att = tilt_rms(MekfConfig.displacement_model(lever_arm=lever, bias_attitude_tau=30.0))
-    assert mean_att < 0.6 * plain, (mean_att, plain)
+    current = tilt_rms(MekfConfig(model="hull", lever_arm=lever, design=DESIGN.replace(hull_bias_columns="current")))
+    upright = tilt_rms(MekfConfig(model="hull", lever_arm=lever))
+    assert upright < 0.6 * current, (upright, current)
 
 
 def test_with_the_hull_upright_the_vertical_bias_keeps_its_prior():
-    """bias_upright: the tilt gives no information on the bias about the vertical (module
-    docstring, *Bias at the mean attitude*), so its standard deviation stays at the prior."""
+    """The hull model's bias columns at the hull upright: the tilt gives no information on the
+    bias about the vertical, so its standard deviation stays at the prior."""
     lever = (5.0, 2.0, -10.0)
     sim = _hull(6, lever, seed=9108, duration=200.0)
-    est = run_mekf(sim.imu, MekfConfig.wave_model(lever_arm=lever))
+    est = run_mekf(sim.imu, MekfConfig(model="hull", lever_arm=lever))
     prior = MekfConfig().gyro_bias_std
     assert est.std[-1, 5] > 0.95 * prior
     assert est.std[-1, 3:5].max() < 0.5 * prior           # the horizontal ones are learnt
-    mean = run_mekf(sim.imu, MekfConfig.wave_model(lever_arm=lever, bias_upright=False))
-    assert mean.std[-1, 5] < est.std[-1, 5]
+    current = run_mekf(sim.imu, MekfConfig(model="hull", lever_arm=lever,
+                                           design=DESIGN.replace(hull_bias_columns="current")))
+    assert current.std[-1, 5] < est.std[-1, 5]
 
 
 def test_the_heading_update_corrects_only_the_yaw_and_the_vertical_bias():
-    """_update_heading (module docstring, *Heading*): a consider update with the full H.  The
+    """update_heading: a consider update with the full H.  The
     tilt, velocity and other states get no correction, the bias only along the body vertical,
     and P is the Joseph form of that gain with the full H (the error covariance of any gain)."""
-    from shipekf.filters.mekf import _update_heading
-
     rng = np.random.default_rng(7)
     for n in (9, 16):
         A = rng.normal(size=(n, n))
@@ -673,7 +644,7 @@ def test_the_heading_update_corrects_only_the_yaw_and_the_vertical_bias():
         r, y = 0.05, 0.3
         P0 = P.copy()
         dx = np.zeros(n)
-        assert _update_heading(P, dx, H, r, y, 1e9, np.empty(n), np.empty(n), R)
+        assert update_heading(P, dx, H, r, y, 1e9, np.empty(n), np.empty(n), R)
         u = P0 @ H[0]
         S = H[0] @ u + r
         K = np.zeros(n)
@@ -687,6 +658,136 @@ def test_the_heading_update_corrects_only_the_yaw_and_the_vertical_bias():
         np.testing.assert_array_equal(P, P.T)
         # the gate: an innovation beyond it changes nothing
         P1, dx1 = P.copy(), np.zeros(n)
-        assert not _update_heading(P, dx1, H, r, 1e3, 16.0, np.empty(n), np.empty(n), R)
+        assert not update_heading(P, dx1, H, r, 1e3, 16.0, np.empty(n), np.empty(n), R)
         np.testing.assert_array_equal(P, P1)
         assert not dx1.any()
+
+
+# ------------------------------------------------------------------------------ the Euler covariance
+def test_the_euler_covariance_at_heading_90_swaps_the_earth_axes_of_an_anisotropic_error():
+    """At a heading of 90 deg the body x axis points along earth y: a roll error is an
+    attitude error about earth y, a pitch error one about -x.  An error-state covariance tight
+    about earth x and loose about earth y therefore gives a loose roll and a tight pitch."""
+    from shipekf.filters.mekf import euler_covariance
+
+    sx, sy, sz = 0.01, 0.05, 0.3
+    C = np.zeros((1, 6, 6))
+    C[0, :3, :3] = np.diag([sx**2, sy**2, sz**2])
+    C[0, 3:, 3:] = np.diag([1e-6, 2e-6, 3e-6])
+    C[0, 0, 3] = C[0, 3, 0] = 1e-5                  # earth-x error with the body-x bias
+    euler = np.array([[0.0, 0.0, math.pi / 2]])
+    P = euler_covariance(euler, C)[0]
+    np.testing.assert_allclose(np.sqrt(np.diag(P)[:3]), [sy, sx, sz], rtol=1e-12)
+    np.testing.assert_allclose(P[1, 3], -1e-5, atol=1e-18)        # pitch = -(earth x) here
+    np.testing.assert_allclose(P[0, 3], 0.0, atol=1e-18)
+    np.testing.assert_array_equal(P[3:, 3:], C[0, 3:, 3:])
+    # at heading 0 the axes are the earth's, and the error-state covariance is the Euler one
+    P0 = euler_covariance(np.zeros((1, 3)), C)[0]
+    np.testing.assert_allclose(P0, C[0], atol=1e-18)
+
+
+def test_the_euler_covariance_is_that_of_the_euler_angles_of_perturbed_attitudes():
+    """Monte Carlo: attitudes Exp(d) R_hat with d ~ N(0, C) at pitch 30 deg and heading 120 deg
+    give Euler angles whose sample covariance is the mapped one."""
+    from shipekf.filters.mekf import euler_covariance
+
+    rng = np.random.default_rng(12)
+    e0 = np.array([0.2, math.radians(30.0), math.radians(120.0)])
+    L = rng.normal(size=(3, 3)) * 1e-3
+    C3 = L @ L.T + np.diag([1e-6, 4e-6, 9e-6])
+    d = rng.multivariate_normal(np.zeros(3), C3, size=20000)
+    q0 = quat_from_euler(e0)
+    angles = np.array([euler_from_quat(quat_mult(quat_exp(x), q0)) for x in d])
+    C = np.zeros((1, 6, 6))
+    C[0, :3, :3], C[0, 3:, 3:] = C3, np.eye(3) * 1e-8
+    P = euler_covariance(e0[None], C)[0, :3, :3]
+    np.testing.assert_allclose(np.cov((angles - e0).T), P, rtol=0.05, atol=2e-8)
+
+
+def test_the_estimate_std_is_the_euler_covariance_of_the_filter_at_heading_90():
+    """A run at a heading of 90 deg: ``std`` is the Euler angles' (the error covariance mapped),
+    not the earth-frame error's; the CLI's columns are ``std``."""
+    from shipekf.filters.mekf import euler_covariance
+
+    sc = se.Scenario.paper().replace(duration=60.0, **{"ship.model": "rao", "sensor.accel_model": "rigid-body",
+                                                        "ship.mean_yaw_deg": 90.0, "sensor.mag_model": "earth",
+                                                        "sensor.lever_arm": (5.0, 2.0, -10.0)})
+    est = run_mekf(se.simulate(sc, 4).imu, MekfConfig(lever_arm=(5.0, 2.0, -10.0)))
+    assert abs(abs(math.degrees(est.euler[-1, 2])) - 90.0) < 5.0
+    np.testing.assert_array_equal(est.P, euler_covariance(est.euler, est.error_cov))
+    np.testing.assert_array_equal(est.std, np.sqrt(np.diagonal(est.P, axis1=1, axis2=2)))
+    # roll about earth y, pitch about earth x (to within the few degrees of heading and tilt)
+    np.testing.assert_allclose(est.std[-1, 0], np.sqrt(est.error_cov[-1, 1, 1]), rtol=0.1)
+    np.testing.assert_allclose(est.std[-1, 1], np.sqrt(est.error_cov[-1, 0, 0]), rtol=0.1)
+    np.testing.assert_array_equal(est.columns()["pitch_std_rad"], est.std[:, 1])
+
+
+# ------------------------------------------------------------------------------ the settings
+def test_a_user_sets_at_most_twelve_fields_each_with_its_unit_and_when_to_change_it():
+    from dataclasses import fields
+
+    names = [f.name for f in fields(MekfConfig)]
+    assert len(names) <= 12, names
+    doc = MekfConfig.__doc__
+    for name in names:
+        assert f"    {name} : " in doc, name
+    import inspect
+    assert list(inspect.signature(MekfConfig).parameters) == names
+
+
+def test_every_removed_setting_is_one_line_saying_what_replaced_it():
+    from shipekf.filters.mekf.config import REMOVED
+
+    for name, text in REMOVED.items():
+        with pytest.raises(ValueError) as info:
+            MekfConfig(**{name: 1.0})
+        msg = str(info.value)
+        assert "\n" not in msg and msg.startswith(f"mekf.{name} ") and ("model=" in msg or "DESIGN" in msg), msg
+    for name, what in (("wave_model", "model='hull'"), ("displacement_model", "model='hull'"),
+                       ("hull_config", "model='hull'")):
+        with pytest.raises(AttributeError, match=rf"MekfConfig\.{name}\(\) was removed: .*{what}"):
+            getattr(MekfConfig, name)
+    assert MekfConfig(model="general").replace(lever_arm=(1.0, 0.0, 0.0)).model == "general"
+    assert repr(DESIGN) == "MekfDesign()" and "rest_time=2.0" in repr(DESIGN.replace(rest_time=2.0))
+
+
+def test_the_design_is_named_in_one_place():
+    """Every constant the kernel receives comes from MekfConfig or MekfDesign: changing a design
+    constant changes the run, and the default design gives the default run."""
+    sim = _hull(6, (5.0, 2.0, -10.0), seed=9107, duration=60.0)
+    base = run_mekf(sim.imu, MekfConfig(model="general"))
+    same = run_mekf(sim.imu, MekfConfig(model="general", design=DESIGN.replace()))
+    np.testing.assert_array_equal(base.quat, same.quat)
+    for change in ({"velocity_leak": 30.0}, {"period_start": 4.0}, {"tilt_std": 0.3}, {"velocity_rate": 5.0}):
+        other = run_mekf(sim.imu, MekfConfig(model="general", design=DESIGN.replace(**change)))
+        assert not np.array_equal(other.quat, base.quat), change
+
+
+def test_every_design_constant_has_a_part_and_a_unit():
+    from dataclasses import fields
+
+    from shipekf.filters.mekf.design import PARTS, UNITS
+
+    names = [f.name for f in fields(DESIGN)]
+    grouped = [n for group in PARTS.values() for n in group]
+    assert sorted(grouped) == sorted(names) and len(grouped) == len(set(grouped))
+    assert sorted(UNITS) == sorted(names)
+
+
+def test_the_compiled_euler_covariance_is_the_jacobian_product():
+    from shipekf.filters.mekf import euler_covariance
+    from shipekf.filters.mekf.rotations import euler_jacobian
+
+    rng = np.random.default_rng(5)
+    n = 50
+    angles = np.column_stack([rng.uniform(-1, 1, n), rng.uniform(-1.4, 1.4, n), rng.uniform(-3, 3, n)])
+    M = rng.normal(size=(n, 6, 6))
+    C = M @ np.swapaxes(M, 1, 2)
+    T = np.zeros((n, 6, 6))
+    T[:, :3, :3], T[:, 3:, 3:] = euler_jacobian(angles), np.eye(3)
+    want = T @ C @ np.swapaxes(T, 1, 2)
+    got = euler_covariance(angles, C)
+    np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-12 * np.abs(want).max())
+    np.testing.assert_array_equal(got, np.swapaxes(got, 1, 2))
+    with pytest.raises(ValueError, match="euler_covariance needs"):
+        euler_covariance(angles[:3], C)

@@ -226,7 +226,7 @@ def test_the_two_filter_score_is_over_the_scored_samples():
     est = run_mru(run.sim.imu, MruConfig(lever_arm=run.case.lever_arm))
     keep = est.settled & est.delayed_valid
     two = hs.two_filter_attitude(run.sim.imu, shipekf.MekfConfig(lever_arm=run.case.lever_arm,
-                                                                      hull_switch=False))
+                                                                      model="general"))
     assert row["att_two_filter_deg"] == math.degrees(worst_axis_rmse(two[keep], run.sim.euler[keep],
                                                                      run.sim.t[keep], 0.0))
     assert "att_two_filter_deg" not in hs.scores([run], points=(None,))

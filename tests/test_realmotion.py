@@ -43,7 +43,7 @@ def test_leave_one_out_never_tunes_on_the_scored_trial():
 def _estimate(q_est, P):
     n = q_est.shape[0]
     return MekfEstimate(t=np.arange(n) * 0.01, euler=np.zeros((n, 3)), gyro_bias=np.zeros((n, 3)),
-                        P=P, quat=q_est)
+                        error_cov=P, quat=q_est)
 
 
 def test_tilt_nees_is_the_quadratic_form_of_the_earth_frame_tilt_error():
@@ -62,7 +62,7 @@ def test_tilt_nees_runs_runs_each_config_on_each_run():
     from shipekf.filters.mekf import MekfConfig, run_mekf
 
     runs = rm.hull_runs(rm.HULL_CASES[2:3], (5, 6), duration=60.0, after=10.0)
-    cfg = lambda r: MekfConfig.displacement_model(lever_arm=r.case.lever_arm)  # noqa: E731
+    cfg = lambda r: MekfConfig(model="hull", lever_arm=r.case.lever_arm)  # noqa: E731
     nees = rm.tilt_nees_runs(runs, cfg)
     assert nees.shape == (2, runs[0].imu.t.size)
     np.testing.assert_array_equal(nees[1], rm.tilt_nees(run_mekf(runs[1].imu, cfg(runs[1])), runs[1].euler))
@@ -101,7 +101,7 @@ def test_the_wave_model_entry_runs_the_wave_model_with_its_gain_and_the_lever_ar
     spec = rm.FILTERS["mekf-wave"]
     assert spec.default in spec.grid and min(spec.grid) == 0.5
     run = rm.hull_runs(rm.HULL_CASES[1:2], (5,), duration=60.0, fs=50.0, after=10.0)[0]
-    want = run_mekf(run.imu, MekfConfig.wave_model(lever_arm=run.case.lever_arm, wave_residual_gain=2.0)).euler
+    want = run_mekf(run.imu, MekfConfig(model="hull", lever_arm=run.case.lever_arm, wave_residual_gain=2.0)).euler
     np.testing.assert_array_equal(spec.run(run.imu, 2.0, run.case.lever_arm), want)
     assert not np.array_equal(spec.run(run.imu, 0.5, run.case.lever_arm), want)
 

@@ -39,7 +39,8 @@ def test_parts_import_nothing_of_each_other():
 def test_njit_modules_finds_the_modules_that_import_numba():
     found = warmup.njit_modules()
     assert "shipekf.warmup" not in found                  # it names numba only in prose
-    assert {"shipekf.filters.mekf", "shipekf.filters.batch_step", "shipekf.filters.peers"} <= found
+    assert {"shipekf.filters.mekf.kernel", "shipekf.filters.batch_step", "shipekf.filters.peers"} <= found
+    assert "shipekf.core.jit" not in found and "shipekf.filters.mekf.run" not in found
 
 
 def test_bad_part_and_jobs():

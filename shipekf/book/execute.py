@@ -20,11 +20,11 @@ Failure rules are those of the build: a cell that raises fails this step, which 
 notebook's traceback and exits 1, and Sphinx stops at that notebook with an error naming it
 (and the build script then fails); a notebook the executor finished without caching, or an
 executor that died, stops Sphinx the same way, so myst-nb never executes a notebook itself.
-The same executor as myst-nb's cache mode runs each notebook
-(``jupyter_cache.executors.utils.single_nb_execution``: the notebook's folder as working
-directory, the configuration's timeout, errors not allowed), each in a new kernel; the
-workers fork those kernels from a process that has already imported the libraries
-(:mod:`shipekf.book.forked_kernels`; ``SHIPEKF_BOOK_FORK=0`` starts them as new programs).
+Each notebook runs as myst-nb's cache mode runs it (nbclient's ``NotebookClient``: the
+notebook's folder as working directory, the configuration's timeout per cell, errors not
+allowed), in a new kernel started as a new program, and within a time limit of its own
+(:data:`NOTEBOOK_TIMEOUT`, or ``SHIPEKF_BOOK_TIMEOUT`` seconds): a notebook still running then
+is stopped, its kernel shut down, and it fails, by name, like a notebook whose cell raised.
 
 Jobs: ``--jobs``, else the ``SHIPEKF_BOOK_JOBS`` environment variable, else the number of
 cores.  Order: :func:`execution_order` (Sphinx reads in sorted order, and the later chapters
@@ -40,7 +40,8 @@ import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
-__all__ = ["toc_notebooks", "execution_order", "execute_all", "derived_config", "main"]
+__all__ = ["toc_notebooks", "execution_order", "execute_all", "derived_config", "main", "NOTEBOOK_TIMEOUT",
+           "TIMEOUT_ENV", "notebook_timeout"]
 
 
 def toc_notebooks(root: Path) -> list[Path]:
@@ -97,55 +98,78 @@ def _mark(ready: Path | None, rel: str, suffix: str, text: str = "") -> None:
     os.replace(tmp, path)                      # appears whole
 
 
-FORK_ENV = "SHIPEKF_BOOK_FORK"
-"""Set to ``0`` to start every kernel as a new program instead of forking it from a warm
-worker (:mod:`shipekf.book.forked_kernels`)."""
-
-_FORKING = False
-"""Whether this worker forks its kernels (set by :func:`_start_worker`)."""
+NOTEBOOK_TIMEOUT = 1200
+"""Seconds a notebook may run in all before it is stopped and fails (the longest chapter takes
+about a minute on two cores); ``SHIPEKF_BOOK_TIMEOUT`` sets another."""
+TIMEOUT_ENV = "SHIPEKF_BOOK_TIMEOUT"
 
 
-def forking_wanted() -> bool:
-    """Whether the workers fork their kernels: where ``os.fork`` exists, unless
-    :data:`FORK_ENV` is ``0``."""
-    from shipekf.book.forked_kernels import can_fork
+def notebook_timeout() -> float:
+    """The time limit of one notebook (s): ``SHIPEKF_BOOK_TIMEOUT``, else :data:`NOTEBOOK_TIMEOUT`;
+    a one-line ValueError for a value that is not a number > 0."""
+    text = os.environ.get(TIMEOUT_ENV, "").strip()
+    if not text:
+        return float(NOTEBOOK_TIMEOUT)
+    try:
+        value = float(text)
+    except ValueError:
+        value = float("nan")
+    if not value > 0.0 or value == float("inf"):
+        raise ValueError(f"{TIMEOUT_ENV} = {text!r} must be a number of seconds > 0")
+    return value
 
-    return can_fork() and os.environ.get(FORK_ENV, "1").strip() != "0"
 
-
-def _start_worker(env: dict, fork: bool) -> None:
-    """A worker's start: its environment, then (with ``fork``) the modules its kernels are
-    forked with.  If they fail to import, this worker starts its kernels as new programs, so
-    that the notebook itself reports the error."""
-    global _FORKING
+def _start_worker(env: dict) -> None:
+    """A worker's start: its environment, which the kernels it starts inherit."""
     os.environ.update(env)
-    if fork:
-        try:
-            from shipekf.book.forked_kernels import preload
-
-            preload()
-            _FORKING = True
-        except Exception as exc:                 # noqa: BLE001 - the notebooks will show it
-            print(f"shipekf.book.execute: kernels start as new programs ({type(exc).__name__}: {exc})",
-                  file=sys.stderr, flush=True)
 
 
-def _execute(path: str, timeout: int, allow_errors: bool):
-    """Execute one notebook (in a worker process): ``(path, notebook or None, seconds, error text)``."""
+def _execute(path: str, timeout: int, allow_errors: bool, limit: float):
+    """Execute one notebook (in a worker process) within ``limit`` seconds in all, each cell
+    within ``timeout``: ``(path, notebook or None, seconds, error text)``."""
+    import asyncio
+    import traceback
+
     import nbformat
-    from jupyter_cache.executors.utils import single_nb_execution
+    from nbclient import NotebookClient
+    from nbclient.exceptions import CellExecutionError, CellTimeoutError
 
-    extra = {}
-    if _FORKING:
-        from shipekf.book.forked_kernels import ForkingKernelManager
-
-        extra["kernel_manager_class"] = ForkingKernelManager
     nb = nbformat.read(path, as_version=4)
-    result = single_nb_execution(nb, cwd=str(Path(path).parent), timeout=timeout, allow_errors=allow_errors,
-                                 meta_override=True, **extra)
-    if result.err is not None:
-        return path, None, result.time, result.exc_string or repr(result.err)
-    return path, nb, result.time, None
+    execution = nb.metadata.get("execution", {})    # as jupyter-cache: the notebook's own settings win
+    client = NotebookClient(nb, timeout=execution.get("timeout", timeout),
+                            allow_errors=execution.get("allow_errors", allow_errors),
+                            record_timing=False, resources={"metadata": {"path": str(Path(path).parent)}})
+    start = time.perf_counter()
+    try:
+        timed_out = asyncio.run(_within(client, limit))
+    except (CellExecutionError, CellTimeoutError):
+        return path, None, time.perf_counter() - start, traceback.format_exc()
+    if timed_out:
+        return (path, None, time.perf_counter() - start,
+                f"notebook {Path(path).name} timed out: still running after {limit:g} s (the limit of one "
+                f"notebook, {TIMEOUT_ENV}); its kernel was shut down")
+    return path, nb, time.perf_counter() - start, None
+
+
+async def _within(client, limit: float) -> bool:
+    """Run ``client.async_execute()`` for at most ``limit`` seconds; True when it was stopped
+    then (its run cancelled, and its kernel shut down whatever the cancelled run raised)."""
+    import asyncio
+
+    task = asyncio.ensure_future(client.async_execute())
+    done, _ = await asyncio.wait({task}, timeout=limit)
+    if task in done:
+        task.result()                           # a cell's error is raised here
+        return False
+    task.cancel()
+    try:
+        await task
+    except BaseException:                       # noqa: BLE001 - the run was stopped; its kernel goes below
+        pass
+    km = client.km
+    if km is not None and await km.is_alive():
+        await km.shutdown_kernel(now=True)
+    return True
 
 
 BLAS_THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
@@ -191,9 +215,10 @@ def _execute_all(root, cache_path, jobs, timeout, allow_errors, log, ready):
     failed = []
     # the workers (and so the kernels they start) see how many notebooks run at once
     at_once = min(jobs, len(notebooks))
+    limit = notebook_timeout()
     with ProcessPoolExecutor(max_workers=max(1, jobs), initializer=_start_worker,
-                             initargs=(worker_environment(at_once), forking_wanted())) as pool:
-        futures = {pool.submit(_execute, str(p), timeout, allow_errors): p
+                             initargs=(worker_environment(at_once),)) as pool:
+        futures = {pool.submit(_execute, str(p), timeout, allow_errors, limit): p
                    for p in execution_order(notebooks, root, at_once)}
         for future in as_completed(futures):
             try:
@@ -263,6 +288,11 @@ def main(argv=None) -> int:
             return 2
     if jobs < 1:
         print(f"error: jobs = {jobs} must be at least 1", file=sys.stderr)
+        return 2
+    try:
+        notebook_timeout()
+    except ValueError as err:
+        print(f"error: {err}", file=sys.stderr)
         return 2
     if args.config_only:
         if args.config is None:

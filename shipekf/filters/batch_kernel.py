@@ -46,7 +46,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit   # error_model="numpy": a zero pivot gives inf/NaN (then reported), not an exception
+from shipekf.core.jit import njit   # numba's njit, cached on the sources it compiles
 
 from shipekf.filters import batch_step
 from shipekf.filters.ekf_rules import SINGULAR_YAW_R_FACTOR
@@ -59,19 +59,19 @@ _SING_SIN = math.sqrt(1.0 - SINGULAR_COS**2)
 _TWO_PI = 2.0 * math.pi
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(error_model="numpy", inline="always")
 def _wrap(a):
     """[-pi, pi), as :func:`shipekf.core.conventions.wrap_angle`."""
     return (a + math.pi) % _TWO_PI - math.pi
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(error_model="numpy", inline="always")
 def _wrap_large(a):
     """``a`` itself unless ``|a| > pi`` (as :func:`shipekf.filters.ekf_rules._wrap_large`)."""
     return _wrap(a) if abs(a) > math.pi else a
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(error_model="numpy", inline="always")
 def predict(x, P, u0, u1, u2, dt, q, paper_jacobian=False):
     """One prediction of one run over ``dt`` (s) with gyro reading ``(u0, u1, u2)`` (rad/s),
     in place on ``x`` (6,) and ``P`` (6, 6); ``q`` (6,) the process-noise intensities.
@@ -116,7 +116,7 @@ def predict(x, P, u0, u1, u2, dt, q, paper_jacobian=False):
     return singular
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(error_model="numpy", inline="always")
 def update(x, P, y, r2, m, S, v):
     """One update of one run with innovation ``y`` (m,) and measurement variances ``r2``
     (m,) (R diagonal), in place on ``x`` and ``P``; ``S`` (m, m) receives the innovation
@@ -136,7 +136,7 @@ def update(x, P, y, r2, m, S, v):
         raise ValueError("update: m must be 2 or 3")
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(error_model="numpy", inline="always")
 def canonicalize(x, P):
     """The same attitude with ``|pitch| <= pi/2`` (:func:`shipekf.filters.ekf_rules.canonicalize`),
     in place on one run's ``x`` (6,) and ``P`` (6, 6)."""
@@ -153,7 +153,7 @@ def canonicalize(x, P):
         x[0] = _wrap(x[0])
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(error_model="numpy", inline="always")
 def quad_forms(P, e):
     """``(e^T P^-1 e, e_l^T P_l^-1 e_l)`` for SPD ``P`` (6, 6), ``e`` (6,) and the leading
     2 x 2 block, by one Cholesky factorisation (the factor of a leading block is the leading
@@ -162,7 +162,7 @@ def quad_forms(P, e):
     return batch_step.quad_forms(P, e[0], e[1], e[2], e[3], e[4], e[5])
 
 
-@njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def run_block(s0, n_total, gyro, dt, accel, mag, group, sos, zi, cos_lim, lim, m, yaw_mode, scale, truth,
               X, P, prev_sing, yaw_int, yaw_off, g_prev, dt_prev, r2_base, q, decl, paper_jacobian,
               out_x, out_P, out_std, out_y, out_S, out_sing,

@@ -4,10 +4,10 @@ writes).  The loops these unroll, and what each computes, are in
 :mod:`shipekf.filters.batch_kernel`; the operations are in the loops' order."""
 import math
 
-from numba import njit
+from shipekf.core.jit import njit
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(error_model="numpy", inline="always")
 def propagate(P, d00, d01, d03, d04, d05, d10, d11, d13, d14, d15, d20, d21, d23, d24, d25, q, dt):
     """In place on the symmetric (6, 6) ``P``: P + DP + (DP)^T + D P D^T + diag(q) dt, with
     ``dIK`` = D[I, K] of D = dt J (3, 6; column 2 zero)."""
@@ -79,7 +79,7 @@ def propagate(P, d00, d01, d03, d04, d05, d10, d11, d13, d14, d15, d20, d21, d23
     P[5, 5] = v
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(error_model="numpy", inline="always")
 def update2(x, P, y0, y1, r0, r1, S, v):
     """One update with H = [I_2 0]: innovation ``y`` and variances ``r`` (R diagonal), in place on
     ``x`` (6,) and ``P`` (6, 6); ``S`` (2, 2) receives the innovation covariance, ``v`` (2,)
@@ -169,7 +169,7 @@ def update2(x, P, y0, y1, r0, r1, S, v):
     P[5, 5] = t
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(error_model="numpy", inline="always")
 def update3(x, P, y0, y1, y2, r0, r1, r2, S, v):
     """One update with H = [I_3 0]: innovation ``y`` and variances ``r`` (R diagonal), in place on
     ``x`` (6,) and ``P`` (6, 6); ``S`` (3, 3) receives the innovation covariance, ``v`` (3,)
@@ -281,7 +281,7 @@ def update3(x, P, y0, y1, y2, r0, r1, r2, S, v):
     P[5, 5] = t
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(error_model="numpy", inline="always")
 def quad_forms(P, e0, e1, e2, e3, e4, e5):
     """``(e^T P^-1 e, e_2^T P_2^-1 e_2)`` for SPD ``P`` (6, 6), by one Cholesky factorisation
     (the factor of the leading 2 x 2 block is the leading block of the factor)."""

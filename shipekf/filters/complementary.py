@@ -30,7 +30,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from shipekf.core.jit import njit   # numba's njit, cached on the sources it compiles
 
 from shipekf.core.conventions import euler_rates_from_body, wrap_angle
 from shipekf.filters.config import PAPER_LOWPASS_HZ, CfConfig
@@ -39,12 +39,12 @@ from shipekf.filters.measurements import accel_angles
 from shipekf.sensors.imu_data import ImuData
 
 
-@njit(cache=True)
+@njit
 def _wrap(a):
     return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
-@njit(cache=True)
+@njit
 def _cf_kernel(gyro, acc, dt, taus):
     """The loop of :func:`complementary_angles_reference`, compiled, one time constant after
     the other (same arithmetic per step; tested against it)."""

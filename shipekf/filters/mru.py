@@ -87,7 +87,7 @@ import math
 from dataclasses import dataclass, field, replace
 
 import numpy as np
-from numba import njit
+from shipekf.core.jit import njit   # numba's njit, cached on the sources it compiles
 from scipy import signal
 
 from shipekf.core.conventions import (G, euler_from_quat, quat_conj, quat_from_rotation_vector, quat_mult,
@@ -123,11 +123,11 @@ class MruConfig:
         each in [-200, 200]; ``None`` = the sensor.
     mekf : MekfConfig or None
         The attitude filter's settings; ``None`` = ``MekfConfig(lever_arm=lever_arm,
-        hull_switch=False)``, the general model throughout: the heave filters were designed and
+        model="general")``, the general model throughout: the heave filters were designed and
         scored (chapter *Heave*) on its attitude, before the hull switch existed; pass
         ``MekfConfig()`` for the switch, which that chapter has not scored.  A config passed
-        here keeps its own ``hull_switch``, which is on by default: ``MekfConfig(rest_time=3.0)``
-        switches, ``MekfConfig(rest_time=3.0, hull_switch=False)`` does not.  Its lever arm is
+        here keeps its own ``model``, whose default is ``"auto"``: ``MekfConfig(velocity_gain=3.0)``
+        switches, ``MekfConfig(velocity_gain=3.0, model="general")`` does not.  Its lever arm is
         replaced by ``lever_arm``.
     heave_corner_ratio : float
         The heave filter's corner period over the period :math:`2\\pi\\sqrt{m_2/m_4}` of the
@@ -260,7 +260,7 @@ class MruEstimate:
 
 
 # ------------------------------------------------------------------------------ rotations
-@njit(cache=True)
+@njit
 def _rotate(q, v):
     """Body vectors ``v`` (N, 3) to the earth frame with quaternions ``q`` (N, 4)."""
     n = q.shape[0]
@@ -274,7 +274,7 @@ def _rotate(q, v):
     return out
 
 
-@njit(cache=True)
+@njit
 def _propagate(q0, w, dt):
     """Quaternions from ``q0`` by the body rates ``w`` (N, 3); sample k is the mean rate over
     (t[k-1], t[k]], ``dt`` (N,) its interval."""
@@ -296,20 +296,20 @@ def _propagate(q0, w, dt):
     return q
 
 
-@njit(cache=True)
+@njit
 def _qmul_into(aw, ax, ay, az, bw, bx, by, bz):
     return (aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
             aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw)
 
 
-@njit(cache=True)
+@njit
 def _qexp_parts(rx, ry, rz):
     a = math.sqrt(rx * rx + ry * ry + rz * rz)
     s = math.sin(0.5 * a) / a if a > 1e-12 else 0.5
     return math.cos(0.5 * a), rx * s, ry * s, rz * s
 
 
-@njit(cache=True)
+@njit
 def _complementary(qf, w, dt, rate):
     """The gyro's attitude pulled towards ``qf`` (N, 4) at ``rate`` (1/s): a causal first-order
     complementary filter, :math:`q_k = \\operatorname{Exp}(\\kappa\\,\\Delta t\\,
@@ -344,10 +344,10 @@ def _observer_matrix(wc):
     return M
 
 
-_observer_matrix_jit = njit(cache=True)(_observer_matrix)
+_observer_matrix_jit = njit(_observer_matrix)
 
 
-@njit(cache=True)
+@njit
 def _heave_kernel(t, az, ratio, t_min, t_max, t0, tau):
     n = t.size
     x = np.zeros(5)
@@ -520,7 +520,7 @@ def _run(imu: ImuData, cfg: MruConfig, ratios, stacklevel: int) -> list:
     if span <= cfg.delay_s:
         raise ValueError(f"the record spans {span:g} s, no longer than mru.delay_s = {cfg.delay_s:g} s: "
                          f"it would have no delayed output; give a longer record or a shorter delay")
-    mekf_cfg = replace(cfg.mekf or MekfConfig(hull_switch=False), lever_arm=cfg.lever_arm)
+    mekf_cfg = replace(cfg.mekf or MekfConfig(model="general"), lever_arm=cfg.lever_arm)
     att = run_mekf(imu, mekf_cfg, name="mru")
     t = np.ascontiguousarray(imu.t, dtype=float)
     dt = np.r_[0.0, np.diff(t)]

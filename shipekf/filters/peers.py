@@ -48,7 +48,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from numba import njit
+from shipekf.core.jit import njit   # numba's njit, cached on the sources it compiles
 
 from shipekf.core.conventions import euler_from_quat
 from shipekf.core.validate import check_choice, check_range
@@ -168,10 +168,10 @@ def _madgwick_step(q, g, a, beta, dt):
     return (w / n, x / n, y / n, z / n)
 
 
-_madgwick_step_compiled = njit(cache=True)(_madgwick_step)
+_madgwick_step_compiled = njit(_madgwick_step)
 
 
-@njit(cache=True)
+@njit
 def _madgwick_loop(q0, gyr, acc, beta, dt):
     """Quaternions (N, 4) of :func:`_madgwick_step` over a record, compiled."""
     n = gyr.shape[0]
@@ -211,10 +211,10 @@ def _mahony_step(q, b, g, a, kp, ki, dt):
     return (w / n, x / n, y / n, z / n), b
 
 
-_mahony_step_compiled = njit(cache=True)(_mahony_step)
+_mahony_step_compiled = njit(_mahony_step)
 
 
-@njit(cache=True)
+@njit
 def _mahony_loop(q0, gyr, acc, kp, ki, dt):
     """Quaternions (N, 4) and biases (N, 3) of :func:`_mahony_step` over a record, compiled."""
     n = gyr.shape[0]

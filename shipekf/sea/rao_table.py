@@ -34,6 +34,7 @@ import numpy as np
 
 from shipekf.core.files import atomic_path
 from shipekf.core.validate import check_range
+from shipekf.sea.waves import encounter_frequency
 
 __all__ = ["TANKER_RAO", "MODES", "PHASE_CHECK_MIN", "RaoTable", "read_wamit_rao", "read_rao_csv", "table_transfer"]
 
@@ -330,7 +331,7 @@ def table_transfer(table: RaoTable, f, heading_deg: float, speed: float = 0.0) -
       deg.
     * *Frequency.*  Each value is taken at the encounter frequency
       :math:`\\omega_e = \\omega - \\omega^2 U\\cos\\beta/g`
-      (:func:`shipekf.sea.ship.encounter_frequency`), interpolated linearly in frequency on
+      (:func:`shipekf.sea.waves.encounter_frequency`), interpolated linearly in frequency on
       the complex values; a negative :math:`\\omega_e` gives the complex conjugate of the value
       at :math:`|\\omega_e|`.  Above the table's highest frequency the response is zero; below
       its lowest (when the table has no infinite period) it is the long-wave limit, the lowest
@@ -351,8 +352,6 @@ def table_transfer(table: RaoTable, f, heading_deg: float, speed: float = 0.0) -
     -------
     ndarray, shape (6, K), complex
     """
-    from shipekf.sea.ship import encounter_frequency
-
     beta = check_range("heading_deg", heading_deg, 0.0, 360.0, hi_open=True)
     speed = check_range("speed", speed, 0.0, None)
     f = np.asarray(f, dtype=float)

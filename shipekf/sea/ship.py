@@ -56,7 +56,7 @@ import numpy as np
 
 from shipekf.core.conventions import G
 from shipekf.core.validate import check_choice, check_range, check_vector
-from shipekf.sea.waves import SeaState, spectrum
+from shipekf.sea.waves import SeaState, encounter_frequency, spectrum
 
 SHIP_MODELS = ("eq38", "rao", "table")
 PAPER_AMPLITUDES_DEG = (8.0, 5.0, 2.0)
@@ -233,12 +233,6 @@ def _damped_table(rao_file, ulen, hydro_file, size, mtime_ns, mass, cog, gyradiu
     target = resonance.external_for(zeta, "ship.rao_roll_zeta")
     return rd.with_roll_damping(load_rao_table(rao_file, ulen), hydro, M, target - external[3],
                                 external=np.diag(external))
-
-
-def encounter_frequency(f, speed: float, heading_deg: float) -> np.ndarray:
-    """Encounter frequency (Hz) of deep-water waves of frequency ``f`` (Hz)."""
-    w = 2.0 * np.pi * np.asarray(f, dtype=float)
-    return (w - w**2 * speed * math.cos(math.radians(heading_deg)) / G) / (2.0 * np.pi)
 
 
 def _second_order(we: np.ndarray, period: float, zeta: float) -> np.ndarray:

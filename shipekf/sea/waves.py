@@ -175,6 +175,14 @@ def dnv_parameters(sea: SeaState) -> tuple[float, float]:
     return (base.Hs if sea.hs is None else sea.hs, base.Tp if sea.tp is None else sea.tp)
 
 
+def encounter_frequency(f, speed: float, heading_deg: float) -> np.ndarray:
+    r"""Encounter frequency (Hz) of deep-water waves of frequency ``f`` (Hz) seen from a ship at
+    ``speed`` (m/s) whose heading relative to the waves is ``heading_deg`` (180 = head seas):
+    :math:`\omega_e = \omega - \omega^2 U\cos\beta/g`, shape of ``f``."""
+    w = 2.0 * np.pi * np.asarray(f, dtype=float)
+    return (w - w**2 * speed * math.cos(math.radians(heading_deg)) / G) / (2.0 * np.pi)
+
+
 def spectral_moment(sea: SeaState, n: int = 0) -> float:
     """Spectral moment m_n = integral of f^n S(f) df (m^2 Hz^n), by adaptive quadrature."""
     fp = sea.fp

@@ -175,7 +175,7 @@ def score_run(run: HeaveRun, config: MruConfig | None = None, points=(None, FAR_
     est = run_mru(run.sim.imu, base.replace(lever_arm=run.case.lever_arm, point=None))
     two = None
     if two_filter:                   # the forward run is the MRU's own MEKF (the same configuration)
-        two = two_filter_attitude(run.sim.imu, replace(base.mekf or MekfConfig(hull_switch=False), lever_arm=run.case.lever_arm),
+        two = two_filter_attitude(run.sim.imu, replace(base.mekf or MekfConfig(model="general"), lever_arm=run.case.lever_arm),
                                   forward=est.attitude)
     return [_point_scores(est, run, point, two) for point in points]
 
@@ -237,10 +237,10 @@ def two_filter_attitude(imu: ImuData, config: MekfConfig | None = None, forward=
     (``run_mekf(imu, config)``'s estimate, e.g. :attr:`shipekf.MruEstimate.attitude`)."""
     from shipekf.filters.mekf import run_mekf
 
-    cfg = MekfConfig(hull_switch=False) if config is None else config
+    cfg = MekfConfig(model="general") if config is None else config
     f = run_mekf(imu, cfg) if forward is None else forward
     b = run_mekf(_reversed(imu), cfg)
-    qb, Pb, Pf = b.quat[::-1], b.P[::-1, :3, :3], f.P[:, :3, :3]
+    qb, Pb, Pf = b.quat[::-1], b.error_cov[::-1, :3, :3], f.error_cov[:, :3, :3]
     d = rotation_vector_from_quat(quat_mult(qb, quat_conj(f.quat)))
     K = np.einsum("nij,njk->nik", Pf, np.linalg.inv(Pf + Pb))
     q = quat_mult(quat_from_rotation_vector(np.einsum("nij,nj->ni", K, d)), f.quat)

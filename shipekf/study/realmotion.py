@@ -37,8 +37,8 @@ from shipekf.filters.batch import run_ekf_batch
 from shipekf.filters.complementary import complementary_angles, run_complementary
 from shipekf.filters.config import CfConfig, EkfConfig
 from shipekf.filters.measurements import accel_angles
-from shipekf.filters.mekf import MekfConfig, run_mekf
-from shipekf.filters.motion_profile import tilt_agreement
+from shipekf.filters.mekf import DESIGN, MekfConfig, run_mekf
+from shipekf.filters.mekf.switch import tilt_agreement
 from shipekf.filters import peers
 from shipekf.sensors.datasheet import MARINE_MRU
 from shipekf.sensors.imu_data import ImuData
@@ -84,23 +84,23 @@ run average lies inside its 95 % chi-square band."""
 TRAIN_SEEDS = (11,)
 """Seeds of the training runs (one per case, 600 s each, like the test runs)."""
 DEV_SEEDS = tuple(range(3301, 3313))
-"""Development seeds the wave model's design (:meth:`shipekf.MekfConfig.wave_model`) was chosen
+"""Development seeds the hull model's design (``MekfConfig(model="hull")``) was chosen
 on, looking at accuracy and NEES; neither training nor test seeds (seeds 3401-3406 then
 confirmed it once, blind).  3101-3108 were used the same way before."""
 TEST_SEEDS = (505, 506)
 """Seeds of the test runs (600 s each); no tuning sees them, and no design choice was made on
 them (:data:`RETIRED_TEST_SEEDS` says which seeds were retired, and why)."""
 RETIRED_START_SEEDS = (201, 202, 203, 204, 401, 402)
-"""Former test seeds, looked at while the MEKF's start values (``tilt_std``,
+"""Former test seeds, looked at while the MEKF's start values (``MekfDesign.tilt_std``,
 ``initial_velocity_std``) were chosen (:data:`RETIRED_TEST_SEEDS`)."""
 RETIRED_DESIGN_SEEDS = (501, 502)
 """Former test seeds, read after each later design change (:data:`RETIRED_TEST_SEEDS`)."""
 RETIRED_SWITCH_SEEDS = (503, 504)
-"""Former test seeds, scored before the hull switch (``MekfConfig.hull_switch``) was designed
+"""Former test seeds, scored before the hull switch (``MekfConfig.model = "auto"``) was designed
 and read while it was (:data:`RETIRED_TEST_SEEDS`)."""
 RETIRED_TEST_SEEDS = RETIRED_START_SEEDS + RETIRED_DESIGN_SEEDS + RETIRED_SWITCH_SEEDS
 """Former test seeds, not used again.  Seeds 201-204 and 401-402 were looked at while the
-MEKF's start values (``tilt_std``, ``initial_velocity_std``) were chosen.  Seeds 501 and 502
+MEKF's start values (``MekfDesign.tilt_std``, ``initial_velocity_std``) were chosen.  Seeds 501 and 502
 were scored, and their scores read, after each later change of the MEKF and its wave model
 while the chapter *A filter for real motion* was written (each change was chosen on the
 development seeds, :data:`DEV_SEEDS`, but a test that is read after every change stops being
@@ -206,7 +206,7 @@ TANKER_CASES = (
 """The tanker's cases, in bow-quartering, head and beam seas, with sensors from amidships to near the bow."""
 
 TANKER_DEV_SEEDS = tuple(range(3411, 3422))
-"""Development seeds of the tanker, on which the rest test's stretch (``MekfConfig.rest_time``)
+"""Development seeds of the tanker, on which the rest test's stretch (``MekfDesign.rest_time``)
 was chosen."""
 TANKER_SEEDS = (710, 711, 712)
 """The tanker's test seeds (drawn through :func:`case_seed`); no tuning has seen them, and
@@ -219,7 +219,7 @@ RETIRED_TANKER_REST_SEEDS = (707, 708, 709)
 """The tanker's former test seeds that showed the rest test firing on a moving tanker.  On seed
 708 the rest updates of a few seconds left the general model, with no lever arm given, 0.285 deg
 off (0.030 with the rest test off), and kept the hull switch from choosing the hull model; the
-longer rest stretch that followed (``MekfConfig.rest_time``, 2 s to 5 s) was chosen on
+longer rest stretch that followed (``MekfDesign.rest_time``, 2 s to 5 s) was chosen on
 development runs of the tanker, which showed the same, but these seeds had been read."""
 RETIRED_TANKER_SEEDS = RETIRED_TANKER_DESIGN_SEEDS + RETIRED_TANKER_SWITCH_SEEDS + RETIRED_TANKER_REST_SEEDS
 """The tanker's former test seeds, retired for the reasons :data:`RETIRED_TEST_SEEDS` and
@@ -249,11 +249,11 @@ def _mekf(lever: bool):
 
 
 def _mekf_general(imu, value, lever_arm):
-    return run_mekf(imu, MekfConfig(lever_arm=lever_arm, velocity_gain=value, hull_switch=False)).euler
+    return run_mekf(imu, MekfConfig(lever_arm=lever_arm, velocity_gain=value, model="general")).euler
 
 
 def _mekf_wave(imu, value, lever_arm):
-    return run_mekf(imu, MekfConfig.wave_model(lever_arm=lever_arm, wave_residual_gain=value)).euler
+    return run_mekf(imu, MekfConfig(model="hull", lever_arm=lever_arm, wave_residual_gain=value)).euler
 
 
 def _vqf(imu, value, lever_arm):
@@ -311,10 +311,10 @@ FILTERS = {
     "mekf-wave": FilterSpec("MEKF's hull model", "wave_residual_gain", 0.5, (0.5, 1.0, 2.0), run=_mekf_wave),
 }
 """The compared filters, by key.  ``"mekf"`` and ``"mekf-nolever"`` are the default, with its
-hull switch (``MekfConfig.hull_switch``): on a hull its output after its switch (at the end of the
+hull switch (``MekfConfig.model = "auto"``): on a hull its output after its switch (at the end of the
 first 20 s, or once the two models agree) is the hull model's, so their free parameter is that model's ``wave_residual_gain``.  ``"mekf-general"`` is
 the general model throughout (the default before the switch existed, with ``velocity_gain``),
-``"mekf-wave"`` the hull model throughout (:meth:`shipekf.MekfConfig.wave_model`), scored on
+``"mekf-wave"`` the hull model throughout (``MekfConfig(model="hull")``), scored on
 BROAD only (:data:`HULL_FILTERS`).  The hull model's grid starts at 0.5: below it, on the
 development seeds its design was chosen on (:data:`DEV_SEEDS`), the Beaufort 4 runs became
 over-confident, which one training run per case does not show."""
@@ -418,18 +418,19 @@ def _broad_run(key, rec, value):
 
 
 ABLATION = {
-    "default: switching to the hull model": {"hull_switch": True},
+    "default: switching to the hull model": {"model": "auto"},
     "full": {},
     "lever arm not given": {"lever_arm": (0.0, 0.0, 0.0)},
-    "accelerometer average (leak 3 s) instead of zero-mean velocity": {"velocity_leak": 3.0},
-    "fixed velocity level (no adaptation)": {"velocity_adapt": False},
+    "accelerometer average (leak 3 s) instead of zero-mean velocity": {"design": DESIGN.replace(velocity_leak=3.0)},
+    "fixed velocity level (no adaptation)": {"design": DESIGN.replace(velocity_adapt=False)},
     "no rate-proportional gyro error": {"gyro_scale_noise": 0.0},
-    "no rest detection": {"rest_detect": False},
+    "no rest detection": {"design": DESIGN.replace(rest_detect=False)},
     "no bias states (bias frozen at 0)": {"gyro_bias_std": 1e-12, "gyro_bias_walk": 0.0},
 }
 """The MEKF variants of the ablation, each of which changes one thing of the general model
-(``"full"``: ``hull_switch=False``, the default's model off a hull; with the lever arm given,
-unless the change is to drop it); the first row switches the hull switch back on, which is the
+(``"full"``: ``model="general"``, the default's model off a hull; with the lever arm given,
+unless the change is to drop it), a setting of :class:`~shipekf.MekfConfig` or a constant of
+its design (``design``); the first row switches the hull switch back on, which is the
 default."""
 
 
@@ -440,11 +441,11 @@ def ablation(runs: Sequence[HullRun], trials: dict, variants: dict = ABLATION) -
     for label, change in variants.items():
         s = []
         for r in runs:
-            kw = {"lever_arm": r.case.lever_arm, "hull_switch": False, **change}
+            kw = {"lever_arm": r.case.lever_arm, "model": "general", **change}
             s.append(worst_axis_rmse(run_mekf(r.imu, MekfConfig(**kw)).euler, r.euler, r.imu.t, r.after))
         m, lo, hi = mean_ci(np.degrees(s))
         row = {"hull_mean_deg": m, "hull_lo_deg": lo, "hull_hi_deg": hi, "hull_max_deg": float(np.degrees(max(s)))}
-        bchange = {"hull_switch": False, **{k: v for k, v in change.items() if k != "lever_arm"}}
+        bchange = {"model": "general", **{k: v for k, v in change.items() if k != "lever_arm"}}
         for name, rec in trials.items():
             imu6 = rec.imu.without_mag()
             row[name[:2]] = deg(broad_scores(run_mekf(imu6, MekfConfig(**bchange)), rec)["inclination"])
@@ -501,11 +502,11 @@ def tilt_nees_runs(runs: Sequence[HullRun], config: Callable) -> np.ndarray:
 def tilt_nees(est, truth_euler) -> np.ndarray:
     """Tilt NEES per sample, shape (N,), of an MEKF estimate: the earth-frame attitude error
     :math:`\\delta\\boldsymbol\\theta = \\operatorname{Log}(R R̂^T)` (the filter's own error
-    definition), its horizontal part against the 2x2 block of ``est.P``; chi-square with 2
+    definition), its horizontal part against the 2x2 block of ``est.error_cov``; chi-square with 2
     degrees of freedom for a consistent filter.  Yaw is left out: without a heading sensor its
     variance only grows, and its NEES says nothing."""
     # the truth's agreement with the estimate, in its covariance (per degree of freedom)
-    return 2.0 * tilt_agreement(quat_from_euler(np.asarray(truth_euler)), est.quat, est.P[:, :2, :2])
+    return 2.0 * tilt_agreement(quat_from_euler(np.asarray(truth_euler)), est.quat, est.error_cov[:, :2, :2])
 
 
 def deg(x) -> float:

@@ -1,4 +1,4 @@
-"""The MEKF's hull switch: the hull test, and run_mekf's choice between its two models."""
+"""The MEKF's hull switch (shipekf.filters.mekf.switch): the hull test, and run_mekf's choice between its two models."""
 from __future__ import annotations
 
 import math
@@ -9,8 +9,8 @@ import pytest
 import shipekf as se
 from shipekf.cli import model_note
 from shipekf.core.conventions import quat_from_euler
-from shipekf.filters.mekf import MekfConfig, hull_test_of, run_mekf
-from shipekf.filters.motion_profile import SETTLE_LEVEL, hull_test, settle_index, tilt_agreement
+from shipekf.filters.mekf import DESIGN, MekfConfig, hull_test_of, run_mekf
+from shipekf.filters.mekf.switch import hull_test, settle_index, tilt_agreement
 from shipekf.logs.broad import shipped_broad
 
 DEG = math.pi / 180.0
@@ -57,9 +57,9 @@ def test_on_a_hull_the_default_is_the_general_model_then_the_hull_model_to_the_b
     sim, lever = _hull()
     imu = sim.imu
     est = run_mekf(imu, MekfConfig(lever_arm=lever))
-    general = run_mekf(imu, MekfConfig(lever_arm=lever, hull_switch=False))
-    hull = run_mekf(imu, MekfConfig.wave_model(lever_arm=lever))
-    n = int(np.searchsorted(imu.t, imu.t[0] + MekfConfig().hull_window))
+    general = run_mekf(imu, MekfConfig(lever_arm=lever, model="general"))
+    hull = run_mekf(imu, MekfConfig(model="hull", lever_arm=lever))
+    n = int(np.searchsorted(imu.t, imu.t[0] + DESIGN.hull_window))
     assert est.profile == "hull" and est.switch_index == n and est.hull_test.hull
     assert general.profile == "general" and general.switch_index is None and general.hull_test is None
     assert hull.profile == "hull" and hull.switch_index is None
@@ -87,25 +87,26 @@ def test_with_a_magnetometer_the_heading_fields_are_spliced_too():
                                    "sensor.mag_model": "earth"})
     imu = se.simulate(sc, 6).imu
     est = run_mekf(imu, MekfConfig(lever_arm=lever))
-    general = run_mekf(imu, MekfConfig(lever_arm=lever, hull_switch=False))
-    hull = run_mekf(imu, MekfConfig.wave_model(lever_arm=lever))
+    general = run_mekf(imu, MekfConfig(lever_arm=lever, model="general"))
+    hull = run_mekf(imu, MekfConfig(model="hull", lever_arm=lever))
     n = est.switch_index
-    assert est.profile == "hull" and n == settle_index(tilt_agreement(hull.quat, general.quat, hull.P[:, :2, :2]),
-                                                       imu.t, 1000, MekfConfig().hull_settle)
+    assert est.profile == "hull" and n == settle_index(tilt_agreement(hull.quat, general.quat, hull.error_cov[:, :2, :2]),
+                                                       imu.t, 1000, DESIGN.hull_settle, DESIGN.hull_settle_level)
     np.testing.assert_array_equal(est.mag_used, np.r_[general.mag_used[:n], hull.mag_used[n:]])
     np.testing.assert_array_equal(est.quat, np.r_[general.quat[:n], hull.quat[n:]])
     assert est.mag_used[n:].any()
     # the window's run is the record's, even when the reference field takes longer than the window
-    late_ref = run_mekf(imu, MekfConfig(lever_arm=lever, mag_reference_s=30.0))
-    np.testing.assert_array_equal(late_ref.quat[:n], run_mekf(imu, MekfConfig(lever_arm=lever, mag_reference_s=30.0,
-                                                                               hull_switch=False)).quat[:n])
+    late = DESIGN.replace(mag_reference_s=30.0)
+    late_ref = run_mekf(imu, MekfConfig(lever_arm=lever, design=late))
+    np.testing.assert_array_equal(late_ref.quat[:n], run_mekf(imu, MekfConfig(lever_arm=lever, design=late,
+                                                                               model="general")).quat[:n])
 
 
 def test_a_record_that_spans_just_the_window_keeps_the_general_model():
     sim, lever = _hull(duration=30.0)
     cfg = MekfConfig(lever_arm=lever)
     exact = sim.imu.slice(0, 2001)                  # 0 to 20.00 s: no sample after the window
-    assert exact.t[-1] - exact.t[0] == pytest.approx(cfg.hull_window)
+    assert exact.t[-1] - exact.t[0] == pytest.approx(DESIGN.hull_window)
     est = run_mekf(exact, cfg)
     assert est.profile == "general" and est.switch_index is None and est.hull_test is None
     assert run_mekf(sim.imu.slice(0, 2002), cfg).switch_index == 2000
@@ -122,12 +123,18 @@ def test_the_switch_is_causal_and_deterministic():
     np.testing.assert_array_equal(run_mekf(sim.imu, cfg).quat, full.quat)
 
 
-def test_hull_config_is_the_wave_model_with_this_configs_sensor_and_mounting():
-    cfg = MekfConfig(lever_arm=(1.0, 2.0, 3.0), gyro_noise_density=1e-3, tilt_std=0.1, wave_residual_gain=2.0)
-    assert cfg.hull_config() == MekfConfig.wave_model(lever_arm=(1.0, 2.0, 3.0), gyro_noise_density=1e-3,
-                                                      tilt_std=0.1, wave_residual_gain=2.0)
-    assert not cfg.hull_config().hull_switch and cfg.hull_switch
-    assert not MekfConfig.displacement_model().hull_switch
+def test_the_model_the_switch_switches_to_is_model_hull_with_the_same_settings():
+    """The hull model's part of the default's output is MekfConfig(model="hull") with the user's
+    own settings: nothing of the config is overridden (the hull model's constants are the design's)."""
+    sim, lever = _hull()
+    cfg = MekfConfig(lever_arm=lever, gyro_noise_density=2e-4, wave_residual_gain=2.0)
+    est = run_mekf(sim.imu, cfg)
+    hull = run_mekf(sim.imu, cfg.replace(model="hull"))
+    n = est.switch_index
+    assert n is not None and est.profile == "hull"
+    np.testing.assert_array_equal(est.quat[n:], hull.quat[n:])
+    other = run_mekf(sim.imu, cfg.replace(model="hull", wave_residual_gain=1.0))
+    assert not np.array_equal(other.quat[n:], hull.quat[n:])       # the user's gain is the one used
 
 
 def test_a_sensor_at_rest_keeps_the_general_model_and_a_short_record_is_not_tested():
@@ -138,7 +145,7 @@ def test_a_sensor_at_rest_keeps_the_general_model_and_a_short_record_is_not_test
                      + 1e-3 * rng.standard_normal((n, 3)))
     est = run_mekf(imu)
     assert est.profile == "general" and est.hull_test.rest_fraction > 0.5 and not est.hull_test.hull
-    np.testing.assert_array_equal(est.quat, run_mekf(imu, MekfConfig(hull_switch=False)).quat)
+    np.testing.assert_array_equal(est.quat, run_mekf(imu, MekfConfig(model="general")).quat)
     assert "general model throughout" in model_note(est)
     short = run_mekf(imu.slice(0, 1000))
     assert short.hull_test is None and short.profile == "general" and hull_test_of(imu.slice(0, 1000)) is None
@@ -149,9 +156,9 @@ def test_a_hand_held_trial_keeps_the_general_model_from_its_start_and_from_its_f
     imu = rec.imu.without_mag()
     est = run_mekf(imu)
     assert est.profile == "general" and est.hull_test.rest_fraction > 0.5
-    np.testing.assert_array_equal(est.quat, run_mekf(imu, MekfConfig(hull_switch=False)).quat)
+    np.testing.assert_array_equal(est.quat, run_mekf(imu, MekfConfig(model="general")).quat)
     moving = hull_test_of(imu.slice(int(np.argmax(rec.movement))))
-    assert not moving.hull and moving.rate_p99 > 2 * MekfConfig().hull_rate_limit, math.degrees(moving.rate_p99)
+    assert not moving.hull and moving.rate_p99 > 2 * DESIGN.hull_rate_limit, math.degrees(moving.rate_p99)
 
 
 def test_tilt_agreement_is_the_tilt_difference_in_units_of_the_first_covariance():
@@ -181,15 +188,15 @@ def test_tilt_agreement_is_the_tilt_difference_in_units_of_the_first_covariance(
 def test_settle_index_is_the_first_sample_after_hold_seconds_of_agreement():
     t = np.arange(10.0)
     a = np.array([0, 0, 5, 0, 0, 0, 0, 5, 0, 0.0])
-    assert settle_index(a, t, 1, 0.0) == 1            # sample 0 agrees: the switch may take sample 1
-    assert settle_index(a, t, 1, 2.0) == 6            # samples 3-5 span 2 s
-    assert settle_index(a, t, 5, 3.0) == 7            # samples 3-6, begun before start
-    assert settle_index(a, t, 8, 3.0) is None         # samples 8-9 span 1 s only
-    assert settle_index(a, t, 10, 0.0) == 10          # one past the last sample
-    assert settle_index(np.where(a > 0, np.nan, 0.0), t, 1, 2.0) == 6      # a NaN does not agree
-    assert settle_index(a, t, 1, 2.0, level=5.0) == 3
+    assert settle_index(a, t, 1, 0.0, 2.0) == 1            # sample 0 agrees: the switch may take sample 1
+    assert settle_index(a, t, 1, 2.0, 2.0) == 6            # samples 3-5 span 2 s
+    assert settle_index(a, t, 5, 3.0, 2.0) == 7            # samples 3-6, begun before start
+    assert settle_index(a, t, 8, 3.0, 2.0) is None         # samples 8-9 span 1 s only
+    assert settle_index(a, t, 10, 0.0, 2.0) == 10          # one past the last sample
+    assert settle_index(np.where(a > 0, np.nan, 0.0), t, 1, 2.0, 2.0) == 6      # a NaN does not agree
+    assert settle_index(a, t, 1, 2.0, 5.0) == 3
     with pytest.raises(ValueError, match="settle_index needs"):
-        settle_index(a, t, 0, 1.0)
+        settle_index(a, t, 0, 1.0, 2.0)
 
 
 def _beam_sea(seed, duration=90.0):
@@ -204,24 +211,24 @@ def test_the_switch_waits_until_the_two_models_tilts_have_agreed(seed):
     imu, lever = _beam_sea(seed)
     cfg = MekfConfig(lever_arm=lever)
     est = run_mekf(imu, cfg)
-    general = run_mekf(imu, cfg.replace(hull_switch=False))
-    hull = run_mekf(imu, MekfConfig.wave_model(lever_arm=lever))
-    n_w = int(np.searchsorted(imu.t, imu.t[0] + cfg.hull_window))
+    general = run_mekf(imu, cfg.replace(model="general"))
+    hull = run_mekf(imu, MekfConfig(model="hull", lever_arm=lever))
+    n_w = int(np.searchsorted(imu.t, imu.t[0] + DESIGN.hull_window))
     k = est.switch_index
     assert est.profile == "hull" and k > n_w + 5 * imu.fs      # later than the window, past a longer head
     # before: the general model (its runs over longer heads are the record's run), after: the hull model
     for name in ("quat", "P", "gyro_bias", "velocity", "rest"):
         np.testing.assert_array_equal(getattr(est, name)[:k], getattr(general, name)[:k], err_msg=name)
         np.testing.assert_array_equal(getattr(est, name)[k:], getattr(hull, name)[k:], err_msg=name)
-    agree = tilt_agreement(hull.quat, general.quat, hull.P[:, :2, :2])
-    held = imu.t[k - 1] - imu.t[: k][agree[:k] > SETTLE_LEVEL].max()
-    assert agree[k - 1] <= SETTLE_LEVEL and cfg.hull_settle <= held < cfg.hull_settle + 1.5 / imu.fs
-    assert settle_index(agree, imu.t, n_w, cfg.hull_settle) == k
+    agree = tilt_agreement(hull.quat, general.quat, hull.error_cov[:, :2, :2])
+    held = imu.t[k - 1] - imu.t[: k][agree[:k] > DESIGN.hull_settle_level].max()
+    assert agree[k - 1] <= DESIGN.hull_settle_level and DESIGN.hull_settle <= held < DESIGN.hull_settle + 1.5 / imu.fs
+    assert settle_index(agree, imu.t, n_w, DESIGN.hull_settle, DESIGN.hull_settle_level) == k
     # the step at the switch is bounded by the agreement, not by the hull model's error at 20 s
     step = np.abs(est.euler[k, :2] - est.euler[k - 1, :2]).max()
     step_at_window = np.abs(hull.euler[n_w, :2] - general.euler[n_w - 1, :2]).max()
     assert step < step_at_window
-    now = run_mekf(imu, cfg.replace(hull_settle=None))
+    now = run_mekf(imu, cfg.replace(design=DESIGN.replace(hull_settle=None)))
     assert now.switch_index == n_w
     np.testing.assert_array_equal(now.quat[n_w:], hull.quat[n_w:])
     assert f"hull model from t = {imu.t[k]:.2f} s" in model_note(est)
@@ -237,32 +244,46 @@ def test_a_record_on_which_the_models_never_agree_keeps_the_general_model():
     cfg = MekfConfig(lever_arm=lever)
     est = run_mekf(imu, cfg)
     assert est.profile == "general" and est.switch_index is None and est.hull_test.hull
-    np.testing.assert_array_equal(est.quat, run_mekf(imu, cfg.replace(hull_switch=False)).quat)
+    np.testing.assert_array_equal(est.quat, run_mekf(imu, cfg.replace(model="general")).quat)
     assert "had not agreed" in model_note(est)
-    assert run_mekf(imu, cfg.replace(hull_settle=0.0)).switch_index is not None
+    assert run_mekf(imu, cfg.replace(design=DESIGN.replace(hull_settle=0.0))).switch_index is not None
 
 
 @pytest.mark.parametrize("make, message", [
-    (lambda: MekfConfig(zero_mean="displacement"), "hull_switch = True needs zero_mean = 'velocity'"),
-    (lambda: MekfConfig(hull_window=0.0), r"mekf\.hull_window = 0"),
-    (lambda: MekfConfig(hull_rate_limit=20.0), r"mekf\.hull_rate_limit = 20"),
-    (lambda: MekfConfig(hull_tilt_limit=2.0), r"mekf\.hull_tilt_limit = 2"),
-    (lambda: MekfConfig(hull_settle=-1.0), r"mekf\.hull_settle = -1"),
-    (lambda: MekfConfig(hull_settle=1e4 + 1), r"mekf\.hull_settle = 10001"),
-    (lambda: MekfConfig(hull_settle="5"), r"mekf\.hull_settle = '5'"),
-    (lambda: MekfConfig(hull_settle=True), r"mekf\.hull_settle = True"),
-    (lambda: MekfConfig(hull_settle=float("nan")), r"mekf\.hull_settle = nan"),
-    (lambda: MekfConfig(hull_switch="yes"), r"mekf\.hull_switch = 'yes' must be True or False"),
-    (lambda: MekfConfig(velocity_adapt=False), "hull_switch = True needs velocity_adapt = True"),
-    (lambda: MekfConfig(rest_detect=False), "hull_switch = True needs rest_detect = True"),
-    (lambda: MekfConfig(rest_time=15.0), r"hull_window = 20\.0 s must be at least twice rest_time = 15\.0"),
+    (lambda: MekfConfig(zero_mean="displacement"), r"mekf\.zero_mean is fixed by the model now: model='hull'"),
+    (lambda: MekfConfig(hull_switch="yes"), r"mekf\.hull_switch was replaced by model: model='auto'"),
+    (lambda: MekfConfig(hull_window=0.0), r"mekf\.hull_window is a design constant now.*DESIGN\.replace\(hull_window"),
+    (lambda: MekfConfig(model="sometimes"), r"mekf\.model = 'sometimes' must be one of auto, general, hull"),
+    (lambda: DESIGN.replace(hull_window=0.0), r"mekf\.design\.hull_window = 0"),
+    (lambda: DESIGN.replace(hull_rate_limit=20.0), r"mekf\.design\.hull_rate_limit = 20"),
+    (lambda: DESIGN.replace(hull_tilt_limit=2.0), r"mekf\.design\.hull_tilt_limit = 2"),
+    (lambda: DESIGN.replace(hull_settle=-1.0), r"mekf\.design\.hull_settle = -1"),
+    (lambda: DESIGN.replace(hull_settle=1e4 + 1), r"mekf\.design\.hull_settle = 10001"),
+    (lambda: DESIGN.replace(hull_settle="5"), r"mekf\.design\.hull_settle = '5'"),
+    (lambda: DESIGN.replace(hull_settle=True), r"mekf\.design\.hull_settle = True"),
+    (lambda: DESIGN.replace(hull_settle=float("nan")), r"mekf\.design\.hull_settle = nan"),
+    (lambda: DESIGN.replace(velocity_adapt="yes"), r"mekf\.design\.velocity_adapt = 'yes' must be True or False"),
+    (lambda: DESIGN.replace(hull_bias_columns="mean"), r"mekf\.design\.hull_bias_columns = 'mean' must be one of"),
+    (lambda: DESIGN.replace(switch_time=3.0), r"MekfDesign has no constant switch_time"),
+    (lambda: MekfConfig(design=DESIGN.replace(velocity_adapt=False)), "model = 'auto' needs design.velocity_adapt"),
+    (lambda: MekfConfig(model="hull", design=DESIGN.replace(velocity_adapt=False)),
+     "model = 'hull' needs design.velocity_adapt"),
+    (lambda: MekfConfig(design=DESIGN.replace(rest_detect=False)), "model = 'auto' needs design.rest_detect = True"),
+    (lambda: MekfConfig(design=DESIGN.replace(rest_time=15.0)),
+     r"hull_window = 20\.0 s must be at least twice rest_time = 15\.0"),
+    (lambda: MekfConfig(design={"rest_time": 3.0}), "mekf.design must be a MekfDesign"),
     (lambda: run_mekf(se.ImuData(np.arange(50) / 10.0, np.zeros((50, 3)), np.tile([0.0, 0.0, 9.81], (50, 1))),
-                      MekfConfig(hull_window=0.05, rest_time=0.01, mag_reference_s=0.01)),
-     r"mekf\.hull_window = 0\.05 s holds 1 sample"),
-    (lambda: hull_test_of(se.ImuData(np.arange(5.0), np.zeros((5, 3)), np.zeros((5, 3))),
-                          MekfConfig.wave_model()), "needs the general model"),
+                      MekfConfig(design=DESIGN.replace(hull_window=0.05, rest_time=0.01, mag_reference_s=0.01))),
+     r"mekf\.design\.hull_window = 0\.05 s holds 1 sample"),
 ])
 def test_bad_switch_settings_are_one_clear_value_error(make, message):
     with pytest.raises(ValueError, match=message) as info:
         make()
     assert "\n" not in str(info.value)
+
+
+def test_hull_test_of_reads_the_general_model_whatever_the_model():
+    sim, lever = _hull(duration=30.0)
+    for model in ("hull", "general"):
+        assert hull_test_of(sim.imu, MekfConfig(lever_arm=lever, model=model)) == hull_test_of(
+            sim.imu, MekfConfig(lever_arm=lever))

@@ -1,56 +1,25 @@
-r"""Which of the MEKF's two models a record calls for: the hull test of ``MekfConfig.hull_switch``.
+r"""The hull switch of :func:`shipekf.run_mekf` (``model="auto"``): which of its two models a
+record calls for, and when the output may switch.
 
-:func:`shipekf.run_mekf` has a general model (the zero-mean velocity, for any platform) and a
-hull model (:meth:`shipekf.MekfConfig.wave_model`: a wave resonator for the sway and surge, the
-bias columns at the hull upright), which is the more accurate on a hull and assumes one.  With
-``hull_switch`` (the default) the filter decides from the data which to use, causally: it runs
-the general model over the first ``hull_window`` seconds and applies the test below to those
-samples and that estimate.  When the test passes, the output is the hull model's estimate (run
-from the first sample) from the first sample after the window before which the two models'
-tilts have agreed for ``hull_settle`` seconds (:func:`tilt_agreement` at most
-:data:`SETTLE_LEVEL`: their difference within the hull model's own tilt covariance), and the
+The filter has a general model (a zero-mean velocity, for any platform) and a hull model (wave
+resonators for the sway and surge, the gyro-bias columns at the hull upright), the more accurate
+on a hull and made for one.  With ``model="auto"`` it runs the general model over the first
+``MekfDesign.hull_window`` seconds and applies :func:`hull_test` to
+those samples and that estimate: a hull in a seaway is never at rest, turns slowly and stays
+near upright, so over the window
+
+- no sample was detected at rest;
+- the 99th percentile of the gyro's magnitude is below ``hull_rate_limit``;
+- the estimate's largest tilt (the angle between its body z axis and the vertical) over the
+  window's second half is below ``hull_tilt_limit``.
+
+When the test passes, the output is the hull model's (run from the first sample) from the first
+sample after the window before which the two models' tilts have agreed for ``hull_settle``
+seconds (:func:`tilt_agreement` at most ``hull_settle_level``, :func:`settle_index`), and the
 general model's until then, or throughout when they never agree that long.  Nothing from the
 scenario or the truth enters: the test reads the gyro, the estimate's tilt and its rest flags,
-and the agreement the two estimates.
-
-The test: a hull in a seaway is never at rest, turns slowly and stays near upright.  Over the
-window,
-
-- no sample was detected at rest (the rest test of :mod:`shipekf.filters.mekf`, which a hull in
-  a wind sea does not pass and a long swell can: its docstring, *Rest*);
-- the 99th percentile of the gyro's magnitude is below ``hull_rate_limit`` (default 30 deg/s:
-  a roll of 30 deg amplitude at a 6.3 s period, beyond the motion of a ship);
-- the estimate's largest tilt (the angle between its body z axis and the vertical) over the
-  window's second half is below ``hull_tilt_limit`` (default 30 deg), since the hull model's
-  bias columns assume a hull upright on average.
-
-On 90 development records (72 of the book's six simulated hull cases, Beaufort 4 to 9 with
-sensors up to 42 m from the centre of rotation, at seeds 3301-3312; 8 of the tanker's four cases
-at seeds 3401-3402; 10 of the paper's scenario at seeds 3501-3510) the test passed on all 90,
-with a largest 99th-percentile rate of 12.3 deg/s and a largest tilt of 16.7 deg over the 20 s
-window (with the rest stretch of 2 s of that time); on BROAD's four hand-held trials every 20 s
-window, taken every 5 s, either held rest (their records start at rest) or had a
-99th-percentile rate of 69 deg/s or more (chapter *A filter for real motion* shows the test on
-every record it scores).  Those trials were the only hand-held records looked at, so the limits
-are not blind to them; the rate limit was set from a ship's motion, with a margin on both sides.
-At the switch the output steps from the general model's estimate to the hull model's.  Switched
-at the end of the window (``hull_settle=None``), on the 72 simulated hull records the worst of
-the roll and pitch steps had a median of 1.0 deg and was 6.9 deg at most (Beaufort 9), and on 44
-of the tanker (its four cases at seeds 3411-3421) 0.10 and 3.1 deg.  The large steps are the hull
-model's own error: in rough beam seas it converges from the first sample's tilt more slowly than
-the general model, is still degrees off at 20 s, and its reported tilt standard deviation then
-under-states that error, for some tens of seconds.  Hence the wait for agreement: with
-``hull_settle`` = 5 s the switch came at the end of the window on most records and at most
-150 s in (the tanker: 101 s; the paper's scenario, seeds 3501-3520: at 20 s on all 20), the
-steps' median and largest were 0.48 and 1.8 deg (the tanker: 0.09 and 1.5), and between the
-window and 200 s the output's tilt NEES per degree of freedom averaged 0.70 over the hull records
-instead of 0.90 and its worst-axis RMSE 0.24 deg instead of 0.28 (the worst record 1.3 instead
-of 1.9).  Of six rules tried on these records (a hold of 0, 5 or 10 s, a level of 1 or 2, the
-two models' summed covariance instead of the hull model's), 5 s at a level of 2 was chosen: no
-hold left steps of 3.6 deg, 10 s held one record past 200 s, and the summed covariance, lenient
-where the general model's is large, left steps of 5 deg.  A wrong "general" costs
-accuracy on a hull (the general model is the default's old self); a wrong "hull" puts a hand
-under the hull model, whose BROAD errors that chapter also shows.
+the agreement the two estimates.  The book's chapter *The MEKF's design* says how the limits
+and the wait were chosen.
 """
 from __future__ import annotations
 
@@ -60,14 +29,10 @@ import numpy as np
 
 from shipekf.core.conventions import quat_conj, quat_mult
 
-__all__ = ["HullTest", "hull_test", "tilt_agreement", "settle_index", "PROFILES", "SETTLE_LEVEL"]
+__all__ = ["HullTest", "hull_test", "tilt_agreement", "settle_index", "PROFILES"]
 
-PROFILES = ("general", "hull", "displacement")
+PROFILES = ("general", "hull")
 """The values of ``MekfEstimate.profile``."""
-
-SETTLE_LEVEL = 2.0
-"""The agreement per degree of freedom (:func:`tilt_agreement`) at or below which the two
-models' tilts agree: twice its mean for a consistent hull model and a faultless general one."""
 
 
 @dataclass(frozen=True)
@@ -107,7 +72,7 @@ def hull_test(gyro, quat, rest, rate_limit: float, tilt_limit: float) -> HullTes
     rest : array_like of bool, shape (N,)
         Its rest flags over the window.
     rate_limit, tilt_limit : float
-        ``MekfConfig.hull_rate_limit`` (rad/s) and ``hull_tilt_limit`` (rad).
+        ``MekfDesign.hull_rate_limit`` (rad/s) and ``hull_tilt_limit`` (rad).
 
     Returns
     -------
@@ -147,7 +112,7 @@ def tilt_agreement(quat_a, quat_b, P_a) -> np.ndarray:
     quat_a, quat_b : array_like, shape (N, 4)
         Attitudes ``[w, x, y, z]``, body to earth.
     P_a : array_like, shape (N, 2, 2)
-        Covariance of the first one's tilt error (rad^2): ``MekfEstimate.P[:, :2, :2]``.
+        Covariance of the first one's tilt error (rad^2): ``MekfEstimate.error_cov[:, :2, :2]``.
 
     Returns
     -------
@@ -167,7 +132,7 @@ def tilt_agreement(quat_a, quat_b, P_a) -> np.ndarray:
     return (c * x * x - 2.0 * b * x * y + a * y * y) / (a * c - b * b) / 2.0
 
 
-def settle_index(agreement, t, start: int, hold: float, level: float = SETTLE_LEVEL) -> int | None:
+def settle_index(agreement, t, start: int, hold: float, level: float) -> int | None:
     """The first sample ``k >= start`` before which the agreement has stayed at or below
     ``level`` for ``hold`` seconds: samples ``j..k-1`` all agree and ``t[k-1] - t[j] >= hold``
     (they may begin before ``start``).  ``k`` may be ``len(t)``, one past the last sample;
@@ -185,7 +150,7 @@ def settle_index(agreement, t, start: int, hold: float, level: float = SETTLE_LE
     hold : float
         Seconds, >= 0.
     level : float
-        The bound, default :data:`SETTLE_LEVEL`.
+        The bound (``MekfDesign.hull_settle_level``).
     """
     a, t = np.asarray(agreement, dtype=float), np.asarray(t, dtype=float)
     n = a.shape[0]

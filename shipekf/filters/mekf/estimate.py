@@ -1,0 +1,83 @@
+"""`MekfEstimate`: what :func:`shipekf.run_mekf` returns, and the covariance of its Euler angles."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from shipekf.filters.estimate import Estimate
+from shipekf.filters.mekf.rotations import euler_cov_rows
+from shipekf.filters.mekf.switch import HullTest
+
+__all__ = ["MekfEstimate", "euler_covariance"]
+
+
+def euler_covariance(euler, error_cov) -> np.ndarray:
+    """The covariance of [roll, pitch, yaw, b_p, b_q, b_r] from the MEKF's error-state
+    covariance: :math:`T C T^T` with :math:`T = \\operatorname{diag}(J, I_3)` and :math:`J`
+    :func:`shipekf.filters.mekf.rotations.euler_jacobian` at each sample's angles.
+
+    Parameters
+    ----------
+    euler : array_like, shape (N, 3)
+        Roll, pitch, yaw (rad).
+    error_cov : array_like, shape (N, 6, 6)
+        Covariance of the earth-frame attitude error (rad) and the gyro-bias error (rad/s).
+
+    Returns
+    -------
+    ndarray, shape (N, 6, 6)
+        rad^2, rad^2/s, (rad/s)^2.
+    """
+    C = np.ascontiguousarray(error_cov, dtype=float)
+    angles = np.ascontiguousarray(euler, dtype=float)
+    if C.ndim != 3 or C.shape[1:] != (6, 6) or angles.shape != (C.shape[0], 3):
+        raise ValueError(f"euler_covariance needs euler (N, 3) and error_cov (N, 6, 6); got {angles.shape}, {C.shape}")
+    out = np.empty_like(C)
+    euler_cov_rows(angles, C, out)
+    return out
+
+
+@dataclass(frozen=True, eq=False)
+class MekfEstimate(Estimate):
+    """The :class:`~shipekf.filters.estimate.Estimate` of :func:`shipekf.run_mekf`.
+
+    ``P`` (N, 6, 6) is the covariance of the Euler angles and the gyro biases
+    (:func:`shipekf.filters.mekf.estimate.euler_covariance`), so ``std`` (N, 6) holds the
+    standard deviations of roll, pitch, yaw (rad) and of the biases (rad/s); ``error_cov`` is
+    the filter's own error-state covariance, which a consistency test (NEES) reads.
+
+    Attributes
+    ----------
+    error_cov : ndarray, shape (N, 6, 6)
+        Covariance of the attitude error, an earth-frame rotation vector (rad), and of the
+        gyro-bias error (rad/s, body frame): the filter's first six error states.
+    quat : ndarray, shape (N, 4)
+        ``[w, x, y, z]``, body to earth.
+    velocity : ndarray, shape (N, 3)
+        The integrated, leaky earth-frame velocity of the sensor (m/s).
+    displacement : ndarray, shape (N, 3), or None
+        The hull model's integrated, leaky earth-frame displacement of the centre of rotation
+        (m), NaN before ``switch_index``; None from the general model alone.
+    mag_used : ndarray of bool, shape (N,), or None
+        Samples whose magnetometer heading updated the filter (None without a magnetometer).
+    rest : ndarray of bool, shape (N,)
+        Samples the rest test called rest.
+    profile : {"general", "hull"}
+        The model of the output from ``switch_index`` on (the general model before it).
+    switch_index : int or None
+        First sample of the hull model's output when the hull switch switched, else None.
+    hull_test : shipekf.filters.mekf.switch.HullTest or None
+        What the hull test read (:func:`shipekf.filters.mekf.switch.hull_test`); None
+        without the switch (``model`` not ``"auto"``) or for a record no longer than its window.
+    """
+
+    error_cov: np.ndarray | None = None
+    quat: np.ndarray | None = None
+    velocity: np.ndarray | None = None
+    displacement: np.ndarray | None = None
+    mag_used: np.ndarray | None = None
+    rest: np.ndarray | None = None
+    profile: str = "general"
+    switch_index: int | None = None
+    hull_test: HullTest | None = None
