@@ -676,13 +676,13 @@ def test_the_euler_covariance_at_heading_90_swaps_the_earth_axes_of_an_anisotrop
     C[0, 3:, 3:] = np.diag([1e-6, 2e-6, 3e-6])
     C[0, 0, 3] = C[0, 3, 0] = 1e-5                  # earth-x error with the body-x bias
     euler = np.array([[0.0, 0.0, math.pi / 2]])
-    P = euler_covariance(euler, C)[0]
+    P = euler_covariance(quat_from_euler(euler), C)[0]
     np.testing.assert_allclose(np.sqrt(np.diag(P)[:3]), [sy, sx, sz], rtol=1e-12)
     np.testing.assert_allclose(P[1, 3], -1e-5, atol=1e-18)        # pitch = -(earth x) here
     np.testing.assert_allclose(P[0, 3], 0.0, atol=1e-18)
     np.testing.assert_array_equal(P[3:, 3:], C[0, 3:, 3:])
     # at heading 0 the axes are the earth's, and the error-state covariance is the Euler one
-    P0 = euler_covariance(np.zeros((1, 3)), C)[0]
+    P0 = euler_covariance(np.array([[1.0, 0.0, 0.0, 0.0]]), C)[0]
     np.testing.assert_allclose(P0, C[0], atol=1e-18)
 
 
@@ -700,7 +700,7 @@ def test_the_euler_covariance_is_that_of_the_euler_angles_of_perturbed_attitudes
     angles = np.array([euler_from_quat(quat_mult(quat_exp(x), q0)) for x in d])
     C = np.zeros((1, 6, 6))
     C[0, :3, :3], C[0, 3:, 3:] = C3, np.eye(3) * 1e-8
-    P = euler_covariance(e0[None], C)[0, :3, :3]
+    P = euler_covariance(q0[None], C)[0, :3, :3]
     np.testing.assert_allclose(np.cov((angles - e0).T), P, rtol=0.05, atol=2e-8)
 
 
@@ -714,7 +714,7 @@ def test_the_estimate_std_is_the_euler_covariance_of_the_filter_at_heading_90():
                                                         "sensor.lever_arm": (5.0, 2.0, -10.0)})
     est = run_mekf(se.simulate(sc, 4).imu, MekfConfig(lever_arm=(5.0, 2.0, -10.0)))
     assert abs(abs(math.degrees(est.euler[-1, 2])) - 90.0) < 5.0
-    np.testing.assert_array_equal(est.P, euler_covariance(est.euler, est.error_cov))
+    np.testing.assert_array_equal(est.P, euler_covariance(est.quat, est.error_cov))
     np.testing.assert_array_equal(est.std, np.sqrt(np.diagonal(est.P, axis1=1, axis2=2)))
     # roll about earth y, pitch about earth x (to within the few degrees of heading and tilt)
     np.testing.assert_allclose(est.std[-1, 0], np.sqrt(est.error_cov[-1, 1, 1]), rtol=0.1)
@@ -786,8 +786,8 @@ def test_the_compiled_euler_covariance_is_the_jacobian_product():
     T = np.zeros((n, 6, 6))
     T[:, :3, :3], T[:, 3:, 3:] = euler_jacobian(angles), np.eye(3)
     want = T @ C @ np.swapaxes(T, 1, 2)
-    got = euler_covariance(angles, C)
+    got = euler_covariance(quat_from_euler(angles), C)
     np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-12 * np.abs(want).max())
     np.testing.assert_array_equal(got, np.swapaxes(got, 1, 2))
     with pytest.raises(ValueError, match="euler_covariance needs"):
-        euler_covariance(angles[:3], C)
+        euler_covariance(quat_from_euler(angles[:3]), C)

@@ -12,15 +12,15 @@ from shipekf.filters.mekf.switch import HullTest
 __all__ = ["MekfEstimate", "euler_covariance"]
 
 
-def euler_covariance(euler, error_cov) -> np.ndarray:
+def euler_covariance(quat, error_cov) -> np.ndarray:
     """The covariance of [roll, pitch, yaw, b_p, b_q, b_r] from the MEKF's error-state
     covariance: :math:`T C T^T` with :math:`T = \\operatorname{diag}(J, I_3)` and :math:`J`
-    :func:`shipekf.filters.mekf.rotations.euler_jacobian` at each sample's angles.
+    :func:`shipekf.filters.mekf.rotations.euler_jacobian` at each sample's attitude.
 
     Parameters
     ----------
-    euler : array_like, shape (N, 3)
-        Roll, pitch, yaw (rad).
+    quat : array_like, shape (N, 4)
+        Attitudes ``[w, x, y, z]``, body to earth (unit).
     error_cov : array_like, shape (N, 6, 6)
         Covariance of the earth-frame attitude error (rad) and the gyro-bias error (rad/s).
 
@@ -30,11 +30,11 @@ def euler_covariance(euler, error_cov) -> np.ndarray:
         rad^2, rad^2/s, (rad/s)^2.
     """
     C = np.ascontiguousarray(error_cov, dtype=float)
-    angles = np.ascontiguousarray(euler, dtype=float)
-    if C.ndim != 3 or C.shape[1:] != (6, 6) or angles.shape != (C.shape[0], 3):
-        raise ValueError(f"euler_covariance needs euler (N, 3) and error_cov (N, 6, 6); got {angles.shape}, {C.shape}")
+    q = np.ascontiguousarray(quat, dtype=float)
+    if C.ndim != 3 or C.shape[1:] != (6, 6) or q.shape != (C.shape[0], 4):
+        raise ValueError(f"euler_covariance needs quat (N, 4) and error_cov (N, 6, 6); got {q.shape}, {C.shape}")
     out = np.empty_like(C)
-    euler_cov_rows(angles, C, out)
+    euler_cov_rows(q, C, out)
     return out
 
 

@@ -151,17 +151,22 @@ def euler_jacobian(angles) -> np.ndarray:
 
 
 @njit(error_model="numpy")
-def euler_cov_rows(angles, C, out):
+def euler_cov_rows(qs, C, out):
     """``out[k] = T_k C[k] T_k^T`` for every sample, ``T_k = diag(J_k, I_3)`` with ``J_k``
-    :func:`euler_jacobian` of ``angles[k]``: the covariance of [roll, pitch, yaw, biases] from the
-    error-state covariance ``C`` (N, 6, 6) into ``out`` (N, 6, 6), exactly symmetric (the upper
-    triangle mirrored)."""
+    :func:`euler_jacobian` at the attitude ``qs[k]`` (N, 4): the covariance of [roll, pitch, yaw,
+    biases] from the error-state covariance ``C`` (N, 6, 6) into ``out`` (N, 6, 6), exactly
+    symmetric (the upper triangle mirrored).  ``J`` is formed from the rotation matrix, without
+    trigonometric functions: :math:`c_\\theta = \\sqrt{R_{00}^2 + R_{10}^2}` (at least 1e-12),
+    :math:`c_\\psi = R_{00}/c_\\theta`, :math:`s_\\psi = R_{10}/c_\\theta`, :math:`s_\\theta = -R_{20}`."""
     J = np.zeros((3, 3))
     A = np.empty((3, 6))
-    for k in range(angles.shape[0]):
-        ct = math.cos(angles[k, 1])
-        ct = max(ct, 1e-12) if ct >= 0.0 else min(ct, -1e-12)
-        st, cp, sp = math.sin(angles[k, 1]), math.cos(angles[k, 2]), math.sin(angles[k, 2])
+    for k in range(qs.shape[0]):
+        w, x, y, z = qs[k, 0], qs[k, 1], qs[k, 2], qs[k, 3]
+        r00 = 1.0 - 2.0 * (y * y + z * z)
+        r10 = 2.0 * (x * y + w * z)
+        st = -2.0 * (x * z - w * y)
+        ct = max(math.sqrt(r00 * r00 + r10 * r10), 1e-12)
+        cp, sp = r00 / ct, r10 / ct
         J[0, 0], J[0, 1] = cp / ct, sp / ct
         J[1, 0], J[1, 1] = -sp, cp
         J[2, 0], J[2, 1], J[2, 2] = st / ct * cp, st / ct * sp, 1.0

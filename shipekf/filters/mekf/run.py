@@ -67,7 +67,7 @@ def run_mekf(imu: ImuData, config: MekfConfig | None = None, name: str = "mekf")
     """
     cfg = _checked(imu, config)
     est = _switched(imu, cfg, name) if cfg.model == "auto" else _run_model(imu, cfg, cfg.model, name)
-    return replace(est, P=euler_covariance(est.euler, est.error_cov))
+    return replace(est, P=euler_covariance(est.quat, est.error_cov))
 
 
 def hull_test_of(imu: ImuData, config: MekfConfig | None = None) -> HullTest | None:
