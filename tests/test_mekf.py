@@ -776,7 +776,14 @@ def test_every_design_constant_has_a_part_and_a_unit():
 
 def test_the_compiled_euler_covariance_is_the_jacobian_product():
     from shipekf.filters.mekf import euler_covariance
-    from shipekf.filters.mekf.rotations import euler_jacobian
+
+    def euler_jacobian(e):                          # d(roll, pitch, yaw)/d(delta theta), from the angles
+        ct, st, cp, sp = np.cos(e[:, 1]), np.sin(e[:, 1]), np.cos(e[:, 2]), np.sin(e[:, 2])
+        J = np.zeros((e.shape[0], 3, 3))
+        J[:, 0, 0], J[:, 0, 1] = cp / ct, sp / ct
+        J[:, 1, 0], J[:, 1, 1] = -sp, cp
+        J[:, 2, 0], J[:, 2, 1], J[:, 2, 2] = st / ct * cp, st / ct * sp, 1.0
+        return J
 
     rng = np.random.default_rng(5)
     n = 50

@@ -33,6 +33,7 @@ are the slow ones).
 from __future__ import annotations
 
 import argparse
+import asyncio
 import os
 import shutil
 import sys
@@ -127,7 +128,6 @@ def _start_worker(env: dict) -> None:
 def _execute(path: str, timeout: int, allow_errors: bool, limit: float):
     """Execute one notebook (in a worker process) within ``limit`` seconds in all, each cell
     within ``timeout``: ``(path, notebook or None, seconds, error text)``."""
-    import asyncio
     import traceback
 
     import nbformat
@@ -154,8 +154,6 @@ def _execute(path: str, timeout: int, allow_errors: bool, limit: float):
 async def _within(client, limit: float) -> bool:
     """Run ``client.async_execute()`` for at most ``limit`` seconds; True when it was stopped
     then (its run cancelled, and its kernel shut down whatever the cancelled run raised)."""
-    import asyncio
-
     task = asyncio.ensure_future(client.async_execute())
     done, _ = await asyncio.wait({task}, timeout=limit)
     if task in done:

@@ -15,7 +15,8 @@ __all__ = ["MekfEstimate", "euler_covariance"]
 def euler_covariance(quat, error_cov) -> np.ndarray:
     """The covariance of [roll, pitch, yaw, b_p, b_q, b_r] from the MEKF's error-state
     covariance: :math:`T C T^T` with :math:`T = \\operatorname{diag}(J, I_3)` and :math:`J`
-    :func:`shipekf.filters.mekf.rotations.euler_jacobian` at each sample's attitude.
+    the Jacobian of the Euler angles at each sample's attitude
+    (:func:`shipekf.filters.mekf.rotations.euler_cov_rows`).
 
     Parameters
     ----------

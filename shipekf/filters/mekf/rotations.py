@@ -1,6 +1,6 @@
 r"""Quaternions and rotations of the MEKF, compiled: the exponential, the product, the
-integration of a rate, the rotation matrix and the ZYX Euler angles, and the Jacobian that maps
-the filter's attitude error to the Euler angles' error.
+integration of a rate, the rotation matrix and the ZYX Euler angles, and the covariance of the
+Euler angles from that of the filter's attitude error.
 
 Conventions are those of :mod:`shipekf.core.conventions`: Hamilton quaternions ``[w, x, y, z]``,
 body to earth, ZYX (yaw, pitch, roll) Euler angles, radians.
@@ -13,7 +13,7 @@ import numpy as np
 
 from shipekf.core.jit import njit
 
-__all__ = ["qexp", "qmul", "integrate", "rot", "euler", "euler_rows", "quat_exp", "euler_jacobian", "euler_cov_rows"]
+__all__ = ["qexp", "qmul", "integrate", "rot", "euler", "euler_rows", "quat_exp", "euler_cov_rows"]
 
 
 @njit(error_model="numpy")
@@ -110,10 +110,14 @@ def quat_exp(phi) -> np.ndarray:
     return qexp(np.asarray(phi, dtype=float))
 
 
-def euler_jacobian(angles) -> np.ndarray:
-    r"""The Jacobian of the ZYX Euler angles with respect to the MEKF's attitude error, per sample.
+@njit(error_model="numpy")
+def euler_cov_rows(qs, C, out):
+    r"""The covariance of [roll, pitch, yaw, biases] from the error-state covariance ``C``
+    (N, 6, 6) at the attitudes ``qs`` (N, 4), into ``out`` (N, 6, 6): ``out[k] = T_k C[k] T_k^T``
+    with ``T_k = diag(J_k, I_3)``, exactly symmetric (the upper triangle mirrored).
 
-    The error is the earth-frame rotation vector :math:`\delta\boldsymbol\theta` of
+    ``J`` is the Jacobian of the ZYX Euler angles with respect to the attitude error, the
+    earth-frame rotation vector :math:`\delta\boldsymbol\theta` of
     :math:`R = \operatorname{Exp}(\delta\boldsymbol\theta)\hat R`.  With :math:`R =
     R_z(\psi)R_y(\theta)R_x(\phi)`, a change of the angles turns the attitude by
     :math:`\delta\boldsymbol\theta = \mathbf e_z\delta\psi + R_z\mathbf e_y\delta\theta +
@@ -123,41 +127,14 @@ def euler_jacobian(angles) -> np.ndarray:
               \begin{bmatrix} c_\psi/c_\theta & s_\psi/c_\theta & 0\\
                                -s_\psi & c_\psi & 0\\
                                t_\theta c_\psi & t_\theta s_\psi & 1\end{bmatrix}
-              \delta\boldsymbol\theta .
+              \delta\boldsymbol\theta ,
 
-    At a heading of 0 the roll error is the error about earth x and the pitch error the one about
-    earth y; at 90 deg they swap.  At pitch +-90 deg the roll and yaw are undefined and the matrix
-    is infinite there (:math:`|c_\theta|` is kept at 1e-12 or more, so it is large and finite).
-
-    Parameters
-    ----------
-    angles : array_like, shape (N, 3)
-        Roll, pitch, yaw (rad).
-
-    Returns
-    -------
-    ndarray, shape (N, 3, 3)
-        d(roll, pitch, yaw) / d(delta theta) (dimensionless).
-    """
-    e = np.asarray(angles, dtype=float)
-    ct = np.cos(e[:, 1])
-    ct = np.where(ct >= 0.0, np.maximum(ct, 1e-12), np.minimum(ct, -1e-12))
-    st, cp, sp = np.sin(e[:, 1]), np.cos(e[:, 2]), np.sin(e[:, 2])
-    J = np.zeros((e.shape[0], 3, 3))
-    J[:, 0, 0], J[:, 0, 1] = cp / ct, sp / ct
-    J[:, 1, 0], J[:, 1, 1] = -sp, cp
-    J[:, 2, 0], J[:, 2, 1], J[:, 2, 2] = st / ct * cp, st / ct * sp, 1.0
-    return J
-
-
-@njit(error_model="numpy")
-def euler_cov_rows(qs, C, out):
-    """``out[k] = T_k C[k] T_k^T`` for every sample, ``T_k = diag(J_k, I_3)`` with ``J_k``
-    :func:`euler_jacobian` at the attitude ``qs[k]`` (N, 4): the covariance of [roll, pitch, yaw,
-    biases] from the error-state covariance ``C`` (N, 6, 6) into ``out`` (N, 6, 6), exactly
-    symmetric (the upper triangle mirrored).  ``J`` is formed from the rotation matrix, without
-    trigonometric functions: :math:`c_\\theta = \\sqrt{R_{00}^2 + R_{10}^2}` (at least 1e-12),
-    :math:`c_\\psi = R_{00}/c_\\theta`, :math:`s_\\psi = R_{10}/c_\\theta`, :math:`s_\\theta = -R_{20}`."""
+    formed from the rotation matrix without trigonometric functions:
+    :math:`c_\theta = \sqrt{R_{00}^2 + R_{10}^2}`, :math:`c_\psi = R_{00}/c_\theta`,
+    :math:`s_\psi = R_{10}/c_\theta`, :math:`s_\theta = -R_{20}`.  At a heading of 0 the roll error
+    is the error about earth x and the pitch error the one about earth y; at 90 deg they swap.  At
+    pitch +-90 deg the roll and yaw are undefined and the matrix infinite (:math:`c_\theta` is kept
+    at 1e-12 or more, so it is large and finite)."""
     J = np.zeros((3, 3))
     A = np.empty((3, 6))
     for k in range(qs.shape[0]):

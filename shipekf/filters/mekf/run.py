@@ -97,8 +97,8 @@ def _switched(imu: ImuData, cfg: MekfConfig, name: str) -> MekfEstimate:
         return _run_model(imu, cfg, "general", name)
     n_w, est, test, start = head
     if not test.hull:
-        return replace(_run_model(imu, cfg, "general", name), hull_test=test)
-    hull = _run_model(imu, cfg, "hull", name)
+        return replace(_run_model(imu, cfg, "general", name, start=start), hull_test=test)
+    hull = _run_model(imu, cfg, "hull", name, start=start)
     if d.hull_settle is None:
         return _splice(est, hull, n_w, test)
     n = len(imu)
@@ -111,8 +111,7 @@ def _switched(imu: ImuData, cfg: MekfConfig, name: str) -> MekfEstimate:
         if n_h == n:
             return replace(est, hull_test=test)   # never settled: the general model throughout
         n_h = min(n, 2 * n_h)
-        est = (_run_model(imu, cfg, "general", name) if n_h == n else
-               _run_model(imu.slice(0, n_h), cfg, "general", name, start=start))
+        est = _run_model(imu if n_h == n else imu.slice(0, n_h), cfg, "general", name, start=start)
 
 
 def _head(imu: ImuData, cfg: MekfConfig, name: str):
