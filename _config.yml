@@ -99,4 +99,4 @@ sphinx:
       # mappings, "dict of str -> Estimate"
       - [py:class, "str ->.*"]
       # libraries without an intersphinx inventory (the build is offline)
-      - ["py:(class|func|meth|mod|obj)", "(numpy|pandas|scipy|matplotlib|sympy)\\..+"]
+      - ["py:(class|func|meth|mod|obj)", "(numpy|pandas|scipy|matplotlib|sympy|datetime)\\..+"]

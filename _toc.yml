@@ -19,6 +19,7 @@ parts:
       - file: notebooks/09-real-motion
       - file: notebooks/10-heave
       - file: notebooks/11-mekf-design
+      - file: notebooks/12-manoeuvres
   - caption: Results
     chapters:
       - file: book/claims

@@ -12,10 +12,10 @@ import-linter in ``make test``):
                        the motion reference unit (heave, delayed outputs), the complementary
                        filter, peer filters, kinematics, measurement functions,
                        configurations (beside ``shipekf.logs``)
-``shipekf.logs``       readers of recorded logs: BROAD, Xsens (beside ``shipekf.filters``)
-``shipekf.sea``        the Beaufort scale, wave spectra and synthesis, the ship's response,
-                       RAO tables of seakeeping codes (beside ``shipekf.sensors``)
-``shipekf.sensors``    the IMU and magnetometer models, the datasheet, ``ImuData``
+``shipekf.logs``       readers of recorded logs: BROAD, Xsens, NMEA 0183 (beside ``shipekf.filters``)
+``shipekf.sea``        the Beaufort scale, wave spectra and synthesis, the ship's response
+                       and manoeuvres, RAO tables of seakeeping codes (beside ``shipekf.sensors``)
+``shipekf.sensors``    the IMU and magnetometer models, the datasheet, ``ImuData``, GNSS data
 ``shipekf.core``       frames and rotations, validation, atomic file output
 =====================  ===============================================================
 
@@ -38,9 +38,12 @@ if TYPE_CHECKING:  # what the names are, for type checkers and readers; imported
     from shipekf.logs.broad import Recording, read_broad
     from shipekf.logs.read import read_log
     from shipekf.logs.xsens import read_xsens
+    from shipekf.logs.nmea import read_nmea
+    from shipekf.sea.manoeuvre import SpeedChange, Turn
     from shipekf.sea.rao_table import RaoTable, read_rao_csv, read_wamit_rao
     from shipekf.sea.ship import ShipResponse
     from shipekf.sea.waves import SeaState
+    from shipekf.sensors.gnss_data import GnssData, HeadingData
     from shipekf.sensors.imu import SensorSpec
     from shipekf.sensors.imu_data import ImuData
     from shipekf.study.scenario import Scenario
@@ -65,11 +68,16 @@ _HOME = {
     "read_broad": "shipekf.logs.broad",
     "read_log": "shipekf.logs.read",
     "read_xsens": "shipekf.logs.xsens",
+    "read_nmea": "shipekf.logs.nmea",
+    "SpeedChange": "shipekf.sea.manoeuvre",
+    "Turn": "shipekf.sea.manoeuvre",
     "RaoTable": "shipekf.sea.rao_table",
     "read_rao_csv": "shipekf.sea.rao_table",
     "read_wamit_rao": "shipekf.sea.rao_table",
     "ShipResponse": "shipekf.sea.ship",
     "SeaState": "shipekf.sea.waves",
+    "GnssData": "shipekf.sensors.gnss_data",
+    "HeadingData": "shipekf.sensors.gnss_data",
     "SensorSpec": "shipekf.sensors.imu",
     "ImuData": "shipekf.sensors.imu_data",
     "Scenario": "shipekf.study.scenario",
@@ -114,4 +122,5 @@ __all__ = ["Scenario", "SeaState", "ShipResponse", "SensorSpec", "EkfConfig", "C
            "ImuData", "Simulation", "simulate", "Estimate", "AttitudeEKF", "run_ekf", "run_ekf_batch",
            "run_mekf", "MekfConfig", "MekfEstimate", "run_mru", "MruConfig", "MruEstimate",
            "run_complementary", "accel_angles", "read_broad", "read_xsens", "read_log", "Recording",
-           "RaoTable", "read_wamit_rao", "read_rao_csv", "__version__"]
+           "RaoTable", "read_wamit_rao", "read_rao_csv", "Turn", "SpeedChange", "GnssData", "HeadingData",
+           "read_nmea", "__version__"]

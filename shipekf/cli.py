@@ -138,16 +138,25 @@ def _cmd_sweep(args) -> int:
 def _cmd_filter(args) -> int:
     # warnings (e.g. run_mru's "shorter than the settling time") become one line each on
     # stderr, printed only when the command succeeds (an error stays a single line)
+    reports: list[str] = []           # the GNSS lines, printed (on stderr) only when the command succeeds
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("default", UserWarning)
         est = filter_log(args.log, args.output, plot=args.plot, kind=args.filter, lever_arm=args.lever_arm,
-                         heave=args.heave, point=args.point)
+                         heave=args.heave, point=args.point, gnss=args.gnss, gnss_std=args.gnss_std,
+                         gnss_time_offset=args.gnss_time_offset, gnss_lever_arm=args.gnss_lever_arm,
+                         report=reports.append)
+    for text in reports:
+        print(f"shipekf: gnss: {text}", file=sys.stderr)
     for w in caught:
         text = str(w.message).strip()
         print(f"shipekf: warning: {text.splitlines()[0] if text else w.category.__name__}", file=sys.stderr)
     note = model_note(est, args.filter, args.heave)
     if note:
         print(note)
+    valid = getattr(getattr(est, "attitude", est), "valid", None)
+    if valid is not None:
+        print(f"valid: {100.0 * float(valid.mean()) if valid.size else 0.0:.1f} % of {valid.size} samples "
+              f"(the estimate's own flag; the CSV's 'valid' column)")
     print(f"wrote estimates to {args.output}")
     return 0
 
@@ -156,9 +165,12 @@ def model_note(est, kind: str | None = None, heave: bool = False) -> str | None:
     """One line saying which model the default MEKF's hull switch chose, or None for an
     estimate without one (another filter, a fixed model), unless ``kind`` (the ``--filter``)
     says it was the default's: then a record no longer than the window, or ``heave`` (whose
-    attitude is the general model's), gets its line too."""
+    attitude is the general model's), gets its line too, and so does a GNSS-aided estimate
+    (one with an ``aided`` flag) of ``mekf`` or ``mekf-general``."""
     test = getattr(est, "hull_test", None)
     if test is None:
+        if getattr(est, "aided", None) is not None and kind in ("mekf", "mekf-general"):
+            return "mekf: general model throughout, aided by the GNSS velocity (run_mekf's hull model takes none)"
         if heave:
             return ("mekf: general model throughout (--heave: run_mru's attitude filter, on which the heave was "
                     "scored; without --heave, mekf switches to its hull model on a hull's record)")
@@ -188,8 +200,14 @@ FILTERS = ("mekf", "mekf-wave", "mekf-general", "paper-ekf", "vqf", "madgwick", 
 """``shipekf filter --filter`` choices; the first is the default (the recommended filter)."""
 
 
-def run_filter(imu, kind: str = "mekf", lever_arm=None):
+def run_filter(imu, kind: str = "mekf", lever_arm=None, gnss=None, heading=None, gnss_lever_arm=None):
     """Run the filter ``kind`` (one of :data:`FILTERS`) on ``imu`` with its defaults.
+
+    With ``gnss`` (a :class:`shipekf.GnssData`) or ``heading`` (a :class:`shipekf.HeadingData`),
+    both on the IMU's clock, the three MEKFs are aided by them:
+    ``run_mekf(imu, MekfConfig(..., gnss_lever_arm=gnss_lever_arm), name=..., gnss=gnss,
+    heading=heading)``, ``gnss_lever_arm`` the antenna's position from the centre of rotation
+    (m, body frame; ``None`` = (0, 0, 0)); the other filters take no GNSS.
 
     ``"mekf"``: :func:`shipekf.run_mekf` (with ``lever_arm``, m, body frame, when given), which
     switches to its hull model when the record's first seconds look like a hull's, once the two
@@ -209,15 +227,22 @@ def run_filter(imu, kind: str = "mekf", lever_arm=None):
     check_choice("--filter", kind, FILTERS)
     if lever_arm is not None and not kind.startswith("mekf"):
         raise ValueError(f"--lever-arm is used by --filter mekf, mekf-wave or mekf-general only, not by {kind!r}")
+    aided = gnss is not None or heading is not None
+    if (aided or gnss_lever_arm is not None) and not kind.startswith("mekf"):
+        raise ValueError(f"--gnss aids --filter mekf, mekf-wave or mekf-general only, not {kind!r}")
     if kind.startswith("mekf"):
         from shipekf.filters.mekf import MekfConfig, run_mekf
 
         r = (0.0, 0.0, 0.0) if lever_arm is None else tuple(lever_arm)
-        if kind == "mekf-wave":
-            return run_mekf(imu, MekfConfig(model="hull", lever_arm=r), name="mekf, hull model")
-        if kind == "mekf-general":
-            return run_mekf(imu, MekfConfig(lever_arm=r, model="general"), name="mekf, general model")
-        return run_mekf(imu, MekfConfig(lever_arm=r))
+        settings = {"lever_arm": r}
+        if kind != "mekf":
+            settings["model"] = "hull" if kind == "mekf-wave" else "general"
+        name = {"mekf": "mekf", "mekf-wave": "mekf, hull model", "mekf-general": "mekf, general model"}[kind]
+        if not aided:           # the same calls as before the GNSS flags existed
+            return run_mekf(imu, MekfConfig(**settings), name=name)
+        g = (0.0, 0.0, 0.0) if gnss_lever_arm is None else tuple(gnss_lever_arm)
+        return run_mekf(imu, MekfConfig(**settings, gnss_lever_arm=g), name=f"{name}, GNSS-aided",
+                        gnss=gnss, heading=heading)
     if kind == "paper-ekf":
         from shipekf.filters.batch import run_one
 
@@ -239,9 +264,11 @@ HEAVE_COLUMNS = ("heave_m", "heave_delayed_m", "roll_delayed_rad", "pitch_delaye
 
 
 def filter_log(log, output, plot=None, kind: str = "mekf", lever_arm=None, heave: bool = False,
-               point=None) -> Estimate | MruEstimate:
+               point=None, gnss=None, gnss_std=None, gnss_time_offset=None, gnss_lever_arm=None,
+               report=None) -> Estimate | MruEstimate:
     """``shipekf filter LOG -o OUT.csv [--plot OUT.png] [--filter F] [--lever-arm X Y Z]
-    [--heave [--point X Y Z]]``.
+    [--heave [--point X Y Z]] [--gnss NMEA [--gnss-std S] [--gnss-time-offset S]
+    [--gnss-lever-arm X Y Z]]``.
 
     The log is read by :func:`shipekf.read_log` and filtered by
     :func:`run_filter` (default: the recommended filter, :func:`shipekf.run_mekf`), or, with
@@ -258,7 +285,9 @@ def filter_log(log, output, plot=None, kind: str = "mekf", lever_arm=None, heave
         CSV written atomically: ``t_s``, ``roll_rad``, ``pitch_rad``, ``yaw_rad``,
         ``bias_p_rad_s``.., the standard deviations ``roll_std_rad``.. ``bias_r_std_rad_s``
         when the filter has a covariance, ``q_w``..``q_z`` when it has a quaternion, and
-        ``singular`` (1 where pitch was near +-90 deg) for the paper's Euler-angle EKF.
+        ``singular`` (1 where pitch was near +-90 deg) for the paper's Euler-angle EKF, ``valid``
+        (1 where the estimate says it is valid, else 0) when the estimate has a ``valid`` flag,
+        and ``gnss_aided`` (1 where GNSS aided it, else 0) when it has an ``aided`` flag.
         With ``heave`` the mekf's columns (the attitude filter of ``run_mru``: the general model
         throughout, the same values as ``--filter mekf-general`` for the same lever arm) and then
         :data:`HEAVE_COLUMNS`:
@@ -289,6 +318,23 @@ def filter_log(log, output, plot=None, kind: str = "mekf", lever_arm=None, heave
     point : 3 floats, optional
         The point whose heave is output (m, body frame, relative to the centre of rotation,
         each in [-200, 200]); ``None`` = the sensor.  Only with ``heave``.
+    gnss : path, optional
+        An NMEA 0183 log (:func:`shipekf.read_nmea`: RMC/VTG velocity, HDT/THS heading) aiding
+        ``"mekf"``, ``"mekf-wave"`` or ``"mekf-general"`` (not ``heave``); ``run_mekf`` decides
+        what each model takes (its hull model, ``"mekf-wave"``, refuses GNSS velocity).
+    gnss_std : float, optional
+        Standard deviation of each horizontal GNSS velocity component (m/s), in (0, 10];
+        ``None`` = :data:`shipekf.logs.nmea.VELOCITY_STD`, 0.05.  Only with ``gnss``.
+    gnss_time_offset : float, optional
+        The IMU clock's reading (s) at the log's first fix (``read_nmea``'s ``time_offset``);
+        ``None``: estimated from a manoeuvre by :func:`shipekf.logs.nmea.estimate_time_offset`
+        (which refuses when the record has no turn to align on).  Only with ``gnss``.
+    gnss_lever_arm : 3 floats, optional
+        The antenna's position from the centre of rotation (m, body frame), each in [-200, 200];
+        ``None`` = (0, 0, 0).  Only with ``gnss``.
+    report : callable, optional
+        Called with one line (str) saying what the GNSS log gave, and one with the estimated
+        offset when it was estimated.
 
     Returns
     -------
@@ -302,8 +348,13 @@ def filter_log(log, output, plot=None, kind: str = "mekf", lever_arm=None, heave
         For a missing or malformed log, a bad filter name, lever arm or point, ``point``
         without ``heave``, ``heave`` with a filter other than ``"mekf"`` or ``"mekf-general"``, or a bad output
         path (before any work is done); with ``heave``, for a record no longer than the
-        delay (from ``run_mru``, after reading the log; nothing is written).
+        delay (from ``run_mru``, after reading the log; nothing is written); for a GNSS flag
+        without ``gnss``, ``gnss`` with another filter or with ``heave`` (before any work), a
+        malformed NMEA log, an offset that cannot be estimated, or GNSS samples none of which
+        falls within the IMU record (after reading the logs; nothing is written).
     """
+    import numpy as np
+
     from shipekf.core.files import atomic_path, check_output, write_csv
     from shipekf.core.validate import check_choice, check_vector
     from shipekf.logs.read import read_log
@@ -319,6 +370,7 @@ def filter_log(log, output, plot=None, kind: str = "mekf", lever_arm=None, heave
     if heave and kind not in ("mekf", "mekf-general"):
         raise ValueError(f"--heave uses the MEKF's general model (run_mru's attitude filter), not {kind!r}; "
                          "drop --filter or give --filter mekf or mekf-general")
+    gnss_lever_arm = _check_gnss_flags(kind, heave, gnss, gnss_std, gnss_time_offset, gnss_lever_arm)
     if plot is not None:
         plot = Path(plot)
         if plot.suffix.lower() not in PLOT_FORMATS:
@@ -326,6 +378,10 @@ def filter_log(log, output, plot=None, kind: str = "mekf", lever_arm=None, heave
         if not plot.parent.is_dir():
             raise ValueError(f"plot folder {str(plot.parent)!r} does not exist")
     imu, _ = read_log(log)
+    aiding = {}
+    if gnss is not None:
+        nmea = _gnss_on_imu_clock(imu, gnss, gnss_std, gnss_time_offset, gnss_lever_arm, report or (lambda _: None))
+        aiding = {"gnss": nmea.gnss, "heading": nmea.heading, "gnss_lever_arm": gnss_lever_arm}
     if heave:
         from shipekf.filters.mru import MruConfig, run_mru
 
@@ -336,7 +392,7 @@ def filter_log(log, output, plot=None, kind: str = "mekf", lever_arm=None, heave
         est = mru.attitude
     else:
         mru = None
-        est = run_filter(imu, kind, lever_arm)
+        est = run_filter(imu, kind, lever_arm, **aiding)
     df = est.columns()                       # a dict of arrays (no pandas needed)
     quat = getattr(est, "quat", None)
     if quat is not None:
@@ -344,6 +400,10 @@ def filter_log(log, output, plot=None, kind: str = "mekf", lever_arm=None, heave
             df[f"q_{a}"] = quat[:, i]
     if est.singular is not None:
         df["singular"] = est.singular.astype(int)
+    for attr, column in (("valid", "valid"), ("aided", "gnss_aided")):
+        flag = getattr(est, attr, None)
+        if flag is not None:
+            df[column] = np.asarray(flag).astype(int)
     if mru is not None:
         df["heave_m"] = mru.heave
         df["heave_delayed_m"] = mru.heave_delayed
@@ -351,8 +411,6 @@ def filter_log(log, output, plot=None, kind: str = "mekf", lever_arm=None, heave
             df[f"{a}_delayed_rad"] = mru.euler_delayed[:, i]
         df["heave_settled"] = mru.settled.astype(int)
     if output.suffix.lower() == ".npz":
-        import numpy as np
-
         with atomic_path(output) as tmp:
             with open(tmp, "wb") as fh:
                 np.savez(fh, **df)
@@ -366,6 +424,54 @@ def filter_log(log, output, plot=None, kind: str = "mekf", lever_arm=None, heave
             fig.savefig(tmp, format=plot.suffix.lower().lstrip("."))
         plots.close_all()
     return est if mru is None else mru
+
+
+def _check_gnss_flags(kind, heave, gnss, gnss_std, gnss_time_offset, gnss_lever_arm):
+    """The GNSS flags' one-line errors, before any work; returns the checked antenna lever arm."""
+    from shipekf.core.validate import check_range, check_vector
+
+    given = [flag for flag, v in (("--gnss-std", gnss_std), ("--gnss-time-offset", gnss_time_offset),
+                                  ("--gnss-lever-arm", gnss_lever_arm)) if v is not None]
+    if gnss is None:
+        if given:
+            raise ValueError(f"{given[0]} needs --gnss NMEA (the log it applies to)")
+        return None
+    if not kind.startswith("mekf"):
+        raise ValueError(f"--gnss aids --filter mekf, mekf-wave or mekf-general only, not {kind!r}")
+    if heave:
+        raise ValueError("--gnss is not used by --heave (run_mru's attitude filter takes no GNSS); drop one of them")
+    if gnss_std is not None:
+        check_range("--gnss-std (m/s)", gnss_std, 0.0, 10.0, lo_open=True)
+    if gnss_time_offset is not None:
+        check_range("--gnss-time-offset (s)", gnss_time_offset)
+    if gnss_lever_arm is not None:
+        gnss_lever_arm = check_vector("--gnss-lever-arm", gnss_lever_arm, 3, -200.0, 200.0)
+    return gnss_lever_arm
+
+
+def _gnss_on_imu_clock(imu, path, gnss_std, time_offset, lever_arm, report):
+    """The NMEA log ``path`` read with its times on the IMU's clock: at ``time_offset`` when given,
+    else at the offset :func:`~shipekf.logs.nmea.estimate_time_offset` finds (reported)."""
+    from shipekf.logs.nmea import VELOCITY_STD, estimate_time_offset, read_nmea
+
+    log = read_nmea(path, velocity_std=VELOCITY_STD if gnss_std is None else gnss_std,
+                    time_offset=0.0 if time_offset is None else time_offset)
+    found = None
+    if time_offset is None:
+        found = estimate_time_offset(imu, log, lever_arm=lever_arm or (0.0, 0.0, 0.0))
+        log = log.shifted(found.offset)
+    t0, t1 = float(imu.t[0]), float(imu.t[-1])
+    series = [s for s in (log.gnss, log.heading) if s is not None]
+    inside = sum(int(((s.t >= t0) & (s.t <= t1)).sum()) for s in series)
+    lo, hi = min(float(s.t[0]) for s in series), max(float(s.t[-1]) for s in series)
+    if inside == 0:
+        raise ValueError(f"--gnss {str(path)!r}: no fix falls within the IMU record (t = {t0:.3f}..{t1:.3f} s) at a "
+                         f"time offset of {log.time_offset:.3f} s (the fixes span t = {lo:.3f}..{hi:.3f} s); "
+                         f"check --gnss-time-offset")
+    report(f"{log.summary()}; {inside} samples within the IMU record")
+    if found is not None:
+        report(f"{found.summary()}; give --gnss-time-offset to set it")
+    return log
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -435,6 +541,20 @@ def build_parser() -> argparse.ArgumentParser:
     f.add_argument("--point", nargs=3, type=float, metavar=("X", "Y", "Z"),
                    help="the point whose heave is output, body frame relative to the centre of rotation, "
                         "m, each in [-200, 200] (default: the sensor; needs --heave)")
+    gf = f.add_argument_group("GNSS aiding (the mekf filters, not --heave; mekf-wave's hull model takes no velocity)")
+    gf.add_argument("--gnss", metavar="NMEA",
+                    help="an NMEA 0183 text log: velocity over ground from RMC/VTG, true heading from HDT/THS "
+                         "(shipekf.read_nmea)")
+    gf.add_argument("--gnss-std", metavar="S", type=_positive(float),
+                    help="standard deviation of each horizontal GNSS velocity component, m/s, in (0, 10] "
+                         "(default 0.05)")
+    gf.add_argument("--gnss-time-offset", metavar="S", type=float,
+                    help="the IMU clock's time (s, the CSV's t_s) at the log's first fix (default: estimated "
+                         "from a turn, by correlating the gyro's and the GNSS's rates of turn, and reported "
+                         "on stderr; a record without a turn needs this flag)")
+    gf.add_argument("--gnss-lever-arm", nargs=3, type=float, metavar=("X", "Y", "Z"),
+                    help="GNSS antenna position relative to the centre of rotation, body frame (x forward, "
+                         "y port, z up), m, each in [-200, 200] (default 0 0 0)")
     f.set_defaults(func=_cmd_filter)
     return p
 

@@ -9,8 +9,9 @@ on a short simulated hull record, through the same calls the book and the comman
 the results are thrown away.  Safe to run again: loading from the cache is quick.
 
 The kernels fall into two parts that share no compiled function (:data:`PARTS`): the MEKF's
-modules (those of ``shipekf.filters.mekf``, and ``mru``, which runs the MEKF) and the rest (the paper EKF's twin and
-batched engine, the complementary filter, Madgwick and Mahony).  With ``--jobs 2`` (the
+modules (those of ``shipekf.filters.mekf``, ``mru``, which runs the MEKF, and ``peers``, whose smsfusion adapters
+use its Euler covariance: Madgwick and Mahony) and the rest (the paper EKF's twin and batched engine, the
+complementary filter).  With ``--jobs 2`` (the
 default on a machine with two cores or more) the second part compiles in a child process
 beside the first.  They must stay disjoint: numba's cache index is read, extended and
 rewritten by each process that compiles a function, and two processes compiling different
@@ -30,9 +31,9 @@ import warnings
 # and no module of one part imports a module of the other (tests/test_warmup.py)
 PARTS = {
     "mekf": ("shipekf.filters.mekf.rotations", "shipekf.filters.mekf.model", "shipekf.filters.mekf.covariance",
-             "shipekf.filters.mekf.level", "shipekf.filters.mekf.kernel", "shipekf.filters.mru"),
-    "ekf": ("shipekf.filters.batch_kernel", "shipekf.filters.batch_step", "shipekf.filters.complementary",
-            "shipekf.filters.peers"),
+             "shipekf.filters.mekf.level", "shipekf.filters.mekf.aiding", "shipekf.filters.mekf.manoeuvre",
+             "shipekf.filters.mekf.kernel", "shipekf.filters.mru", "shipekf.filters.peers"),
+    "ekf": ("shipekf.filters.batch_kernel", "shipekf.filters.batch_step", "shipekf.filters.complementary"),
 }
 
 
@@ -54,6 +55,10 @@ def _warm_mekf(sc, sims) -> None:
     for rec in (imu, imu.without_mag()):
         run_mekf(rec, MekfConfig(lever_arm=(5.0, 2.0, -10.0)))
     run_mru(imu.without_mag(), MruConfig(lever_arm=(5.0, 2.0, -10.0), point=(20.0, 0.0, 5.0), delay_s=20.0))
+    from shipekf.filters.peers import run_madgwick, run_mahony
+
+    run_madgwick(imu.without_mag(), engine="numba")
+    run_mahony(imu.without_mag(), engine="numba")
 
 
 def _warm_ekf(sc, sims) -> None:
@@ -61,15 +66,12 @@ def _warm_ekf(sc, sims) -> None:
     from shipekf.filters.complementary import run_complementary
     from shipekf.filters.ekf import run_ekf
     from shipekf.filters.kinematics import paper_jacobian
-    from shipekf.filters.peers import run_madgwick, run_mahony
 
     imus = [s.imu for s in sims]
     run_ekf(imus[0], sc.ekf, engine="compiled")
     run_ekf_batch(imus, sc.ekf, store="std", jacobian=paper_jacobian)
     ekf_batch_metrics(imus, [s.euler for s in sims], [s.gyro_bias for s in sims], sc.ekf)
     run_complementary(imus[0], sc.cf)
-    run_madgwick(imus[0].without_mag(), engine="numba")
-    run_mahony(imus[0].without_mag(), engine="numba")
 
 
 _WARMERS = {"mekf": _warm_mekf, "ekf": _warm_ekf}

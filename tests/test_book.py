@@ -29,6 +29,7 @@ NOTEBOOKS = [
     "09-real-motion",
     "10-heave",
     "11-mekf-design",
+    "12-manoeuvres",
 ]
 
 # Page -> the paper's figure its captions must name.
@@ -187,7 +188,8 @@ def test_the_introduction_names_every_chapter_and_beyond_the_paper_is_its_own_pa
     toc = yaml.safe_load((Path(__file__).resolve().parents[1] / "_toc.yml").read_text())
     parts = {p["caption"]: [c["file"] for c in p["chapters"]] for p in toc["parts"]}
     assert parts["Beyond the paper"] == ["notebooks/07-sea-states", "notebooks/08-real-data",
-                                         "notebooks/09-real-motion", "notebooks/10-heave", "notebooks/11-mekf-design"]
+                                         "notebooks/09-real-motion", "notebooks/10-heave", "notebooks/11-mekf-design",
+                                         "notebooks/12-manoeuvres"]
 
 
 def test_figures_have_twice_the_pixels_they_are_shown_at(book_html: Path):

@@ -426,11 +426,14 @@ def test_F_of_the_displacement_states_is_the_derivative_of_their_dynamics(trial)
     np.testing.assert_array_equal(F[:9, :9], F9)
 
 
-@pytest.mark.parametrize("n", [9, 12, 16])
-def test_the_sparse_covariance_prediction_equals_the_dense_product(n):
+@pytest.mark.parametrize("n, aided", [(9, False), (9, True), (12, False), (16, False)])
+def test_the_sparse_covariance_prediction_equals_the_dense_product(n, aided):
     q = quat_from_euler(RNG.uniform(-1.0, 1.0, 3))
     F, _ = mekf_jacobians(q, RNG.normal(0, 0.3, 3), RNG.normal(0, 2.0, 3) + [0, 0, G], (1.0, 2.0, 3.0), 45.0,
                           displacement_leak=20.0 if n >= 12 else None, wave=(0.7, 0.3) if n == 16 else None)
+    if aided:                                     # the GNSS-aided model: the yaw column, no leak
+        F[6, 2], F[7, 2] = RNG.normal(size=2)
+        F[6, 6] = F[7, 7] = 0.0
     M = RNG.normal(size=(n, n))
     P = M @ M.T + np.eye(n)
     qw, h = RNG.uniform(1e-8, 1e-4, n), 0.01
@@ -453,7 +456,8 @@ def _propagate_in_python(P, F, h, qw):
             elif i < 6:
                 A[i][j] = P[i, j]
             elif i < 9:
-                A[i][j] = P[i, j] + h * (F[i, 0] * P[0, j] + F[i, 1] * P[1, j] + F[i, i] * P[i, j])
+                A[i][j] = P[i, j] + h * (F[i, 0] * P[0, j] + F[i, 1] * P[1, j] + F[i, 2] * P[2, j]
+                                         + F[i, i] * P[i, j])
             elif i < 12:
                 A[i][j] = P[i, j] + h * (F[i, 0] * P[0, j] + F[i, 1] * P[1, j] + F[i, 3] * P[3, j]
                                          + F[i, 4] * P[4, j] + F[i, 5] * P[5, j] + P[i - 3, j] + F[i, i] * P[i, j])
@@ -470,7 +474,7 @@ def _propagate_in_python(P, F, h, qw):
             elif j < 6:
                 v = a[j] + 0.0
             elif j < 9:
-                v = a[j] + h * (a[0] * F[j, 0] + a[1] * F[j, 1] + a[j] * F[j, j])
+                v = a[j] + h * (a[0] * F[j, 0] + a[1] * F[j, 1] + a[2] * F[j, 2] + a[j] * F[j, j])
             elif j < 12:
                 v = a[j] + h * (a[0] * F[j, 0] + a[1] * F[j, 1] + a[3] * F[j, 3] + a[4] * F[j, 4]
                                 + a[5] * F[j, 5] + a[j - 3] + a[j] * F[j, j])
@@ -723,11 +727,11 @@ def test_the_estimate_std_is_the_euler_covariance_of_the_filter_at_heading_90():
 
 
 # ------------------------------------------------------------------------------ the settings
-def test_a_user_sets_at_most_twelve_fields_each_with_its_unit_and_when_to_change_it():
+def test_a_user_sets_at_most_thirteen_fields_each_with_its_unit_and_when_to_change_it():
     from dataclasses import fields
 
     names = [f.name for f in fields(MekfConfig)]
-    assert len(names) <= 12, names
+    assert len(names) <= 13, names           # twelve, and the GNSS antenna's lever arm (GNSS aiding)
     doc = MekfConfig.__doc__
     for name in names:
         assert f"    {name} : " in doc, name

@@ -47,7 +47,8 @@ _STYLE = {
 
 ESTIMATOR_COLORS = {"EKF": "#2a9134", "EKF, adaptive R": "#7b3294", "MEKF": "#0072b2", "CF": "#d1495b",
                     "accelerometer": "#edae49", "VQF": "#00798c", "Madgwick": "#e7298a",
-                    "Mahony": "#8c564b"}
+                    "Mahony": "#8c564b", "MEKF + GNSS": "#56b4e9", "smsfusion VRU": "#a6761d",
+                    "smsfusion AidedINS": "#e6ab02"}
 """One colour per estimator in every chapter (the paper draws the EKF green)."""
 ESTIMATOR_ALIASES = {"ekf": "EKF", "ekf estimate": "EKF", "cf": "CF", "complementary filter": "CF",
                      "accel": "accelerometer", "acc": "accelerometer", "accelerometer tilt": "accelerometer",
@@ -57,7 +58,7 @@ ESTIMATOR_ALIASES = {"ekf": "EKF", "ekf estimate": "EKF", "cf": "CF", "complemen
 _EXTRA_COLORS = ("#8a8a8a", "#b15928", "#6a3d9a", "#1b9e77")
 
 
-__all__ = ["DPI", "WIDTH", "COLORS", "ESTIMATOR_COLORS", "ESTIMATOR_ALIASES", "EKF_COLOR", "SEA_ESTIMATORS", "estimator_color", "set_style", "wave_figure", "motion_figure", "rao_figure", "rao_table_figure", "roll_damping_figure", "rates_figure", "tilt_figure", "bias_figure", "angle_estimate_figure", "yaw_figure", "cf_tuning_figure", "error_psd_figure", "close_all", "sea_state_rmse_figure", "consistency_figure", "tuning_sea_figure", "recorded_estimate_figure", "peer_error_figure", "grouped_bar_figure", "inclination_figure", "tilt_nees_figure", "heave_filter_figure", "heave_series_figure", "heave_error_psd_figure"]
+__all__ = ["DPI", "WIDTH", "COLORS", "ESTIMATOR_COLORS", "ESTIMATOR_ALIASES", "EKF_COLOR", "SEA_ESTIMATORS", "estimator_color", "set_style", "wave_figure", "motion_figure", "rao_figure", "rao_table_figure", "roll_damping_figure", "rates_figure", "tilt_figure", "bias_figure", "angle_estimate_figure", "yaw_figure", "cf_tuning_figure", "error_psd_figure", "close_all", "sea_state_rmse_figure", "consistency_figure", "tuning_sea_figure", "recorded_estimate_figure", "peer_error_figure", "grouped_bar_figure", "inclination_figure", "tilt_nees_figure", "heave_filter_figure", "heave_series_figure", "heave_error_psd_figure", "manoeuvre_figure"]
 
 
 def estimator_color(label: str, k: int = 0) -> str:
@@ -1134,5 +1135,39 @@ def heave_error_psd_figure(fs: float, truth, errors: dict, fmax: float = 0.5):
     ax.set_xlabel("frequency (Hz)")
     ax.set_ylabel("PSD (m$^2$/Hz)")
     ax.legend(fontsize=8, frameon=False)
+    fig.tight_layout()
+    return fig
+
+
+def manoeuvre_figure(t, truth, estimates: dict, flagged: str, span=None, nsigma: float = 2.0, ylim_deg: float = 1.0):
+    """A record with a manoeuvre: the true roll and pitch (deg), then each axis's error (deg) of
+    every estimate in ``estimates`` (label -> estimate with ``euler``), with the ``±nsigma`` band of
+    ``estimates[flagged]`` and the spans where that estimate's ``manoeuvre`` flag is set and
+    where its ``valid`` flag is not; ``span`` = (start, end) s of the manoeuvre, marked on every
+    panel.  Errors are clipped to ``±ylim_deg`` for display."""
+    fig, axes = _subplots(3, 1, height=7.0, sharex=True)
+    for i, name in enumerate(("roll", "pitch")):
+        axes[0].plot(t, np.degrees(truth[:, i]), lw=0.8, label=f"true {name}")
+    axes[0].set_ylabel("angle (deg)")
+    axes[0].legend(loc="upper left", ncol=2)
+    ref = estimates[flagged]
+    for i, name in enumerate(("roll", "pitch")):
+        ax = axes[1 + i]
+        s = nsigma * np.degrees(ref.std[:, i])
+        ax.fill_between(t, -s, s, color=estimator_color(flagged), alpha=0.15, lw=0,
+                        label=f"±{nsigma:g}σ stated by {flagged}")
+        for k, (label, est) in enumerate(estimates.items()):
+            e = np.degrees(wrap_angle(est.euler[:, i] - truth[:, i]))
+            ax.plot(t, np.clip(e, -ylim_deg, ylim_deg), lw=0.8, color=estimator_color(label, k), label=label)
+        _shade(ax, t, ~ref.valid, COLORS["measured"], f"{flagged}: not valid", alpha=0.12)
+        _shade(ax, t, ref.manoeuvre, COLORS["alt"], f"{flagged}: manoeuvre", alpha=0.25)
+        ax.set_ylim(-ylim_deg, ylim_deg)
+        ax.set_ylabel(f"{name} error (deg)")
+    if span is not None:
+        for ax in axes:
+            for x in span:
+                ax.axvline(x, color="k", lw=0.6, ls=":")
+    axes[1].legend(loc="lower left", bbox_to_anchor=(0.0, 1.0), ncol=3, borderaxespad=0.2, fontsize=7.5)
+    _time_axis(axes, t)
     fig.tight_layout()
     return fig

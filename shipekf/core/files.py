@@ -1,4 +1,5 @@
-"""Atomic file output: write to a temporary name in the same folder, then rename."""
+"""Atomic file output: write to a temporary name in the same folder, then rename; and reading a
+whole input file with a one-line error."""
 from __future__ import annotations
 
 import contextlib
@@ -6,6 +7,16 @@ import os
 import sys
 import tempfile
 from pathlib import Path
+
+
+def read_bytes(path) -> tuple[bytes, str]:
+    """The bytes of the file ``path`` and its name for messages, or a one-line ``ValueError``
+    saying why it cannot be read."""
+    where = str(Path(path))
+    try:
+        return Path(path).read_bytes(), where
+    except OSError as exc:
+        raise ValueError(f"cannot read {where!r}: {exc.strerror or exc}") from None
 
 
 def check_output(path) -> Path:

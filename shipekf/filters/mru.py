@@ -93,7 +93,8 @@ from scipy import signal
 from shipekf.core.conventions import (G, euler_from_quat, quat_conj, quat_from_rotation_vector, quat_mult,
                                        rotation_vector_from_quat)
 from shipekf.core.validate import check_range, check_vector
-from shipekf.filters.mekf import MekfConfig, MekfEstimate, run_mekf
+from shipekf.filters.mekf import MekfConfig, MekfEstimate
+from shipekf.filters.mekf.run import estimate_on
 from shipekf.sensors.imu_data import ImuData
 
 __all__ = ["MruConfig", "MruEstimate", "run_mru", "run_mru_grid", "heave_filter_response", "delayed_heave_response",
@@ -252,6 +253,16 @@ class MruEstimate:
     def settled(self) -> np.ndarray:
         """Samples after the settling time, shape (N,) bool."""
         return self.t >= self.t[0] + self.settle_s
+
+    @property
+    def valid(self) -> np.ndarray:
+        """Samples whose real-time heave is valid, shape (N,) bool, those settled and not in a
+        manoeuvre the GNSS velocity did not aid (SBG's ship-motion status marks heave not valid
+        "if a turn occurred and no velocity aiding is available").  The roll and pitch have
+        their own flag, ``attitude.valid``."""
+        att = self.attitude
+        unaided = att.manoeuvre if att.aided is None else att.manoeuvre & ~att.aided
+        return self.settled & ~unaided
 
     @property
     def delayed_valid(self) -> np.ndarray:
@@ -454,7 +465,7 @@ def heave_at_point(heave_sensor, quat, lever_arm, point) -> np.ndarray:
     return np.asarray(heave_sensor, dtype=float) + _rotate(q, np.broadcast_to(d, (q.shape[0], 3)))[:, 2] - d[2]
 
 
-def run_mru(imu: ImuData, config: MruConfig | None = None) -> MruEstimate:
+def run_mru(imu: ImuData, config: MruConfig | None = None, *, gnss=None, heading=None) -> MruEstimate:
     """Attitude, heave at a point, and their delayed versions from IMU samples (module docstring).
 
     Parameters
@@ -462,6 +473,12 @@ def run_mru(imu: ImuData, config: MruConfig | None = None) -> MruEstimate:
     imu : ImuData
         Gyro (rad/s) and accelerometer (m/s^2) samples; times strictly increasing.
     config : MruConfig, optional
+    gnss : shipekf.GnssData, optional
+        The antenna's velocity, which aids the attitude (:func:`shipekf.run_mekf`; the antenna's
+        lever arm is ``config.mekf.gnss_lever_arm``).  The attitude filter runs the manoeuvre
+        test either way: an MRU is on a ship.
+    heading : shipekf.HeadingData, optional
+        True heading for the attitude filter.
 
     Returns
     -------
@@ -481,7 +498,7 @@ def run_mru(imu: ImuData, config: MruConfig | None = None) -> MruEstimate:
     cfg = MruConfig() if config is None else config
     if not isinstance(cfg, MruConfig):
         raise ValueError(f"config must be an MruConfig, got {type(cfg).__name__}")
-    return _run(imu, cfg, (cfg.heave_corner_ratio,), stacklevel=3)[0]
+    return _run(imu, cfg, (cfg.heave_corner_ratio,), stacklevel=3, gnss=gnss, heading=heading)[0]
 
 
 def run_mru_grid(imu: ImuData, config: MruConfig | None = None, corner_ratios=(10.0,)) -> list:
@@ -507,7 +524,7 @@ def run_mru_grid(imu: ImuData, config: MruConfig | None = None, corner_ratios=(1
     return _run(imu, cfg, ratios, stacklevel=3)
 
 
-def _run(imu: ImuData, cfg: MruConfig, ratios, stacklevel: int) -> list:
+def _run(imu: ImuData, cfg: MruConfig, ratios, stacklevel: int, gnss=None, heading=None) -> list:
     if not isinstance(imu, ImuData):
         raise ValueError(f"imu must be an ImuData, got {type(imu).__name__}")
     span = float(imu.t[-1] - imu.t[0])
@@ -521,7 +538,7 @@ def _run(imu: ImuData, cfg: MruConfig, ratios, stacklevel: int) -> list:
         raise ValueError(f"the record spans {span:g} s, no longer than mru.delay_s = {cfg.delay_s:g} s: "
                          f"it would have no delayed output; give a longer record or a shorter delay")
     mekf_cfg = replace(cfg.mekf or MekfConfig(model="general"), lever_arm=cfg.lever_arm)
-    att = run_mekf(imu, mekf_cfg, name="mru")
+    att = estimate_on(imu, mekf_cfg, "mru", gnss, heading, ship=True)
     t = np.ascontiguousarray(imu.t, dtype=float)
     dt = np.r_[0.0, np.diff(t)]
     w = np.ascontiguousarray(imu.gyro - att.gyro_bias)

@@ -26,6 +26,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from shipekf.core.files import read_bytes
 from shipekf.sensors.imu_data import ImuData
 
 WRAP = 2**32
@@ -118,11 +119,7 @@ def read_xsens(path, tick: float = TICK) -> XsensImu:
 
     tick = check_range("tick", tick, 0.0, 1.0, lo_open=True)
     path = Path(path)
-    where = str(path)
-    try:
-        raw = path.read_bytes()
-    except OSError as exc:
-        raise ValueError(f"cannot read {where!r}: {exc.strerror or exc}") from None
+    raw, where = read_bytes(path)
     try:
         text = raw.decode("utf-8-sig")
     except UnicodeDecodeError as exc:

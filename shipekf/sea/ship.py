@@ -56,6 +56,7 @@ import numpy as np
 
 from shipekf.core.conventions import G
 from shipekf.core.validate import check_choice, check_range, check_vector
+from shipekf.sea.manoeuvre import check_manoeuvres
 from shipekf.sea.waves import SeaState, encounter_frequency, spectrum
 
 SHIP_MODELS = ("eq38", "rao", "table")
@@ -66,6 +67,14 @@ FIGURE3_AMPLITUDES_DEG = (5.0, 2.0, 1.0)
 CALIBRATION_SPEED = 0.0
 CALIBRATION_HEADING_DEG = 135.0
 """Speed (m/s) and wave heading (deg) at which the gains are calibrated on the paper's sea."""
+TURN_KG = 7.0
+"""Default of ``ShipResponse.turn_kg``, the centre of gravity above the keel (m); see :data:`TURN_GM`."""
+TURN_GM = 2.0
+"""Defaults of ``ShipResponse.turn_kg`` and ``ShipResponse.turn_gm`` (m), our estimates for
+the default hull (not sourced figures): a vessel of the MSS supply vessel's class (82.8 m, GM 2.14 m,
+roll period about 9.4 s), draught 6 m.  The default 10 s roll period with a roll radius of
+gyration of 7 m (0.37 of an assumed 19 m beam) gives GM = (2 pi 7 / 10)^2 / g = 2.0 m; KG = KM - GM
+with KM = KB + BM of about 9 m for such a hull.  At 8 m/s and 3 deg/s they heel it 4.9 deg."""
 
 
 @dataclass(frozen=True)
@@ -88,11 +97,13 @@ class ShipResponse:
     mean_yaw_deg : float
         Mean heading of the ship (deg), in [-180, 180]; the yaw oscillates about it.
     roll_period, pitch_period, yaw_period, heave_period : float
-        Natural periods (s), each in [1, 60] (``rao`` only).
+        Natural periods (s), each in [1, 60] (``rao`` only; the roll's also sets how the heel in
+        a turn builds up, every model).
     roll_damping, pitch_damping, yaw_damping, heave_damping : float
-        Damping ratios, each in (0, 2] (``rao`` only).
+        Damping ratios, each in (0, 2] (``rao`` only; the roll's also for the heel in a turn).
     draught : float
-        Draught d of the Smith factor exp(-k d) (m), in [0, 30] (``rao`` only).
+        Draught d of the Smith factor exp(-k d) (m), in [0, 30] (``rao`` only), and of the heel in
+        a turn (every model).
     rao_file : str, optional
         The RAO table of ``model="table"``: a WAMIT ``.4`` file or the CSV form
         (:mod:`shipekf.sea.rao_table`), by file name; a scenario file's relative path is taken
@@ -117,6 +128,19 @@ class ShipResponse:
     rao_external_damping : 6 floats
         The diagonal external (viscous) damping the table was solved with, surge to yaw
         (N s/m, N m s/rad), each >= 0; default none.
+    manoeuvres : tuple of shipekf.Turn or shipekf.SpeedChange
+        The ship's turns and speed changes (:mod:`shipekf.sea.manoeuvre`); default ``()``, a
+        straight course at ``speed`` on ``mean_yaw_deg``.  ``speed`` and ``mean_yaw_deg`` are the
+        values at the record's start and ``heading_deg`` the wave heading then (the waves keep
+        their earth-frame direction as the ship turns).  A list, or tables
+        ``{"kind": "turn" | "speed", ...}``, are accepted and stored as a tuple; turns (or speed
+        changes) must not overlap.
+    turn_kg : float
+        Height of the centre of gravity above the keel KG (m), in [0, 100], for the heel in a turn
+        (:func:`shipekf.sea.manoeuvre.steady_heel`); default :data:`shipekf.sea.ship.TURN_KG`.
+    turn_gm : float, optional
+        Metacentric height GM (m), in (0, 50], for the same heel; default :data:`shipekf.sea.ship.TURN_GM`.
+        ``None``: no heel in turns (``turn_gm = false`` in a scenario file).
     """
 
     model: str = "eq38"
@@ -141,6 +165,9 @@ class ShipResponse:
     rao_cog: tuple = (0.0, 0.0, 0.0)
     rao_gyradius: tuple | None = None
     rao_external_damping: tuple = (0.0,) * 6
+    manoeuvres: tuple = ()
+    turn_kg: float = TURN_KG
+    turn_gm: float | None = TURN_GM
 
     def __post_init__(self):
         check_choice("ship.model", self.model, SHIP_MODELS)
@@ -180,6 +207,10 @@ class ShipResponse:
                     raise ValueError(f"ship.rao_roll_zeta = {self.rao_roll_zeta!r} needs ship.{', ship.'.join(missing)}: "
                                      f"the run's coefficients and the hull's mass")
                 roll_damped_table(self)                            # fail now: files, resonance, zeta range
+        object.__setattr__(self, "manoeuvres", check_manoeuvres(self.manoeuvres, "ship.manoeuvres"))
+        object.__setattr__(self, "turn_kg", check_range("ship.turn_kg", self.turn_kg, 0.0, 100.0))
+        if self.turn_gm is not None:
+            object.__setattr__(self, "turn_gm", check_range("ship.turn_gm", self.turn_gm, 0.0, 50.0, lo_open=True))
 
     def replace(self, **changes) -> "ShipResponse":
         return replace(self, **changes)

@@ -25,6 +25,12 @@ acceleration and the lever-arm terms at the sensor position :math:`\mathbf r^b`:
 Magnetometer (not in the paper; uT): ``mag_model="none"`` (the default) gives no readings,
 ``"earth"`` a local Earth field plus a hard-iron offset and white noise, drawn from the
 simulation's ``"mag"`` stream; see :mod:`shipekf.sensors.magnetometer`.
+
+GNSS velocity (not in the paper; m/s): ``gnss_rate = 0`` (the default) gives none; otherwise
+fixes at ``gnss_rate`` Hz of the ENU velocity of the antenna, at ``gnss_lever_arm`` from the centre
+of rotation, plus white noise of ``gnss_velocity_std`` per component, drawn from the simulation's
+``"gnss"`` stream (:func:`shipekf.simulate`).  A good receiver gives about 0.05 m/s 1-sigma at
+5-10 Hz.
 """
 from __future__ import annotations
 
@@ -80,6 +86,14 @@ class SensorSpec:
         MTi-300's datasheet figure (none was found for the MTi-600).
     mag_hard_iron_ut : (float, float, float)
         Constant hard-iron offset, body frame (uT), each in [-1000, 1000]; default zero.
+    gnss_rate : float
+        Rate of the GNSS velocity fixes (Hz), in [0, 100]; 0 (the default): no GNSS.
+    gnss_velocity_std : float
+        Standard deviation of the white noise on each velocity component (m/s), in [0, 10];
+        default 0.05.
+    gnss_lever_arm : (float, float, float)
+        Antenna position relative to the centre of rotation, body frame (m), each in
+        [-200, 200]; default zero.
     """
 
     gyro_noise_density: float = si("gyro_noise_density")
@@ -97,6 +111,9 @@ class SensorSpec:
     mag_inclination: float = DEFAULT_INCLINATION
     mag_noise_ut: float = MTI300_MAG_NOISE_UT
     mag_hard_iron_ut: tuple = (0.0, 0.0, 0.0)
+    gnss_rate: float = 0.0
+    gnss_velocity_std: float = 0.05
+    gnss_lever_arm: tuple = (0.0, 0.0, 0.0)
 
     def __post_init__(self):
         lim = {"gyro_noise_density": 0.1, "gyro_bias_stability": 0.1, "gyro_turn_on_bias": 0.2,
@@ -115,6 +132,11 @@ class SensorSpec:
             object.__setattr__(self, name, check_range(f"sensor.{name}", getattr(self, name), lo, hi, lo_open=lo_open))
         object.__setattr__(self, "mag_hard_iron_ut",
                            check_vector("sensor.mag_hard_iron_ut", self.mag_hard_iron_ut, 3, -1000.0, 1000.0))
+        object.__setattr__(self, "gnss_rate", check_range("sensor.gnss_rate", self.gnss_rate, 0.0, 100.0))
+        object.__setattr__(self, "gnss_velocity_std",
+                           check_range("sensor.gnss_velocity_std", self.gnss_velocity_std, 0.0, 10.0))
+        object.__setattr__(self, "gnss_lever_arm",
+                           check_vector("sensor.gnss_lever_arm", self.gnss_lever_arm, 3, -200.0, 200.0))
 
     @property
     def gyro_bias_walk(self) -> float:

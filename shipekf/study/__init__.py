@@ -4,5 +4,6 @@ consistency tests (:mod:`~shipekf.study.consistency`), tuning on training seeds
 (:mod:`~shipekf.study.tuning`), sweeps over sea states (:mod:`~shipekf.study.sweep`), scores against a
 recorded reference (:mod:`~shipekf.study.scores`), the verdicts on the paper's claims
 (:mod:`~shipekf.study.verdicts`) and the fair comparison of filters on realistic hulls and
-BROAD (:mod:`~shipekf.study.realmotion`).
+BROAD (:mod:`~shipekf.study.realmotion`), the heave study (:mod:`~shipekf.study.heave`), the
+sealed test seeds (:mod:`~shipekf.study.sealed`) and the manoeuvre study (:mod:`~shipekf.study.manoeuvres`).
 """

@@ -14,6 +14,7 @@ from shipekf.core.files import atomic_path
 from shipekf.core.validate import check_range
 from shipekf.filters.config import CfConfig, EkfConfig
 from shipekf.sea.beaufort import check_beaufort
+from shipekf.sea.manoeuvre import manoeuvre_to_dict
 from shipekf.sea.ship import ShipResponse
 from shipekf.sea.waves import SeaState
 from shipekf.sensors.imu import SensorSpec
@@ -148,13 +149,25 @@ class Scenario:
 
     # ------------------------------------------------------------------ TOML
     def to_dict(self) -> dict:
-        """Plain nested dict (TOML-ready)."""
+        """Plain nested dict (TOML-ready).
+
+        The ship's manoeuvres become a list of tables ``{"kind": "turn" | "speed", ...}``
+        (``[[ship.manoeuvres]]`` in TOML), left out when there are none; ``ship.turn_gm = None``
+        (no heel in turns, TOML has no null) becomes ``false``.
+        """
         out = {"name": self.name, "fs": self.fs, "duration": self.duration}
         for key in _SECTIONS:
             section = {}
             for f in dataclasses.fields(getattr(self, key)):
                 v = getattr(getattr(self, key), f.name)
+                if (key, f.name) == ("ship", "turn_gm") and v is None:
+                    section[f.name] = False
+                    continue
                 if v is None:
+                    continue
+                if (key, f.name) == ("ship", "manoeuvres"):
+                    if v:
+                        section[f.name] = [manoeuvre_to_dict(m) for m in v]
                     continue
                 section[f.name] = list(v) if isinstance(v, tuple) else v
             out[key] = section
@@ -175,6 +188,8 @@ class Scenario:
                     raise ValueError(f"scenario.{key} must be a table, got {value!r}")
                 if key == "ekf" and "r_std" not in value:
                     derive_r = True
+                if key == "ship" and value.get("turn_gm") is False:
+                    value = dict(value, turn_gm=None)
                 kw[key] = _replace_checked(_SECTIONS[key]() if key != "ekf" else _paper_ekf(), key, value)
             else:
                 kw[key] = value

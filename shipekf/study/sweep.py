@@ -204,11 +204,18 @@ def _progress(total: int, enabled: bool):
 
 
 def _run_local(chunks, workers: int, bar) -> list[pd.DataFrame]:
+    return map_local(run_chunk, chunks, workers, bar.update)
+
+
+def map_local(fn, items, workers: int, done=None) -> list:
+    """``[fn(x) for x in items]``, in ``workers`` processes when more than one (results in the
+    order of ``items``); ``done(1)`` is called as each finishes.  ``fn`` must be importable."""
+    done = done or (lambda k: None)
     if workers == 1:
         out = []
-        for c in chunks:
-            out.append(run_chunk(c))
-            bar.update(1)
+        for x in items:
+            out.append(fn(x))
+            done(1)
         return out
     import multiprocessing
     import threading
@@ -222,13 +229,14 @@ def _run_local(chunks, workers: int, bar) -> list[pd.DataFrame]:
     else:
         method = "forkserver" if "forkserver" in methods else "spawn"
     ctx = multiprocessing.get_context(method)
-    results = [None] * len(chunks)
+    items = list(items)
+    results = [None] * len(items)
     with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
-        futures = {pool.submit(run_chunk, c): i for i, c in enumerate(chunks)}
+        futures = {pool.submit(fn, x): i for i, x in enumerate(items)}
         try:
             for fut in as_completed(futures):
                 results[futures[fut]] = fut.result()
-                bar.update(1)
+                done(1)
         except BaseException:
             for fut in futures:
                 fut.cancel()

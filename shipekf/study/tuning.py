@@ -332,6 +332,36 @@ def simulated_filters(scenario) -> dict:
     }
 
 
+SMSFUSION_VRU_VELOCITY_STDS = (1.0, 2.0, 5.0, 10.0, 20.0, 50.0, 100.0)
+"""Grid (m/s) of the smsfusion VRU's zero-velocity pseudo-measurement std (its default 10 m/s inside)."""
+
+
+def smsfusion_filters(lever_arm=None) -> dict:
+    """smsfusion's VRU as a compared filter (:class:`Tunable`), kept out of :func:`simulated_filters`:
+    it steps in Python, 150-250 times VQF's cost per sample (4-6 s for 600 s at 100 Hz).
+
+    Free: the zero-velocity pseudo-measurement's std ``velocity_std`` (m/s, applied at every
+    sample, :data:`SMSFUSION_VRU_VELOCITY_STDS`); the rest at the adapter's defaults
+    (:func:`shipekf.filters.peers.run_smsfusion_vru`), with ``lever_arm`` (m, body frame) when
+    given.  Merge it with the others: ``{**simulated_filters(sc), **smsfusion_filters()}``.
+
+    Parameters
+    ----------
+    lever_arm : 3 floats, optional
+        The sensor's position relative to the centre of rotation, body frame (m).
+
+    Returns
+    -------
+    dict
+        ``{"smsfusion VRU": Tunable}``.
+    """
+    from shipekf.filters import peers
+
+    return {"smsfusion VRU": Tunable(
+        "smsfusion VRU", lambda imu, v: peers.run_smsfusion_vru(imu, lever_arm=lever_arm, velocity_std=v),
+        SMSFUSION_VRU_VELOCITY_STDS, lambda v: f"velocity std = {v:g} m/s")}
+
+
 @dataclass(frozen=True)
 class Comparison:
     """Result of :func:`tune_and_compare`.

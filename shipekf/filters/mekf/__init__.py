@@ -13,7 +13,10 @@ of rotation at zero on average, with a level taken from the data; the *hull* mod
 displacement at zero and models the horizontal sway and surge as two wave resonators at the
 data's period.  ``MekfConfig.model = "auto"`` (the default) chooses between them from the data
 (:mod:`~shipekf.filters.mekf.switch`).  A magnetometer, when given, corrects the heading and
-nothing else; without one the yaw is unobserved and its variance says so.
+nothing else; without one the yaw is unobserved and its variance says so.  On a ship, GNSS
+velocity (and a heading sensor) aid it, and a manoeuvre detected from the data suspends the
+zero-mean model; ``MekfEstimate.valid`` says where the stated roll and pitch accuracy is
+:data:`~shipekf.filters.mekf.estimate.STATED_ACCURACY` or better.
 
 The parts, one module each:
 
@@ -24,6 +27,7 @@ The parts, one module each:
 - :mod:`~shipekf.filters.mekf.switch`: the hull test and the models' agreement;
 - :mod:`~shipekf.filters.mekf.kernel`: the one compiled loop over the samples;
 - :mod:`~shipekf.filters.mekf.model`: the error dynamics and the measurement Jacobians;
+- :mod:`~shipekf.filters.mekf.aiding`: GNSS velocity, heading and the earth frame's North;
 - :mod:`~shipekf.filters.mekf.level`: the level and period of the zero-mean error;
 - :mod:`~shipekf.filters.mekf.covariance`: the prediction, the updates and the reset;
 - :mod:`~shipekf.filters.mekf.rotations`: quaternions, rotations and Euler angles;
@@ -34,10 +38,11 @@ part is as it is, with the runs that chose it.
 """
 from shipekf.filters.mekf.config import MODELS, MekfConfig
 from shipekf.filters.mekf.design import DESIGN, MekfDesign
-from shipekf.filters.mekf.estimate import MekfEstimate, euler_covariance
+from shipekf.filters.mekf.estimate import STATED_ACCURACY, MekfEstimate, euler_covariance
 from shipekf.filters.mekf.model import centre_velocity, mekf_jacobians
 from shipekf.filters.mekf.rotations import quat_exp
 from shipekf.filters.mekf.run import hull_test_of, run_mekf
 
 __all__ = ["MekfConfig", "MekfDesign", "DESIGN", "MODELS", "MekfEstimate", "run_mekf", "hull_test_of",
-           "mekf_jacobians", "centre_velocity", "quat_exp", "euler_covariance"]
+           "mekf_jacobians", "centre_velocity", "quat_exp", "euler_covariance",
+           "STATED_ACCURACY"]

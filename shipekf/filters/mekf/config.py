@@ -63,6 +63,9 @@ class MekfConfig:
         The sensor's position relative to the centre of rotation, body frame (m), each in
         [-200, 200].  Give it on a hull when it is known (the book's hull runs score the
         filter with and without it); (0, 0, 0) when unknown.
+    gnss_lever_arm : 3 floats
+        The GNSS antenna's position relative to the centre of rotation, body frame (m), each
+        in [-200, 200]; read only when :func:`shipekf.run_mekf` is given GNSS velocity.
     model : {"auto", "general", "hull"}
         ``"auto"``, the default, chooses from the data: the general model (a zero-mean
         velocity, for any platform), and, when the first seconds of the record look like a
@@ -70,7 +73,8 @@ class MekfConfig:
         which the two models' tilts have agreed (the hull switch,
         :mod:`shipekf.filters.mekf.switch`).  ``"general"`` keeps the general model
         throughout: for a platform that passes the hull test without being a hull in waves
-        (a slow vehicle, say).  ``"hull"`` runs the hull model from the first sample.
+        (a slow vehicle, say).  ``"hull"`` runs the hull model from the first sample.  With
+        GNSS velocity, ``"auto"`` is the general model aided by it (the hull model takes none).
     gyro_noise_density : float
         The gyro's angle random walk N_g (rad/s/sqrt(Hz)), in [0, 0.1]; default the MTi-600
         datasheet's.  Change for another sensor (:meth:`from_spec` takes a
@@ -108,6 +112,7 @@ class MekfConfig:
     """
 
     lever_arm: tuple = (0.0, 0.0, 0.0)
+    gnss_lever_arm: tuple = (0.0, 0.0, 0.0)
     model: str = "auto"
     gyro_noise_density: float = si("gyro_noise_density")
     gyro_bias_walk: float = si("gyro_bias_stability") / math.sqrt(3600.0)
@@ -133,6 +138,8 @@ class MekfConfig:
 
     def __post_init__(self):
         object.__setattr__(self, "lever_arm", check_vector("mekf.lever_arm", self.lever_arm, 3, -200.0, 200.0))
+        object.__setattr__(self, "gnss_lever_arm",
+                           check_vector("mekf.gnss_lever_arm", self.gnss_lever_arm, 3, -200.0, 200.0))
         if self.model not in MODELS:
             raise ValueError(f"mekf.model = {self.model!r} must be one of {', '.join(MODELS)}")
         ranges = {"gyro_noise_density": (0.0, 0.1, False), "gyro_bias_walk": (0.0, 0.1, False),

@@ -37,7 +37,8 @@ def propagate(P, F, h, q_white, A):
     (the displacement and wave rows too; ``A`` is work space).
 
     Written out for the sparsity of F (attitude rows: bias columns only; velocity rows:
-    roll/pitch columns and the diagonal; displacement rows: roll/pitch, bias, velocity and the
+    attitude columns (the yaw column is zero but while GNSS-aided: its zero terms leave every
+    sum as it was) and the diagonal; displacement rows: roll/pitch, bias, velocity and the
     diagonal; the wave rows couple only among themselves), about a tenth of the dense
     product's work: ``A`` row by row, then ``P``'s upper triangle column by column, so that
     each block of columns loads its row of F once and no inner loop branches.
@@ -52,9 +53,9 @@ def propagate(P, F, h, q_white, A):
         for j in range(n):
             A[i, j] = P[i, j]
     for i in range(6, 9):
-        f0, f1, fi = F[i, 0], F[i, 1], F[i, i]
+        f0, f1, f2, fi = F[i, 0], F[i, 1], F[i, 2], F[i, i]
         for j in range(n):
-            A[i, j] = P[i, j] + h * (f0 * P[0, j] + f1 * P[1, j] + fi * P[i, j])
+            A[i, j] = P[i, j] + h * (f0 * P[0, j] + f1 * P[1, j] + f2 * P[2, j] + fi * P[i, j])
     for i in range(9, min(n, 12)):                # displacement rows: roll/pitch, bias, velocity, own
         f0, f1, f3, f4, f5, fi = F[i, 0], F[i, 1], F[i, 3], F[i, 4], F[i, 5], F[i, i]
         for j in range(n):
@@ -77,9 +78,9 @@ def propagate(P, F, h, q_white, A):
             P[i, j] = v
             P[j, i] = v
     for j in range(6, 9):
-        f0, f1, fj = F[j, 0], F[j, 1], F[j, j]
+        f0, f1, f2, fj = F[j, 0], F[j, 1], F[j, 2], F[j, j]
         for i in range(j + 1):
-            v = A[i, j] + h * (A[i, 0] * f0 + A[i, 1] * f1 + A[i, j] * fj)
+            v = A[i, j] + h * (A[i, 0] * f0 + A[i, 1] * f1 + A[i, 2] * f2 + A[i, j] * fj)
             P[i, j] = v
             P[j, i] = v
     for j in range(9, min(n, 12)):

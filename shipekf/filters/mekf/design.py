@@ -92,8 +92,8 @@ class MekfDesign:
         Time constant (s) of the two first-order high-passes through which the displacement and
         the centre velocity go before their running statistics are taken, > 0.
     hull_gyro_scale_knee : float
-        Rate (rad/s) below which the hull model's rate-proportional gyro error is zero (the
-        general model has none).
+        Rate (rad/s) below which the hull model's (and the GNSS-aided model's: a ship's)
+        rate-proportional gyro error is zero (the unaided general model has none).
     hull_bias_columns : {"upright", "current"}
         The attitude in the hull model's gyro-bias columns of F: the hull upright at its current
         heading, or the current attitude (the book's consistency section compares them).
@@ -109,6 +109,51 @@ class MekfDesign:
     hull_tilt_limit : float
         Largest tilt (rad) of the general model's estimate over the window's second half below
         which it may be a hull's.
+    gnss_timeout : float
+        Seconds without a GNSS fix after which the filter is unaided again (an outage).
+    align_time : float
+        Seconds of fixes at speed over which the course over ground, against the filter's
+        yaw, ties the earth frame to North (without a heading sensor).
+    align_speed : float
+        The speed over ground (m/s) at and above which a fix's course counts.
+    align_yaw_std : float
+        Standard deviation of the yaw so tied (rad): the hull's drift angle and the waves'
+        sway in the course.
+    track_time : float
+        Time constant (s) of the aided centre velocity's running mean, which an outage
+        subtracts before the zero-mean model takes over again.
+    manoeuvre_time : float
+        Time constant (s) of each of the two first-order low-passes through which the
+        manoeuvre test reads the yaw rate and the horizontal specific force.
+    manoeuvre_rate : float
+        The low-passed yaw rate about the vertical (rad/s) above which the ship turns.
+    manoeuvre_accel : float
+        The least threshold (m/s^2) of the low-passed horizontal specific force, less its
+        baseline, above which the ship accelerates.
+    manoeuvre_accel_k : float
+        The threshold is also at least this multiple of that quantity's running RMS over
+        straight running (the waves' share, which grows with the sea).
+    manoeuvre_tilt : float
+        The least threshold (rad) of the leaky sum of the zero-mean model's tilt corrections
+        (a slow acceleration, which the tilt takes in before the specific force shows it); its
+        threshold is also at least ``manoeuvre_accel_k`` times its running RMS.
+    manoeuvre_window : float
+        That leaky sum's time constant (s).
+    manoeuvre_learn : float
+        Time constant (s) of the running RMS of both tests over straight running (after a
+        cumulative mean over the first ``manoeuvre_baseline`` seconds), long against a
+        manoeuvre, so that a slow one does not raise its own threshold.
+    manoeuvre_max : float
+        The longest manoeuvre (s): after it the zero-mean model starts again whatever the test
+        reads (a test that stays over for longer reads the sea, not a manoeuvre).
+    manoeuvre_baseline : float
+        Time constant (s) of the low-passed horizontal specific force's baseline, which the
+        test subtracts (the estimate's own tilt error, held through a manoeuvre).
+    manoeuvre_hold : float
+        Seconds both must have stayed below their thresholds before the manoeuvre ends.
+    manoeuvre_arm_std : float
+        Tilt standard deviation (rad) below which the manoeuvre test starts (before, the
+        estimate's own tilt error fills the horizontal specific force).
     """
 
     tilt_std: float = 20.0 * DEG
@@ -146,6 +191,22 @@ class MekfDesign:
     hull_settle_level: float = 2.0
     hull_rate_limit: float = 30.0 * DEG
     hull_tilt_limit: float = 30.0 * DEG
+    gnss_timeout: float = 2.0
+    align_time: float = 20.0
+    align_speed: float = 1.0
+    align_yaw_std: float = 5.0 * DEG
+    track_time: float = 30.0
+    manoeuvre_time: float = 10.0
+    manoeuvre_rate: float = 0.5 * DEG
+    manoeuvre_accel: float = 0.25
+    manoeuvre_accel_k: float = 4.0
+    manoeuvre_max: float = 240.0
+    manoeuvre_tilt: float = 0.1 * DEG
+    manoeuvre_window: float = 30.0
+    manoeuvre_learn: float = 300.0
+    manoeuvre_baseline: float = 60.0
+    manoeuvre_hold: float = 10.0
+    manoeuvre_arm_std: float = 0.1 * DEG
 
     def __post_init__(self):
         ranges = {"tilt_std": (0.0, math.pi), "yaw_std": (0.0, math.pi), "initial_velocity_std": (0.0, 100.0),
@@ -158,7 +219,12 @@ class MekfDesign:
                   "displacement_std": (0.0, 1e3), "displacement_leak": (0.0, 1e6), "displacement_gain": (0.0, 1e3),
                   "wave_damping": (0.0, 2.0), "stat_highpass": (0.0, 1e3), "hull_window": (0.0, 1e4),
                   "hull_settle_level": (0.0, 1e3), "hull_rate_limit": (0.0, 10.0),
-                  "hull_tilt_limit": (0.0, 0.5 * math.pi)}
+                  "hull_tilt_limit": (0.0, 0.5 * math.pi), "gnss_timeout": (0.0, 1e4), "align_time": (0.0, 1e4),
+                  "align_speed": (0.0, 100.0), "align_yaw_std": (0.0, math.pi), "track_time": (0.0, 1e5),
+                  "manoeuvre_time": (0.0, 1e3), "manoeuvre_rate": (0.0, 1.0), "manoeuvre_accel": (0.0, 10.0), "manoeuvre_baseline": (0.0, 1e4),
+                  "manoeuvre_accel_k": (0.0, 1e3), "manoeuvre_max": (0.0, 1e5),
+                  "manoeuvre_tilt": (0.0, math.pi), "manoeuvre_window": (0.0, 1e4), "manoeuvre_learn": (0.0, 1e5),
+                  "manoeuvre_hold": (0.0, 1e4), "manoeuvre_arm_std": (0.0, math.pi)}
         for name, (lo, hi) in ranges.items():
             object.__setattr__(self, name, check_range(f"mekf.design.{name}", getattr(self, name), lo, hi,
                                                        lo_open=True))
@@ -208,6 +274,11 @@ PARTS = {
     "hull model": ("displacement_std", "displacement_leak", "displacement_gain", "wave_damping", "stat_highpass",
                    "hull_gyro_scale_knee", "hull_bias_columns"),
     "hull switch": ("hull_window", "hull_settle", "hull_settle_level", "hull_rate_limit", "hull_tilt_limit"),
+    "GNSS aiding": ("gnss_timeout", "align_time", "align_speed", "align_yaw_std", "track_time"),
+    "manoeuvres": ("manoeuvre_time", "manoeuvre_rate", "manoeuvre_accel", "manoeuvre_accel_k", "manoeuvre_baseline",
+                   "manoeuvre_hold", "manoeuvre_max", "manoeuvre_tilt", "manoeuvre_window",
+                   "manoeuvre_learn",
+                   "manoeuvre_arm_std"),
 }
 """The constants of :class:`MekfDesign` by the part of the filter they belong to (every one once)."""
 UNITS = {"tilt_std": "rad", "yaw_std": "rad", "initial_velocity_std": "m/s", "velocity_std": "m/s",
@@ -218,5 +289,8 @@ UNITS = {"tilt_std": "rad", "yaw_std": "rad", "initial_velocity_std": "m/s", "ve
          "mag_gate": "", "displacement_std": "m", "displacement_leak": "s", "displacement_gain": "",
          "wave_damping": "", "stat_highpass": "s", "hull_gyro_scale_knee": "rad/s", "hull_bias_columns": "",
          "hull_window": "s", "hull_settle": "s", "hull_settle_level": "", "hull_rate_limit": "rad/s",
-         "hull_tilt_limit": "rad"}
+         "hull_tilt_limit": "rad", "gnss_timeout": "s", "align_time": "s", "align_speed": "m/s",
+         "align_yaw_std": "rad", "track_time": "s", "manoeuvre_time": "s", "manoeuvre_rate": "rad/s",
+         "manoeuvre_accel": "m/s^2", "manoeuvre_baseline": "s", "manoeuvre_accel_k": "",
+         "manoeuvre_max": "s", "manoeuvre_tilt": "rad", "manoeuvre_window": "s", "manoeuvre_learn": "s", "manoeuvre_hold": "s", "manoeuvre_arm_std": "rad"}
 """The unit of each constant of :class:`MekfDesign` ("" for a number without one, a switch or a choice)."""

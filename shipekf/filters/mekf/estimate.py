@@ -1,6 +1,7 @@
 """`MekfEstimate`: what :func:`shipekf.run_mekf` returns, and the covariance of its Euler angles."""
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -9,7 +10,13 @@ from shipekf.filters.estimate import Estimate
 from shipekf.filters.mekf.rotations import euler_cov_rows
 from shipekf.filters.mekf.switch import HullTest
 
-__all__ = ["MekfEstimate", "euler_covariance"]
+__all__ = ["MekfEstimate", "euler_covariance", "STATED_ACCURACY"]
+
+STATED_ACCURACY = math.radians(0.1)
+"""The roll and pitch accuracy (1 sigma, rad) that ``MekfEstimate.valid`` vouches for.  A
+sample is valid where the stated standard deviations of both are at or below it.  0.1 deg is
+a survey-grade motion sensor's class (Kongsberg's MRU 3 states 0.08 deg), and three of it, 0.3 deg,
+the error beyond which the book counts a sample as wrong."""
 
 
 def euler_covariance(quat, error_cov) -> np.ndarray:
@@ -71,6 +78,13 @@ class MekfEstimate(Estimate):
     hull_test : shipekf.filters.mekf.switch.HullTest or None
         What the hull test read (:func:`shipekf.filters.mekf.switch.hull_test`); None
         without the switch (``model`` not ``"auto"``) or for a record no longer than its window.
+    valid : ndarray of bool, shape (N,)
+        Samples whose stated roll and pitch standard deviations are both at or below
+        :data:`shipekf.filters.mekf.estimate.STATED_ACCURACY`.
+    aided : ndarray of bool, shape (N,), or None
+        Samples the GNSS velocity aided (None without GNSS).
+    manoeuvre : ndarray of bool, shape (N,)
+        Samples the manoeuvre test flagged: the zero-mean model is suspended through them.
     """
 
     error_cov: np.ndarray | None = None
@@ -82,3 +96,6 @@ class MekfEstimate(Estimate):
     profile: str = "general"
     switch_index: int | None = None
     hull_test: HullTest | None = None
+    valid: np.ndarray | None = None
+    aided: np.ndarray | None = None
+    manoeuvre: np.ndarray | None = None

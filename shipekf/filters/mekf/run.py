@@ -6,19 +6,21 @@ from dataclasses import replace
 
 import numpy as np
 
-from shipekf.core.conventions import quat_from_euler
+from shipekf.core.conventions import quat_from_euler, yaw_from_compass_heading
 from shipekf.filters.mekf.config import MekfConfig
-from shipekf.filters.mekf.estimate import MekfEstimate, euler_covariance
-from shipekf.filters.mekf.kernel import PAR, run_kernel
+from shipekf.filters.mekf.estimate import STATED_ACCURACY, MekfEstimate, euler_covariance
+from shipekf.filters.mekf.kernel import AID_PAR, PAR, run_kernel
 from shipekf.filters.mekf.rotations import euler_rows
 from shipekf.filters.mekf.switch import HullTest, hull_test, settle_index, tilt_agreement
+from shipekf.sensors.gnss_data import GnssData, HeadingData
 from shipekf.sensors.imu_data import ImuData
 from shipekf.sensors.magnetometer import tilt_compensated_yaw
 
-__all__ = ["run_mekf", "hull_test_of"]
+__all__ = ["run_mekf", "hull_test_of", "estimate_on"]
 
 
-def run_mekf(imu: ImuData, config: MekfConfig | None = None, name: str = "mekf") -> MekfEstimate:
+def run_mekf(imu: ImuData, config: MekfConfig | None = None, name: str = "mekf", *, gnss: GnssData | None = None,
+             heading: HeadingData | None = None) -> MekfEstimate:
     """Run the multiplicative (error-state) quaternion EKF over a record.
 
     With ``config.model = "auto"`` (the default) the output is the general model's until the
@@ -29,6 +31,20 @@ def run_mekf(imu: ImuData, config: MekfConfig | None = None, name: str = "mekf")
     other's, by no more than their agreement allows.  The general model then runs over the
     window, and over twice as many samples each time the two have not yet agreed, up to the
     whole record.  ``"general"`` and ``"hull"`` run that model throughout.
+
+    On a ship (the hull model, or any run given GNSS) a manoeuvre is detected from the data,
+    a sustained yaw rate or horizontal specific force (:mod:`shipekf.filters.mekf.kernel`):
+    through it the zero-mean model, which a turn or a speed change makes false, is suspended,
+    so the filter runs on its gyro and its stated standard deviation grows as the gyro's errors
+    allow; after it the velocity (and the hull model's states) start again.
+
+    With ``gnss``, the filter is the general model aided by the antenna's measured velocity
+    (:mod:`shipekf.filters.mekf.aiding`) from the moment its yaw is tied to North: at the
+    first ``heading`` sample, or once the course over ground of the design's ``align_time``
+    seconds of fixes at speed has been averaged against the filter's own yaw.  Before that,
+    and through an outage longer than ``gnss_timeout``, it is the unaided general model with
+    the manoeuvre test.  ``heading`` alone (a gyrocompass) updates the yaw and ties it to
+    North without GNSS.
 
     Each output uses samples up to its own time, but for three start values: the magnetometer's
     reference field is the median over the design's first ``mag_reference_s`` seconds, the
@@ -44,6 +60,11 @@ def run_mekf(imu: ImuData, config: MekfConfig | None = None, name: str = "mekf")
         Default ``MekfConfig()``: the MTi-600 datasheet figures, no lever arm, the hull switch.
     name : str
         Label of the returned estimate.
+    gnss : GnssData, optional
+        The antenna's ENU velocity on the IMU's clock, whose lever arm is
+        ``config.gnss_lever_arm``; its times must overlap the IMU's.
+    heading : HeadingData, optional
+        True heading (a gyrocompass, a dual-antenna receiver) on the IMU's clock.
 
     Returns
     -------
@@ -56,7 +77,10 @@ def run_mekf(imu: ImuData, config: MekfConfig | None = None, name: str = "mekf")
         innovation fields hold the zero-mean innovations (m/s in the general model, m in the
         hull model) and their covariances where that update ran (NaN elsewhere, and before
         ``switch_index``).  ``profile``, ``switch_index`` and ``hull_test`` say which model
-        the output is.
+        the output is.  ``valid`` (N,) marks the samples whose stated roll and pitch standard
+        deviations are within :data:`~shipekf.filters.mekf.estimate.STATED_ACCURACY`,
+        ``manoeuvre`` (N,) the manoeuvres detected, ``aided`` (N,) the GNSS-aided samples
+        (None without GNSS).
 
     Raises
     ------
@@ -65,9 +89,54 @@ def run_mekf(imu: ImuData, config: MekfConfig | None = None, name: str = "mekf")
         (``ImuData`` itself rejects non-finite samples, wrong shapes and non-increasing
         times), or a state that became non-finite.
     """
+    return estimate_on(imu, config, name, gnss, heading, ship=False)
+
+
+def estimate_on(imu: ImuData, config: MekfConfig | None, name: str, gnss, heading, ship: bool) -> MekfEstimate:
+    """:func:`shipekf.run_mekf`, with the manoeuvre test in the general model too when ``ship``
+    (a caller that knows the record is a ship's: :func:`shipekf.run_mru`)."""
     cfg = _checked(imu, config)
-    est = _switched(imu, cfg, name) if cfg.model == "auto" else _run_model(imu, cfg, cfg.model, name)
-    return replace(est, P=euler_covariance(est.quat, est.error_cov))
+    aid = _aiding(imu, cfg, gnss, heading)
+    if gnss is not None:
+        est = _run_model(imu, cfg, "general", name, aid=aid, ship=ship)
+    elif cfg.model == "auto":
+        est = _switched(imu, cfg, name, aid)
+    else:
+        est = _run_model(imu, cfg, cfg.model, name, aid=aid, ship=ship)
+    P = euler_covariance(est.quat, est.error_cov)
+    valid = (P[:, 0, 0] <= STATED_ACCURACY**2) & (P[:, 1, 1] <= STATED_ACCURACY**2)
+    return replace(est, P=P, valid=valid)
+
+
+def _aiding(imu: ImuData, cfg: MekfConfig, gnss, heading):
+    """The kernel's aiding inputs (:func:`shipekf.filters.mekf.kernel.run_kernel`'s ``gt`` to
+    ``hyaw``, then whether GNSS is given and with its vertical, and the heading's variance),
+    after the types and the overlap of ``gnss`` and ``heading`` with the IMU's times are checked."""
+    t0, t1 = float(imu.t[0]), float(imu.t[-1])
+    if gnss is not None:
+        if not isinstance(gnss, GnssData):
+            raise ValueError(f"gnss must be a shipekf.GnssData, got {type(gnss).__name__}")
+        if cfg.model == "hull":
+            raise ValueError("mekf.model = 'hull' takes no GNSS velocity; use model='auto' (the general model, aided)")
+        if gnss.t[-1] < t0 or gnss.t[0] > t1:
+            raise ValueError(f"gnss times [{gnss.t[0]:g}, {gnss.t[-1]:g}] s do not overlap the IMU's "
+                             f"[{t0:g}, {t1:g}] s; shift them by the clock offset (GnssData.shifted)")
+        gt, gv, gvar = gnss.t, gnss.velocity, gnss.velocity_std**2
+    else:
+        gt, gv, gvar = _NO_AID[:3]
+    if heading is not None:
+        if not isinstance(heading, HeadingData):
+            raise ValueError(f"heading must be a shipekf.HeadingData, got {type(heading).__name__}")
+        if heading.t[-1] < t0 or heading.t[0] > t1:
+            raise ValueError(f"heading times [{heading.t[0]:g}, {heading.t[-1]:g}] s do not overlap the IMU's "
+                             f"[{t0:g}, {t1:g}] s")
+        ht, hyaw, hvar = heading.t, np.atleast_1d(yaw_from_compass_heading(heading.heading)), heading.heading_std**2
+    else:
+        ht, hyaw, hvar = _NO_AID[4], _NO_AID[5], 1.0
+    c = np.ascontiguousarray
+    return (c(gt, dtype=float), c(gv, dtype=float), c(gvar, dtype=float), np.asarray(cfg.gnss_lever_arm, dtype=float),
+            c(ht, dtype=float), c(hyaw, dtype=float), gnss is not None, bool(gnss is not None and gnss.has_vertical),
+            float(hvar))
 
 
 def hull_test_of(imu: ImuData, config: MekfConfig | None = None) -> HullTest | None:
@@ -89,16 +158,16 @@ def _checked(imu, config) -> MekfConfig:
     return cfg
 
 
-def _switched(imu: ImuData, cfg: MekfConfig, name: str) -> MekfEstimate:
+def _switched(imu: ImuData, cfg: MekfConfig, name: str, aid=None) -> MekfEstimate:
     """``model="auto"``: the hull switch (:func:`shipekf.run_mekf`)."""
     d = cfg.design
-    head = _head(imu, cfg, name)
+    head = _head(imu, cfg, name, aid)
     if head is None:
-        return _run_model(imu, cfg, "general", name)
+        return _run_model(imu, cfg, "general", name, aid=aid)
     n_w, est, test, start = head
     if not test.hull:
-        return replace(_run_model(imu, cfg, "general", name, start=start), hull_test=test)
-    hull = _run_model(imu, cfg, "hull", name, start=start)
+        return replace(_run_model(imu, cfg, "general", name, start=start, aid=aid), hull_test=test)
+    hull = _run_model(imu, cfg, "hull", name, start=start, aid=aid)
     if d.hull_settle is None:
         return _splice(est, hull, n_w, test)
     n = len(imu)
@@ -111,10 +180,10 @@ def _switched(imu: ImuData, cfg: MekfConfig, name: str) -> MekfEstimate:
         if n_h == n:
             return replace(est, hull_test=test)   # never settled: the general model throughout
         n_h = min(n, 2 * n_h)
-        est = _run_model(imu if n_h == n else imu.slice(0, n_h), cfg, "general", name, start=start)
+        est = _run_model(imu if n_h == n else imu.slice(0, n_h), cfg, "general", name, start=start, aid=aid)
 
 
-def _head(imu: ImuData, cfg: MekfConfig, name: str):
+def _head(imu: ImuData, cfg: MekfConfig, name: str, aid=None):
     """(n_w, the general model's estimate over the first n_w samples, its hull test, the
     record's start values that run took: :func:`_run_model`'s ``start``), or None when the
     record is no longer than the design's hull window."""
@@ -126,7 +195,7 @@ def _head(imu: ImuData, cfg: MekfConfig, name: str):
         raise ValueError(f"mekf.design.hull_window = {d.hull_window!r} s holds {n_w} sample of this record "
                          f"(t[1] - t[0] = {imu.t[1] - imu.t[0]:g} s); it needs at least 2")
     start = (*_initial_attitude(imu, cfg), imu.fs)
-    est = _run_model(imu.slice(0, n_w), cfg, "general", name, start=start)
+    est = _run_model(imu.slice(0, n_w), cfg, "general", name, start=start, aid=aid)
     return n_w, est, hull_test(imu.gyro[:n_w], est.quat, est.rest, d.hull_rate_limit, d.hull_tilt_limit), start
 
 
@@ -136,7 +205,7 @@ def _splice(head: MekfEstimate, hull: MekfEstimate, n_w: int, test: HullTest) ->
     innovations, whose units differ) are the hull model's from ``n_w`` on and NaN before.
     Written into ``hull``'s own arrays, which nothing else holds, so that a long record's
     covariances are not copied again."""
-    for field in ("euler", "gyro_bias", "error_cov", "quat", "velocity", "rest", "mag_used"):
+    for field in ("euler", "gyro_bias", "error_cov", "quat", "velocity", "rest", "mag_used", "manoeuvre"):
         part = getattr(hull, field)
         if part is not None:
             part[:n_w] = getattr(head, field)[:n_w]
@@ -161,9 +230,10 @@ def _initial_attitude(imu: ImuData, cfg: MekfConfig):
     return quat_from_euler(np.array([roll, pitch, yaw])), m_ref
 
 
-def _kernel_inputs(cfg: MekfConfig, model: str, fs: float, m_ref: float):
+def _kernel_inputs(cfg: MekfConfig, model: str, fs: float, m_ref: float, aided: bool = False):
     """``P0``, ``q_white``, ``par`` and ``rest_par`` of :func:`shipekf.filters.mekf.kernel.run_kernel`
-    for ``model`` ("general" or "hull") at the sample rate ``fs`` (Hz)."""
+    for ``model`` ("general" or "hull") at the sample rate ``fs`` (Hz); ``aided``: with GNSS,
+    whose ship takes the hull model's knee of the rate-proportional gyro error."""
     d = cfg.design
     hull = model == "hull"
     extra_p0 = np.zeros(0)
@@ -182,7 +252,7 @@ def _kernel_inputs(cfg: MekfConfig, model: str, fs: float, m_ref: float):
         "mag_tilt_var": d.mag_tilt_std**2, "mag_gate": d.mag_gate, "adapt": float(d.velocity_adapt),
         "gain": d.displacement_gain if hull else cfg.velocity_gain, "adapt_time": d.adapt_time,
         "ms0": level_std**2, "prior_n": d.adapt_prior_s * rate, "scale_q": cfg.gyro_scale_noise**2,
-        "knee": d.hull_gyro_scale_knee if hull else 0.0, "leak_p": d.displacement_leak, "zeta": d.wave_damping,
+        "knee": d.hull_gyro_scale_knee if hull or aided else 0.0, "leak_p": d.displacement_leak, "zeta": d.wave_damping,
         "res_gain": cfg.wave_residual_gain, "tau_hp": d.stat_highpass,
         "upright": float(d.hull_bias_columns == "upright"), "tp0": d.period_start, "tp_min": d.period_min,
         "tp_max": d.period_max}
@@ -192,20 +262,42 @@ def _kernel_inputs(cfg: MekfConfig, model: str, fs: float, m_ref: float):
     return P0, q_white, par, rest_par
 
 
-def _run_model(imu: ImuData, cfg: MekfConfig, model: str, name: str, start=None) -> MekfEstimate:
+def _aid_par(cfg: MekfConfig, model: str, aid, ship: bool = False) -> np.ndarray:
+    """:func:`shipekf.filters.mekf.kernel.run_kernel`'s ``aid_par`` (:data:`~shipekf.filters.mekf.kernel.AID_PAR`)."""
+    d = cfg.design
+    gnss, gnss_up, hvar = (False, False, 1.0) if aid is None else aid[6:9]
+    slow = model == "hull"      # the general model's tilt corrections are too noisy for the slow tests: turns only
+    values = {"gnss": float(gnss), "gnss_up": float(gnss_up), "heading_var": hvar, "gnss_timeout": d.gnss_timeout,
+              "align_time": d.align_time, "align_speed": d.align_speed, "align_var": d.align_yaw_std**2,
+              "ship": float(ship or model == "hull" or gnss), "man_tau": d.manoeuvre_time, "man_rate": d.manoeuvre_rate,
+              "man_accel": d.manoeuvre_accel if slow else math.inf, "man_hold": d.manoeuvre_hold,
+              "man_arm_var": d.manoeuvre_arm_std**2,
+              "track_tau": d.track_time, "man_base": d.manoeuvre_baseline,
+              "man_k": d.manoeuvre_accel_k, "man_max": d.manoeuvre_max, "man_tilt": d.manoeuvre_tilt if slow else math.inf,
+              "man_window": d.manoeuvre_window, "man_learn": d.manoeuvre_learn}
+    return np.array([values[k] for k in AID_PAR])
+
+
+_NO_AID = (np.full(1, np.inf), np.zeros((1, 3)), np.ones((1, 3)), np.zeros(3), np.zeros(0), np.zeros(0))
+"""The kernel's aiding arrays without GNSS or heading: one fix that never comes, no headings."""
+
+
+def _run_model(imu: ImuData, cfg: MekfConfig, model: str, name: str, start=None, aid=None,
+               ship: bool = False) -> MekfEstimate:
     """One model ("general" or "hull") over the whole of ``imu``; ``start`` = (q0, the
     reference field, the sample rate) of a longer record ``imu`` begins, so that a run over its
-    first samples is that record's run over them.  ``P`` is left None (:func:`shipekf.run_mekf` maps
+    first samples is that record's run over them; ``aid`` holds :func:`_aiding`'s inputs.  ``P`` is left None (:func:`shipekf.run_mekf` maps
     the error covariance once, at the end)."""
     q0, m_ref = _initial_attitude(imu, cfg) if start is None else start[:2]
     fs = imu.fs if start is None else start[2]
     use_mag = imu.mag is not None
-    P0, q_white, par, rest_par = _kernel_inputs(cfg, model, fs, m_ref)
+    P0, q_white, par, rest_par = _kernel_inputs(cfg, model, fs, m_ref, aided=aid is not None and bool(aid[6]))
     mag = imu.mag if use_mag else np.zeros((1, 3))
     c = np.ascontiguousarray
-    qs, bs, vs, ps, Ps, ys, Ss, used, rests = run_kernel(
+    arrays = _NO_AID if aid is None else aid[:6]
+    qs, bs, vs, ps, Ps, ys, Ss, used, rests, aided, man = run_kernel(
         c(imu.t), c(imu.gyro), c(imu.accel), c(mag), use_mag, np.asarray(cfg.lever_arm, dtype=float), q0, P0,
-        q_white, par, rest_par)
+        q_white, par, rest_par, *arrays, _aid_par(cfg, model, aid, ship))
     # a NaN never leaves the state again (every step multiplies it in), so the last sample
     # tells; the full scan runs only to name the first bad sample
     if not (np.isfinite(qs[-1]).all() and np.isfinite(Ps[-1]).all()):
@@ -214,4 +306,5 @@ def _run_model(imu: ImuData, cfg: MekfConfig, model: str, name: str, start=None)
     return MekfEstimate(t=imu.t, euler=euler_rows(qs), gyro_bias=bs, error_cov=Ps, innovation=ys,
                         innovation_cov=Ss, name=name, quat=qs, velocity=vs,
                         displacement=ps[:, :3] if model == "hull" else None,
-                        mag_used=used if use_mag else None, rest=rests, profile=model)
+                        mag_used=used if use_mag else None, rest=rests, profile=model, manoeuvre=man,
+                        aided=aided if aid is not None and aid[6] else None)
