@@ -289,7 +289,8 @@ def filter_log(log, output, plot=None, kind: str = "mekf", lever_arm=None, heave
         (1 where the estimate says it is valid, else 0) when the estimate has a ``valid`` flag,
         and ``gnss_aided`` (1 where GNSS aided it, else 0) when it has an ``aided`` flag.
         With ``heave`` the mekf's columns (the attitude filter of ``run_mru``: the general model
-        throughout, the same values as ``--filter mekf-general`` for the same lever arm) and then
+        throughout, the same values as ``--filter mekf-general`` for the same lever arm, but through
+        the manoeuvres its test finds on a hull's record) and then
         :data:`HEAVE_COLUMNS`:
         ``heave_m`` (real-time heave at ``point``, m, positive up), ``heave_delayed_m`` (m),
         ``roll_delayed_rad``, ``pitch_delayed_rad``, ``yaw_delayed_rad`` (the delayed
@@ -320,8 +321,9 @@ def filter_log(log, output, plot=None, kind: str = "mekf", lever_arm=None, heave
         each in [-200, 200]); ``None`` = the sensor.  Only with ``heave``.
     gnss : path, optional
         An NMEA 0183 log (:func:`shipekf.read_nmea`: RMC/VTG velocity, HDT/THS heading) aiding
-        ``"mekf"``, ``"mekf-wave"`` or ``"mekf-general"`` (not ``heave``); ``run_mekf`` decides
-        what each model takes (its hull model, ``"mekf-wave"``, refuses GNSS velocity).
+        ``"mekf"``, ``"mekf-wave"`` or ``"mekf-general"``, and with ``heave`` ``run_mru``'s attitude
+        filter; ``run_mekf`` decides what each model takes (its hull model, ``"mekf-wave"``,
+        refuses GNSS velocity).
     gnss_std : float, optional
         Standard deviation of each horizontal GNSS velocity component (m/s), in (0, 10];
         ``None`` = :data:`shipekf.logs.nmea.VELOCITY_STD`, 0.05.  Only with ``gnss``.
@@ -349,7 +351,7 @@ def filter_log(log, output, plot=None, kind: str = "mekf", lever_arm=None, heave
         without ``heave``, ``heave`` with a filter other than ``"mekf"`` or ``"mekf-general"``, or a bad output
         path (before any work is done); with ``heave``, for a record no longer than the
         delay (from ``run_mru``, after reading the log; nothing is written); for a GNSS flag
-        without ``gnss``, ``gnss`` with another filter or with ``heave`` (before any work), a
+        without ``gnss``, ``gnss`` with another filter (before any work), a
         malformed NMEA log, an offset that cannot be estimated, or GNSS samples none of which
         falls within the IMU record (after reading the logs; nothing is written).
     """
@@ -385,8 +387,13 @@ def filter_log(log, output, plot=None, kind: str = "mekf", lever_arm=None, heave
     if heave:
         from shipekf.filters.mru import MruConfig, run_mru
 
+        cfg = MruConfig(lever_arm=lever_arm or (0.0, 0.0, 0.0), point=point)
+        if gnss is not None:                   # the attitude filter aided, with the antenna's lever arm
+            from shipekf.filters.mekf import MekfConfig
+
+            cfg = cfg.replace(mekf=MekfConfig(model="general", gnss_lever_arm=gnss_lever_arm or (0.0, 0.0, 0.0)))
         try:
-            mru = run_mru(imu, MruConfig(lever_arm=lever_arm or (0.0, 0.0, 0.0), point=point))
+            mru = run_mru(imu, cfg, gnss=aiding.get("gnss"), heading=aiding.get("heading"))
         except ValueError as exc:              # a record no longer than the delay
             raise ValueError(f"--heave: {exc}") from None
         est = mru.attitude
@@ -438,8 +445,6 @@ def _check_gnss_flags(kind, heave, gnss, gnss_std, gnss_time_offset, gnss_lever_
         return None
     if not kind.startswith("mekf"):
         raise ValueError(f"--gnss aids --filter mekf, mekf-wave or mekf-general only, not {kind!r}")
-    if heave:
-        raise ValueError("--gnss is not used by --heave (run_mru's attitude filter takes no GNSS); drop one of them")
     if gnss_std is not None:
         check_range("--gnss-std (m/s)", gnss_std, 0.0, 10.0, lo_open=True)
     if gnss_time_offset is not None:
@@ -541,7 +546,7 @@ def build_parser() -> argparse.ArgumentParser:
     f.add_argument("--point", nargs=3, type=float, metavar=("X", "Y", "Z"),
                    help="the point whose heave is output, body frame relative to the centre of rotation, "
                         "m, each in [-200, 200] (default: the sensor; needs --heave)")
-    gf = f.add_argument_group("GNSS aiding (the mekf filters, not --heave; mekf-wave's hull model takes no velocity)")
+    gf = f.add_argument_group("GNSS aiding (the mekf filters and --heave; mekf-wave's hull model takes no velocity)")
     gf.add_argument("--gnss", metavar="NMEA",
                     help="an NMEA 0183 text log: velocity over ground from RMC/VTG, true heading from HDT/THS "
                          "(shipekf.read_nmea)")

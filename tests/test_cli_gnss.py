@@ -151,7 +151,6 @@ BAD = [
     (["--gnss-std", "0.1"], "--gnss-std needs --gnss NMEA"),
     (["--gnss-time-offset", "3"], "--gnss-time-offset needs --gnss NMEA"),
     (["--gnss-lever-arm", "1", "2", "3"], "--gnss-lever-arm needs --gnss NMEA"),
-    (["--gnss", "TURN", "--heave"], "--gnss is not used by --heave"),
     (["--gnss", "TURN", "--gnss-std", "0"], "must be positive"),
     (["--gnss", "TURN", "--gnss-std", "20"], r"--gnss-std \(m/s\) = 20.0 is out of range; allowed: \(0, 10\]"),
     (["--gnss", "TURN", "--gnss-time-offset", "nan"], r"--gnss-time-offset \(s\) = nan is out of range"),
@@ -223,6 +222,18 @@ def test_filter_with_gnss_and_a_given_offset_runs_each_mekf(logs, tmp_path, caps
         got = np.load(out)
         assert got["t_s"].size == len(logs["imu"]) and np.isfinite(got["roll_rad"]).all()
         assert got["gnss_aided"].any() and got["valid"].dtype.kind == "i"
+
+
+def test_filter_with_gnss_and_heave_aids_run_mrus_attitude(logs, tmp_path, capsys):
+    """--heave with --gnss: run_mru's attitude filter (the general model) is aided."""
+    out = tmp_path / "heave.npz"
+    code, _, err = run(["filter", logs["IMU"], "-o", str(out), "--heave", "--gnss", logs["TURN"],
+                        "--gnss-time-offset", str(OFFSET)], capsys)
+    if code == 2 and "no longer than" in err:        # a record too short for the heave's delay
+        pytest.skip(err)
+    assert code == 0, err
+    got = np.load(out)
+    assert got["gnss_aided"].any() and np.isfinite(got["heave_m"]).all()
 
 
 def test_a_log_line_with_a_wrong_checksum_is_what_the_bad_log_has(logs):

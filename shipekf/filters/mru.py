@@ -476,7 +476,8 @@ def run_mru(imu: ImuData, config: MruConfig | None = None, *, gnss=None, heading
     gnss : shipekf.GnssData, optional
         The antenna's velocity, which aids the attitude (:func:`shipekf.run_mekf`; the antenna's
         lever arm is ``config.mekf.gnss_lever_arm``).  The attitude filter runs the manoeuvre
-        test either way: an MRU is on a ship.
+        test either way on a record whose first seconds pass the hull test (an MRU is on a
+        ship), its yaw-rate part alone in the general model.
     heading : shipekf.HeadingData, optional
         True heading for the attitude filter.
 

@@ -36,10 +36,10 @@ Heel in a turn (:func:`steady_heel`, :func:`heel_response`)
     A displacement hull heels *outward* in a steady turn, the centrifugal force at the centre of
     gravity against the hydrodynamic side force near half the draught:
 
-    .. math:: \tan\phi_{ss} = \frac{U^2 (KG - d/2)}{g R\,GM}, \qquad R = U/r,
-              \quad\text{i.e.}\quad \phi_{ss} = \arctan\frac{U r\,(KG - d/2)}{g\,GM},
+    .. math:: \tan\phi_{ss} = \frac{U r\,(KG - d/2)}{g\,GM}
 
-    with :math:`KG` the height of the centre of gravity above the keel, :math:`d` the draught and
+    (:math:`U^2 (KG - d/2)/(g R\,GM)` with the turn's radius :math:`R = U/r`), with :math:`KG`
+    the height of the centre of gravity above the keel, :math:`d` the draught and
     :math:`GM` the metacentric height: a first estimate, the form behind the 2008 IMO Intact
     Stability Code's criterion for passenger ships (MSC.267(85), Part A: the angle of heel on
     account of turning should not exceed 10 deg, with the heeling moment

@@ -94,9 +94,14 @@ def run_mekf(imu: ImuData, config: MekfConfig | None = None, name: str = "mekf",
 
 def estimate_on(imu: ImuData, config: MekfConfig | None, name: str, gnss, heading, ship: bool) -> MekfEstimate:
     """:func:`shipekf.run_mekf`, with the manoeuvre test in the general model too when ``ship``
-    (a caller that knows the record is a ship's: :func:`shipekf.run_mru`)."""
+    (a caller on a ship, :func:`shipekf.run_mru`) and the record's first seconds pass the hull
+    test (:func:`hull_test_of`): a hand-held record given to the MRU keeps the general model's
+    estimate, bit for bit."""
     cfg = _checked(imu, config)
     aid = _aiding(imu, cfg, gnss, heading)
+    if ship and gnss is None and cfg.model == "general":
+        test = hull_test_of(imu, cfg)
+        ship = test is not None and test.hull
     if gnss is not None:
         est = _run_model(imu, cfg, "general", name, aid=aid, ship=ship)
     elif cfg.model == "auto":
