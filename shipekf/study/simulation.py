@@ -342,7 +342,7 @@ def _hull_along_track(ship, comp, track, fs: float):
     union = np.logical_or.reduce(masks)
     f, c0 = comp.f[union], c_all[union]
     comps = [np.flatnonzero(m[union]) for m in masks]
-    value = _Lru(lambda i: _to_earth(transfer_at(i, f), psi[i]) * c0, size=4 * INTERPOLATION_MARGIN + 64)
+    value = _Recent(lambda i: _to_earth(transfer_at(i, f), psi[i]) * c0, size=4 * INTERPOLATION_MARGIN + 64)
     amplitudes = _SplineAmplitudes(key_of_knot, value, [comps[j] for j in bin_of_key], bin_of_key)
     w = 2.0 * np.pi * f
     X, Xd, Xdd = _along_waves(ship, track)
@@ -507,9 +507,9 @@ def _interleave(cd: np.ndarray) -> np.ndarray:
     return out
 
 
-class _Lru(dict):
-    """A small cache of the last ``size`` values made: ``cache[key]`` makes a missing one with
-    ``make(key)``, ``cache.fetch(key, make)`` with ``make()``."""
+class _Recent(dict):
+    """A small cache of the last ``size`` values made (the oldest made goes first):
+    ``cache[key]`` makes a missing one with ``make(key)``, ``cache.fetch(key, make)`` with ``make()``."""
 
     def __init__(self, make=None, size: int = 8):
         super().__init__()
@@ -559,7 +559,7 @@ def _sum_along_track(amplitudes, w, k, t, X, Xd, Xdd, h: float, derivatives: int
     ndarray, shape (derivatives + 1, C, N)
     """
     out = None
-    caches = {"kinds": _Lru(size=8), "real": _Lru(size=8), "rot": _Lru(size=4)}
+    caches = {"kinds": _Recent(size=8), "real": _Recent(size=8), "rot": _Recent(size=4)}
     lag = np.arange(waves.SUM_BLOCK) / fs
     interval = np.floor(t / h).astype(int)
     # one BLAS thread, as in waves.synthesize: the same bits whatever the machine's cores

@@ -355,11 +355,10 @@ def run_kernel(t, gyro, accel, mag, use_mag, r, q0, P0, q_white, par, rest_par, 
                     m_up = 3 if gnss_up else 2
                     if not aided:                 # the velocity from the fix; its errors start anew
                         centre(R, v, w_now, rg, va)
+                        reset_block(P, 6, 6 + m_up, p0var)
                         for i in range(m_up):
                             v[i] += gv[j, i] - va[i]
-                            p0var[6 + i] = gvar[j, i]
-                        reset_block(P, 6, 6 + m_up, p0var)
-                        p0var[6:9] = P0[6, 6]
+                            P[6 + i, 6 + i] = gvar[j, i]
                         aided = True
                     centre(R, v, w_now, rg, va)
                     for i in range(3):

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import replace
+from typing import NamedTuple
 
 import numpy as np
 
@@ -113,10 +114,25 @@ def estimate_on(imu: ImuData, config: MekfConfig | None, name: str, gnss, headin
     return replace(est, P=P, valid=valid)
 
 
-def _aiding(imu: ImuData, cfg: MekfConfig, gnss, heading):
-    """The kernel's aiding inputs (:func:`shipekf.filters.mekf.kernel.run_kernel`'s ``gt`` to
-    ``hyaw``, then whether GNSS is given and with its vertical, and the heading's variance),
-    after the types and the overlap of ``gnss`` and ``heading`` with the IMU's times are checked."""
+class _Aid(NamedTuple):
+    """The aiding of one run: :func:`shipekf.filters.mekf.kernel.run_kernel`'s ``gt`` to ``hyaw``
+    (the first six fields, in its order), whether GNSS is given and with its vertical, and the
+    heading's variance (rad^2)."""
+
+    gt: np.ndarray
+    gv: np.ndarray
+    gvar: np.ndarray
+    ra: np.ndarray
+    ht: np.ndarray
+    hyaw: np.ndarray
+    gnss: bool
+    gnss_up: bool
+    heading_var: float
+
+
+def _aiding(imu: ImuData, cfg: MekfConfig, gnss, heading) -> _Aid:
+    """The aiding inputs (:class:`_Aid`), after the types and the overlap of ``gnss`` and
+    ``heading`` with the IMU's times are checked."""
     t0, t1 = float(imu.t[0]), float(imu.t[-1])
     if gnss is not None:
         if not isinstance(gnss, GnssData):
@@ -139,9 +155,9 @@ def _aiding(imu: ImuData, cfg: MekfConfig, gnss, heading):
     else:
         ht, hyaw, hvar = _NO_AID[4], _NO_AID[5], 1.0
     c = np.ascontiguousarray
-    return (c(gt, dtype=float), c(gv, dtype=float), c(gvar, dtype=float), np.asarray(cfg.gnss_lever_arm, dtype=float),
-            c(ht, dtype=float), c(hyaw, dtype=float), gnss is not None, bool(gnss is not None and gnss.has_vertical),
-            float(hvar))
+    return _Aid(c(gt, dtype=float), c(gv, dtype=float), c(gvar, dtype=float), np.asarray(cfg.gnss_lever_arm, dtype=float),
+                c(ht, dtype=float), c(hyaw, dtype=float), gnss is not None,
+                bool(gnss is not None and gnss.has_vertical), float(hvar))
 
 
 def hull_test_of(imu: ImuData, config: MekfConfig | None = None) -> HullTest | None:
@@ -270,7 +286,7 @@ def _kernel_inputs(cfg: MekfConfig, model: str, fs: float, m_ref: float, aided: 
 def _aid_par(cfg: MekfConfig, model: str, aid, ship: bool = False) -> np.ndarray:
     """:func:`shipekf.filters.mekf.kernel.run_kernel`'s ``aid_par`` (:data:`~shipekf.filters.mekf.kernel.AID_PAR`)."""
     d = cfg.design
-    gnss, gnss_up, hvar = (False, False, 1.0) if aid is None else aid[6:9]
+    gnss, gnss_up, hvar = (False, False, 1.0) if aid is None else (aid.gnss, aid.gnss_up, aid.heading_var)
     slow = model == "hull"      # the general model's tilt corrections are too noisy for the slow tests: turns only
     values = {"gnss": float(gnss), "gnss_up": float(gnss_up), "heading_var": hvar, "gnss_timeout": d.gnss_timeout,
               "align_time": d.align_time, "align_speed": d.align_speed, "align_var": d.align_yaw_std**2,
@@ -296,10 +312,10 @@ def _run_model(imu: ImuData, cfg: MekfConfig, model: str, name: str, start=None,
     q0, m_ref = _initial_attitude(imu, cfg) if start is None else start[:2]
     fs = imu.fs if start is None else start[2]
     use_mag = imu.mag is not None
-    P0, q_white, par, rest_par = _kernel_inputs(cfg, model, fs, m_ref, aided=aid is not None and bool(aid[6]))
+    P0, q_white, par, rest_par = _kernel_inputs(cfg, model, fs, m_ref, aided=aid is not None and aid.gnss)
     mag = imu.mag if use_mag else np.zeros((1, 3))
     c = np.ascontiguousarray
-    arrays = _NO_AID if aid is None else aid[:6]
+    arrays = _NO_AID if aid is None else aid[:6]     # the kernel's gt .. hyaw
     qs, bs, vs, ps, Ps, ys, Ss, used, rests, aided, man = run_kernel(
         c(imu.t), c(imu.gyro), c(imu.accel), c(mag), use_mag, np.asarray(cfg.lever_arm, dtype=float), q0, P0,
         q_white, par, rest_par, *arrays, _aid_par(cfg, model, aid, ship))
@@ -312,4 +328,4 @@ def _run_model(imu: ImuData, cfg: MekfConfig, model: str, name: str, start=None,
                         innovation_cov=Ss, name=name, quat=qs, velocity=vs,
                         displacement=ps[:, :3] if model == "hull" else None,
                         mag_used=used if use_mag else None, rest=rests, profile=model, manoeuvre=man,
-                        aided=aided if aid is not None and aid[6] else None)
+                        aided=aided if aid is not None and aid.gnss else None)
